@@ -1,1 +1,30 @@
-"""hybridfocus.focus"""
+"""Focus of attention (L1): the perplexity interpreter (bottom-up focus) and selectors.
+
+``top_down`` (detections -> focus) is exported here too once it lands.
+"""
+
+from __future__ import annotations
+
+from .interpreter import (
+    GROUP_SCORINGS,
+    ArgmaxSelector,
+    FocusGroup,
+    Interpretation,
+    PerplexityInterpreter,
+    argmax_focus,
+    cell_areas_px,
+    label_4connected,
+)
+
+__all__ = [
+    "GROUP_SCORINGS",
+    "ArgmaxSelector",
+    "FocusGroup",
+    "Interpretation",
+    "PerplexityInterpreter",
+    "argmax_focus",
+    "cell_areas_px",
+    "label_4connected",
+]
+
+# top-down focus (issue 5) exports go below this line.
