@@ -1,1 +1,46 @@
-"""hybridfocus.io"""
+"""Input/output adapters (L3): frame sources, run-output writers, H.264 video.
+
+OpenCV and imageio-ffmpeg are imported lazily, when a source or writer is used.
+"""
+
+from __future__ import annotations
+
+from .frames import (
+    IMAGE_SUFFIXES,
+    CameraSource,
+    Frame,
+    FrameSource,
+    FrameSourceError,
+    ImageFolderSource,
+    VideoFileSource,
+    open_source,
+)
+from .video import H264Writer, probe_video, write_video
+from .writers import (
+    FOCUS_CSV_HEADER,
+    FocusCsvWriter,
+    PerplexityNpzWriter,
+    atomic_path,
+    read_focus_csv,
+    write_json_atomic,
+)
+
+__all__ = [
+    "IMAGE_SUFFIXES",
+    "CameraSource",
+    "Frame",
+    "FrameSource",
+    "FrameSourceError",
+    "ImageFolderSource",
+    "VideoFileSource",
+    "open_source",
+    "H264Writer",
+    "probe_video",
+    "write_video",
+    "FOCUS_CSV_HEADER",
+    "FocusCsvWriter",
+    "PerplexityNpzWriter",
+    "atomic_path",
+    "read_focus_csv",
+    "write_json_atomic",
+]

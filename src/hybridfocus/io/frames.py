@@ -1,0 +1,324 @@
+"""Frame sources: video files, sorted image folders and cameras (L3, OpenCV imported lazily).
+
+Every source yields :class:`Frame` tuples ``(index, stamp_ns, image)`` with ``image`` an
+H x W x 3 uint8 BGR array. Timestamps come from the video container, from the wall clock
+(cameras), or from ``fps`` when given (``stamp_ns = round(index * 1e9 / fps)``), which
+overrides the other two. Every frame must have the size of the first one.
+
+Errors are :class:`FrameSourceError` (a ``ValueError``): they name the input and say how to
+fix it.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+import time
+from pathlib import Path
+from typing import Iterator, NamedTuple
+
+import numpy as np
+
+__all__ = [
+    "Frame",
+    "FrameSource",
+    "FrameSourceError",
+    "VideoFileSource",
+    "ImageFolderSource",
+    "CameraSource",
+    "open_source",
+    "IMAGE_SUFFIXES",
+]
+
+log = logging.getLogger(__name__)
+
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp", ".ppm", ".pgm")
+
+
+class FrameSourceError(ValueError):
+    """Unreadable input, zero frames, or a frame size change mid-stream."""
+
+
+class Frame(NamedTuple):
+    """One input frame.
+
+    Attributes
+    ----------
+    index : int
+        0-based frame number.
+    stamp_ns : int
+        Timestamp, integer nanoseconds from the start of the stream.
+    image : ndarray, shape (H, W, 3), uint8
+        BGR image.
+    """
+
+    index: int
+    stamp_ns: int
+    image: np.ndarray
+
+
+def _cv2():
+    try:
+        import cv2
+    except ImportError as exc:  # pragma: no cover - a dependency of the package
+        raise ImportError("reading frames needs OpenCV: pip install opencv-python-headless") from exc
+    return cv2
+
+
+def _to_bgr(image: np.ndarray, what: str) -> np.ndarray:
+    """Convert grayscale / BGRA / 16-bit images to H x W x 3 uint8 BGR."""
+    cv2 = _cv2()
+    if image.dtype == np.uint16:
+        image = (image >> 8).astype(np.uint8)
+    elif image.dtype != np.uint8:
+        raise FrameSourceError(f"{what}: unsupported pixel type {image.dtype}; convert it to 8-bit images")
+    if image.ndim == 2:
+        return cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
+    if image.ndim == 3 and image.shape[2] == 4:
+        return cv2.cvtColor(image, cv2.COLOR_BGRA2BGR)
+    if image.ndim == 3 and image.shape[2] == 1:
+        return cv2.cvtColor(image[:, :, 0], cv2.COLOR_GRAY2BGR)
+    if image.ndim == 3 and image.shape[2] == 3:
+        return np.ascontiguousarray(image)
+    raise FrameSourceError(f"{what}: unsupported image shape {image.shape}")
+
+
+class FrameSource:
+    """Base class: iterate to get :class:`Frame` objects; use as a context manager.
+
+    Parameters
+    ----------
+    fps : float, optional
+        Frame rate that defines timestamps (overrides the source's own).
+    max_frames : int, optional
+        Stop after this many frames.
+    """
+
+    #: human-readable name of the input, used in errors
+    name: str = "input"
+
+    def __init__(self, fps: float | None = None, max_frames: int | None = None) -> None:
+        if fps is not None and (not math.isfinite(float(fps)) or float(fps) <= 0):
+            raise ValueError(f"fps must be a positive number, got {fps!r}")
+        if max_frames is not None and (int(max_frames) != max_frames or max_frames < 1):
+            raise ValueError(f"max_frames must be a positive integer, got {max_frames!r}")
+        self.fps = None if fps is None else float(fps)
+        self.max_frames = None if max_frames is None else int(max_frames)
+        self.image_wh: tuple[int, int] | None = None
+
+    # subclasses implement _frames() yielding (stamp_ns or None, image)
+    def _frames(self) -> Iterator[tuple[int | None, np.ndarray]]:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    @property
+    def nominal_fps(self) -> float | None:
+        """Frame rate used for timestamps when the source has none (``fps`` or the container's)."""
+        return self.fps
+
+    @property
+    def frame_count(self) -> int | None:
+        """Number of frames if known in advance (for progress bars), else None."""
+        return None
+
+    def close(self) -> None:
+        """Release the underlying device or file."""
+
+    def __enter__(self) -> "FrameSource":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __iter__(self) -> Iterator[Frame]:
+        n = 0
+        last_ns: int | None = None
+        for stamp_ns, image in self._frames():
+            if self.max_frames is not None and n >= self.max_frames:
+                break
+            image = _to_bgr(image, f"{self.name}, frame {n}")
+            h, w = image.shape[:2]
+            if self.image_wh is None:
+                self.image_wh = (w, h)
+            elif self.image_wh != (w, h):
+                raise FrameSourceError(
+                    f"{self.name}: frame {n} is {w}x{h} but the stream started at "
+                    f"{self.image_wh[0]}x{self.image_wh[1]}; all frames must have one size "
+                    "(resize the input, e.g. ffmpeg -vf scale=W:H, or split it)"
+                )
+            if self.fps is not None:
+                stamp_ns = int(round(n * 1e9 / self.fps))
+            elif stamp_ns is None or (last_ns is not None and stamp_ns <= last_ns):
+                fps = self.nominal_fps
+                if fps is None:
+                    raise FrameSourceError(f"{self.name} has no timestamps; pass the frame rate with --fps")
+                stamp_ns = int(round(n * 1e9 / fps))
+                if last_ns is not None and stamp_ns <= last_ns:
+                    stamp_ns = last_ns + 1
+            last_ns = stamp_ns
+            yield Frame(n, int(stamp_ns), image)
+            n += 1
+        if n == 0:
+            raise FrameSourceError(f"{self.name} produced zero frames; check that it holds images or video")
+
+
+class VideoFileSource(FrameSource):
+    """Frames of a video file via OpenCV; timestamps from the container.
+
+    Parameters
+    ----------
+    path : str or Path
+        Video file.
+    fps, max_frames
+        See :class:`FrameSource`.
+    """
+
+    def __init__(self, path: str | os.PathLike, fps: float | None = None, max_frames: int | None = None) -> None:
+        super().__init__(fps, max_frames)
+        self.path = Path(path)
+        self.name = f"video {str(self.path)!r}"
+        if not self.path.is_file():
+            raise FileNotFoundError(f"input {str(self.path)!r} does not exist; give a video file, an image folder or a camera index")
+        cv2 = _cv2()
+        self._cap = cv2.VideoCapture(str(self.path))
+        if not self._cap.isOpened():
+            raise FrameSourceError(
+                f"cannot read {self.name}: OpenCV could not open it (not a video, or an unsupported codec); "
+                "convert it, e.g. ffmpeg -i IN -c:v libx264 OUT.mp4"
+            )
+        fps_c = float(self._cap.get(cv2.CAP_PROP_FPS) or 0.0)
+        self._container_fps = fps_c if math.isfinite(fps_c) and 0 < fps_c < 1000 else None
+        count = int(self._cap.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
+        self._count = count if count > 0 else None
+
+    @property
+    def nominal_fps(self) -> float | None:
+        return self.fps if self.fps is not None else self._container_fps
+
+    @property
+    def frame_count(self) -> int | None:
+        if self._count is None:
+            return self.max_frames
+        return min(self._count, self.max_frames) if self.max_frames else self._count
+
+    def _frames(self) -> Iterator[tuple[int | None, np.ndarray]]:
+        cv2 = _cv2()
+        first_ms: float | None = None
+        while True:
+            ok, image = self._cap.read()
+            if not ok or image is None:
+                return
+            ms = float(self._cap.get(cv2.CAP_PROP_POS_MSEC))
+            if not math.isfinite(ms) or ms < 0:
+                yield None, image
+                continue
+            if first_ms is None:
+                first_ms = ms
+            yield int(round((ms - first_ms) * 1e6)), image
+
+    def close(self) -> None:
+        self._cap.release()
+
+
+class ImageFolderSource(FrameSource):
+    """Images of a folder, sorted by file name; timestamps from ``fps`` (required).
+
+    Parameters
+    ----------
+    folder : str or Path
+        Folder holding the images (suffixes in :data:`IMAGE_SUFFIXES`).
+    fps : float
+        Frame rate; image folders carry no timestamps.
+    max_frames : int, optional
+        Stop after this many images.
+    """
+
+    def __init__(self, folder: str | os.PathLike, fps: float | None = None, max_frames: int | None = None) -> None:
+        super().__init__(fps, max_frames)
+        self.folder = Path(folder)
+        self.name = f"image folder {str(self.folder)!r}"
+        if not self.folder.is_dir():
+            raise FileNotFoundError(f"input {str(self.folder)!r} is not a folder")
+        self.files = sorted(p for p in self.folder.iterdir() if p.is_file() and p.suffix.lower() in IMAGE_SUFFIXES)
+        if not self.files:
+            raise FrameSourceError(
+                f"{self.name} holds no images ({', '.join(IMAGE_SUFFIXES)}); check the path"
+            )
+        if self.fps is None:
+            raise FrameSourceError(f"{self.name} has no timestamps; pass the frame rate with --fps (e.g. --fps 10)")
+
+    @property
+    def frame_count(self) -> int | None:
+        return min(len(self.files), self.max_frames) if self.max_frames else len(self.files)
+
+    def _frames(self) -> Iterator[tuple[int | None, np.ndarray]]:
+        cv2 = _cv2()
+        for path in self.files:
+            image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+            if image is None:
+                raise FrameSourceError(f"cannot read image {str(path)!r} in {self.name}: corrupt or unsupported; remove or convert it")
+            yield None, image
+
+
+class CameraSource(FrameSource):
+    """Frames of a camera by OpenCV index; timestamps from the monotonic clock (or ``fps``).
+
+    Parameters
+    ----------
+    index : int
+        Camera index (0 for the first camera).
+    fps, max_frames
+        See :class:`FrameSource`.
+    """
+
+    def __init__(self, index: int, fps: float | None = None, max_frames: int | None = None) -> None:
+        super().__init__(fps, max_frames)
+        self.index = int(index)
+        self.name = f"camera {self.index}"
+        cv2 = _cv2()
+        self._cap = cv2.VideoCapture(self.index)
+        if not self._cap.isOpened():
+            raise FrameSourceError(f"cannot open {self.name}; check that it is connected (ls /dev/video*) and not in use")
+
+    @property
+    def frame_count(self) -> int | None:
+        return self.max_frames
+
+    def _frames(self) -> Iterator[tuple[int | None, np.ndarray]]:
+        t0 = time.monotonic_ns()
+        while True:
+            ok, image = self._cap.read()
+            if not ok or image is None:
+                return
+            yield time.monotonic_ns() - t0, image
+
+    def close(self) -> None:
+        self._cap.release()
+
+
+def open_source(spec: str | os.PathLike | int, fps: float | None = None, max_frames: int | None = None) -> FrameSource:
+    """Open a video file, an image folder, or a camera index (an integer or a string of digits).
+
+    Parameters
+    ----------
+    spec : str, Path or int
+        What to read.
+    fps : float, optional
+        Frame rate for timestamps (required for image folders).
+    max_frames : int, optional
+        Stop after this many frames.
+
+    Returns
+    -------
+    FrameSource
+    """
+    if isinstance(spec, (int, np.integer)) or (isinstance(spec, str) and spec.isdigit() and not Path(spec).exists()):
+        return CameraSource(int(spec), fps, max_frames)
+    path = Path(spec)
+    if path.is_dir():
+        return ImageFolderSource(path, fps, max_frames)
+    if path.is_file():
+        return VideoFileSource(path, fps, max_frames)
+    raise FileNotFoundError(
+        f"input {str(spec)!r} does not exist; give a video file, a folder of images, or a camera index such as 0"
+    )

@@ -1,0 +1,201 @@
+"""Run outputs that survive interruption: focus.csv, perplexity.npz, summary.json (L3).
+
+* :class:`FocusCsvWriter` writes one row per frame and flushes after every row.
+* :class:`PerplexityNpzWriter` keeps the maps in memory and rewrites the ``.npz``
+  atomically (temporary file + ``os.replace``) every ``flush_every`` frames and on close,
+  so the file on disk is always complete and at most ``flush_every - 1`` frames behind.
+* :func:`write_json_atomic` writes JSON atomically.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..types import FocusPoint
+
+__all__ = [
+    "FOCUS_CSV_HEADER",
+    "FocusCsvWriter",
+    "PerplexityNpzWriter",
+    "read_focus_csv",
+    "write_json_atomic",
+    "atomic_path",
+]
+
+FOCUS_CSV_HEADER = ("frame", "t_s", "x_px", "y_px", "score", "source", "x0_px", "y0_px", "x1_px", "y1_px")
+
+
+class atomic_path:
+    """Context manager giving a temporary path next to ``path``; moved onto ``path`` on success.
+
+    The temporary file keeps ``path``'s suffix (numpy appends ``.npz`` otherwise).
+    """
+
+    def __init__(self, path: str | os.PathLike) -> None:
+        self.path = Path(path)
+
+    def __enter__(self) -> Path:
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{self.path.stem}.", suffix=self.path.suffix, dir=self.path.parent)
+        os.close(fd)
+        self.tmp = Path(tmp)
+        return self.tmp
+
+    def __exit__(self, exc_type: Any, *rest: Any) -> None:
+        if exc_type is None:
+            os.replace(self.tmp, self.path)
+        else:
+            self.tmp.unlink(missing_ok=True)
+
+
+def _jsonable(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _jsonable(obj.tolist())
+    if isinstance(obj, np.generic):
+        return _jsonable(obj.item())
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    if isinstance(obj, Path):
+        return str(obj)
+    return obj
+
+
+def write_json_atomic(path: str | os.PathLike, obj: Any) -> Path:
+    """Write ``obj`` as indented JSON, atomically; numpy values and non-finite floats (-> null) are handled."""
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        tmp.write_text(json.dumps(_jsonable(obj), indent=2, allow_nan=False) + "\n")
+    return path
+
+
+def _fmt(x: float | None, digits: int = 2) -> str:
+    return "" if x is None else f"{x:.{digits}f}"
+
+
+class FocusCsvWriter:
+    """``focus.csv``: one row per input frame, flushed as it is written.
+
+    Columns ``frame,t_s,x_px,y_px,score,source,x0_px,y0_px,x1_px,y1_px``; position and box are
+    empty without focus (``source`` = ``none``).
+
+    Parameters
+    ----------
+    path : str or Path
+        Output file (overwritten).
+    """
+
+    def __init__(self, path: str | os.PathLike) -> None:
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._fh = open(self.path, "w", newline="", encoding="utf-8")
+        self._csv = csv.writer(self._fh, lineterminator="\n")
+        self._csv.writerow(FOCUS_CSV_HEADER)
+        self._fh.flush()
+        self.n_rows = 0
+
+    def write(self, frame: int, t_s: float, focus: FocusPoint) -> None:
+        """Append the row of one frame and flush."""
+        if focus.has_focus:
+            x, y = focus.xy_px
+            box = focus.box_xyxy_px
+            b = [None] * 4 if box is None else [float(v) for v in box]
+            row = [int(frame), f"{t_s:.6f}", _fmt(x), _fmt(y), f"{focus.score:.6g}", focus.source, *(_fmt(v) for v in b)]
+        else:
+            row = [int(frame), f"{t_s:.6f}", "", "", f"{focus.score:.6g}", "none", "", "", "", ""]
+        self._csv.writerow(row)
+        self._fh.flush()
+        self.n_rows += 1
+
+    def close(self) -> None:
+        if not self._fh.closed:
+            self._fh.close()
+
+    def __enter__(self) -> "FocusCsvWriter":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def read_focus_csv(path: str | os.PathLike) -> dict[str, np.ndarray]:
+    """Read a ``focus.csv`` into columns: numeric columns float64 (NaN when empty), ``source`` str."""
+    with open(path, newline="", encoding="utf-8") as fh:
+        rows = list(csv.reader(fh))
+    if not rows or tuple(rows[0]) != FOCUS_CSV_HEADER:
+        raise ValueError(f"{path} is not a focus.csv: expected header {','.join(FOCUS_CSV_HEADER)}")
+    body = rows[1:]
+    out: dict[str, np.ndarray] = {}
+    for j, name in enumerate(FOCUS_CSV_HEADER):
+        col = [r[j] for r in body]
+        if name == "source":
+            out[name] = np.array(col, dtype=str)
+        else:
+            out[name] = np.array([float(v) if v != "" else np.nan for v in col], dtype=np.float64)
+    out["frame"] = out["frame"].astype(np.int64)
+    return out
+
+
+class PerplexityNpzWriter:
+    """``perplexity.npz`` with ``topic`` float32 [frames, rows, cols] and ``t_s`` float64 [frames].
+
+    Parameters
+    ----------
+    path : str or Path
+        Output file.
+    flush_every : int
+        Rewrite the file (atomically) every this many frames; always on :meth:`close`.
+    """
+
+    def __init__(self, path: str | os.PathLike, flush_every: int = 25) -> None:
+        if int(flush_every) < 1:
+            raise ValueError(f"flush_every must be >= 1, got {flush_every}")
+        self.path = Path(path)
+        self.flush_every = int(flush_every)
+        self._maps: list[np.ndarray] = []
+        self._t: list[float] = []
+        self._dirty = 0
+        self.flush()
+
+    def append(self, values: np.ndarray, t_s: float) -> None:
+        """Add one frame's map, shape (rows, cols) (NaN for cells without words)."""
+        v = np.asarray(values, dtype=np.float32)
+        if v.ndim != 2:
+            raise ValueError(f"perplexity values must be 2-D (rows, cols), got shape {v.shape}")
+        if self._maps and v.shape != self._maps[0].shape:
+            raise ValueError(f"perplexity map shape changed from {self._maps[0].shape} to {v.shape}")
+        self._maps.append(v.copy())
+        self._t.append(float(t_s))
+        self._dirty += 1
+        if self._dirty >= self.flush_every:
+            self.flush()
+
+    def __len__(self) -> int:
+        return len(self._maps)
+
+    def flush(self) -> None:
+        """Rewrite the file with everything appended so far."""
+        topic = np.stack(self._maps) if self._maps else np.zeros((0, 0, 0), np.float32)
+        with atomic_path(self.path) as tmp:
+            np.savez(tmp, topic=topic.astype(np.float32), t_s=np.asarray(self._t, dtype=np.float64))
+        self._dirty = 0
+
+    def close(self) -> None:
+        self.flush()
+
+    def __enter__(self) -> "PerplexityNpzWriter":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

@@ -1,0 +1,169 @@
+"""Frame sources and run-output writers, on real encoded files."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+cv2 = pytest.importorskip("cv2")
+
+from hybridfocus.io import (  # noqa: E402
+    FOCUS_CSV_HEADER,
+    FocusCsvWriter,
+    FrameSourceError,
+    H264Writer,
+    PerplexityNpzWriter,
+    open_source,
+    probe_video,
+    read_focus_csv,
+    write_json_atomic,
+    write_video,
+)
+from hybridfocus.types import FocusPoint  # noqa: E402
+
+
+def frames(n, w=96, h=64):
+    out = []
+    for i in range(n):
+        img = np.full((h, w, 3), 40, np.uint8)
+        img[:, (i * 7) % w : (i * 7) % w + 12] = (30, 200, 90)
+        out.append(img)
+    return out
+
+
+def test_h264_roundtrip_with_container_timestamps(tmp_path):
+    path = tmp_path / "v.mp4"
+    assert write_video(path, frames(8), fps=12.5) == 8
+    info = probe_video(path)
+    assert info["codec"] == "h264" and info["pix_fmt"] == "yuv420p"
+    assert (info["width"], info["height"]) == (96, 64)
+    with open_source(path) as src:
+        got = list(src)
+    assert [f.index for f in got] == list(range(8))
+    np.testing.assert_allclose([f.stamp_ns for f in got], np.arange(8) * 80_000_000, atol=1_000_000)
+    assert got[0].image.shape == (64, 96, 3) and got[0].image.dtype == np.uint8
+    assert src.image_wh == (96, 64)
+
+
+def test_fps_overrides_and_max_frames(tmp_path):
+    path = tmp_path / "v.mp4"
+    write_video(path, frames(6), fps=25)
+    with open_source(str(path), fps=2.0, max_frames=3) as src:
+        got = list(src)
+    assert [f.stamp_ns for f in got] == [0, 500_000_000, 1_000_000_000]
+
+
+def test_odd_size_is_padded(tmp_path):
+    path = tmp_path / "odd.mp4"
+    write_video(path, frames(3, 95, 63), fps=10)
+    info = probe_video(path)
+    assert (info["width"], info["height"]) == (96, 64)
+
+
+def test_truncated_fragmented_mp4_still_readable(tmp_path):
+    path = tmp_path / "v.mp4"
+    w = H264Writer(path, fps=10)
+    for f in frames(30):
+        w.write(f)
+    w.close()
+    data = path.read_bytes()
+    cut = tmp_path / "cut.mp4"
+    cut.write_bytes(data[: int(len(data) * 0.7)])
+    with open_source(cut) as src:
+        n = sum(1 for _ in src)
+    assert n >= 1
+
+
+def test_image_folder_sorted_and_converted(tmp_path):
+    for i, img in enumerate(frames(3)):
+        gray = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
+        cv2.imwrite(str(tmp_path / f"img_{i:03d}.png"), gray if i == 1 else img)
+    (tmp_path / "notes.txt").write_text("not an image")
+    with open_source(tmp_path, fps=10) as src:
+        got = list(src)
+    assert len(got) == 3 and all(f.image.shape == (64, 96, 3) for f in got)
+    assert got[2].stamp_ns == 200_000_000
+    np.testing.assert_array_equal(got[0].image, frames(3)[0])
+
+
+def test_image_folder_needs_fps(tmp_path):
+    cv2.imwrite(str(tmp_path / "a.png"), frames(1)[0])
+    with pytest.raises(FrameSourceError, match="--fps"):
+        open_source(tmp_path)
+
+
+def test_size_change_mid_stream(tmp_path):
+    cv2.imwrite(str(tmp_path / "a.png"), frames(1)[0])
+    cv2.imwrite(str(tmp_path / "b.png"), frames(1, 80, 64)[0])
+    src = open_source(tmp_path, fps=5)
+    it = iter(src)
+    next(it)
+    with pytest.raises(FrameSourceError, match=r"frame 1 is 80x64 .* 96x64"):
+        next(it)
+
+
+def test_bad_inputs(tmp_path):
+    with pytest.raises(FileNotFoundError, match="does not exist"):
+        open_source(tmp_path / "missing.mp4")
+    junk = tmp_path / "junk.mp4"
+    junk.write_bytes(b"this is not a video" * 10)
+    with pytest.raises(FrameSourceError, match="junk.mp4"):
+        with open_source(junk) as src:
+            list(src)
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    with pytest.raises(FrameSourceError, match="no images"):
+        open_source(empty, fps=10)
+    corrupt = tmp_path / "corrupt"
+    corrupt.mkdir()
+    (corrupt / "a.png").write_bytes(b"garbage")
+    with pytest.raises(FrameSourceError, match="a.png"):
+        list(open_source(corrupt, fps=10))
+    with pytest.raises(ValueError, match="fps"):
+        open_source(empty, fps=-1)
+
+
+def test_focus_csv(tmp_path):
+    path = tmp_path / "focus.csv"
+    with FocusCsvWriter(path) as w:
+        w.write(0, 0.0, FocusPoint.none(0))
+        # flushed per row: readable before close
+        assert path.read_text().count("\n") == 2
+        w.write(1, 0.1, FocusPoint(np.array([10.5, 20.25]), 3.5, "bottom_up", 100, box_xyxy_px=np.array([0, 0, 32, 64.0])))
+    text = path.read_text().splitlines()
+    assert text[0] == "frame,t_s,x_px,y_px,score,source,x0_px,y0_px,x1_px,y1_px"
+    assert text[1] == "0,0.000000,,,0,none,,,,"
+    cols = read_focus_csv(path)
+    assert list(cols) == list(FOCUS_CSV_HEADER)
+    assert np.isnan(cols["x_px"][0]) and cols["x_px"][1] == 10.5 and cols["y1_px"][1] == 64
+    assert cols["source"].tolist() == ["none", "bottom_up"]
+
+
+def test_perplexity_npz_periodic_atomic(tmp_path):
+    path = tmp_path / "perplexity.npz"
+    w = PerplexityNpzWriter(path, flush_every=2)
+    with np.load(path) as z:
+        assert z["topic"].shape[0] == 0
+    w.append(np.ones((2, 3)), 0.0)
+    with np.load(path) as z:
+        assert z["topic"].shape[0] == 0
+    m = np.full((2, 3), np.nan)
+    m[0, 0] = 5
+    w.append(m, 0.5)
+    with np.load(path) as z:
+        assert z["topic"].shape == (2, 2, 3) and z["topic"].dtype == np.float32
+        assert z["t_s"].dtype == np.float64 and z["t_s"].tolist() == [0.0, 0.5]
+    w.append(np.zeros((2, 3)), 1.0)
+    with pytest.raises(ValueError, match="shape changed"):
+        w.append(np.zeros((3, 3)), 1.5)
+    w.close()
+    with np.load(path) as z:
+        assert z["topic"].shape[0] == 3
+    assert [p.name for p in tmp_path.iterdir()] == ["perplexity.npz"]
+
+
+def test_json_atomic(tmp_path):
+    p = write_json_atomic(tmp_path / "s" / "summary.json", {"a": np.float32(1.5), "b": np.arange(3), "c": float("nan")})
+    assert json.loads(p.read_text()) == {"a": 1.5, "b": [0, 1, 2], "c": None}
