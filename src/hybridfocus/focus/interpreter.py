@@ -201,6 +201,8 @@ class Interpretation:
         (low, high) volume thresholds; (nan, nan) during warm-up.
     warming_up : bool
         True while the statistics are still being initialised.
+    cell_size_px : int
+        Cell edge length of the map (0 when unknown).
     """
 
     focus: FocusPoint
@@ -209,6 +211,7 @@ class Interpretation:
     volume: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     band: tuple[float, float] = (math.nan, math.nan)
     warming_up: bool = False
+    cell_size_px: int = 0
 
 
 # --------------------------------------------------------------------------- interpreter
@@ -330,7 +333,9 @@ class PerplexityInterpreter:
                 self._acc[0] += vals.size
                 self._acc[1] += float(vals.sum())
                 self._acc[2] += float(np.square(vals).sum())
-                result = Interpretation(FocusPoint.none(pmap.stamp_ns), [], np.zeros(vol.shape, bool), vol, warming_up=True)
+                result = Interpretation(
+                    FocusPoint.none(pmap.stamp_ns), [], np.zeros(vol.shape, bool), vol, warming_up=True, cell_size_px=pmap.cell_size_px
+                )
                 self.last_ = result
                 return result
             n, s1, s2 = self._acc
@@ -347,7 +352,7 @@ class PerplexityInterpreter:
             accepted = ok & (vol > lo) & (vol < hi)
         groups = self.rank_groups(pmap, accepted, vol)
         focus = groups[0].to_focus(pmap.stamp_ns) if groups else FocusPoint.none(pmap.stamp_ns)
-        result = Interpretation(focus, groups, accepted, vol, (lo, hi), warming_up=False)
+        result = Interpretation(focus, groups, accepted, vol, (lo, hi), warming_up=False, cell_size_px=pmap.cell_size_px)
         self.last_ = result
         return result
 

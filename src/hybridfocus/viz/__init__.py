@@ -1,1 +1,7 @@
-"""hybridfocus.viz"""
+"""Visualisation (L3): overlays drawn with OpenCV (imported lazily)."""
+
+from __future__ import annotations
+
+from .overlay import FOCUS_COLOURS, annotate, draw_cells, draw_focus, draw_heatmap, draw_text, render_step
+
+__all__ = ["FOCUS_COLOURS", "annotate", "draw_cells", "draw_focus", "draw_heatmap", "draw_text", "render_step"]

@@ -1,0 +1,65 @@
+"""Overlay drawing."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+pytest.importorskip("cv2")
+
+from hybridfocus.focus import PerplexityInterpreter  # noqa: E402
+from hybridfocus.types import FocusPoint, PerplexityMap  # noqa: E402
+from hybridfocus.viz import annotate, draw_cells, draw_focus, draw_heatmap, draw_text  # noqa: E402
+
+
+def scene(w=128, h=96):
+    return np.full((h, w, 3), 100, np.uint8)
+
+
+def test_heatmap_tints_only_cells_with_words_and_keeps_input():
+    img = scene()
+    v = np.full((3, 4), np.nan, np.float32)
+    v[0, 0], v[2, 3] = 1.0, 9.0
+    out = draw_heatmap(img, PerplexityMap(v, 32, 0))
+    assert (img == 100).all()  # not modified
+    assert out.shape == img.shape and out.dtype == np.uint8
+    assert (out[40:60, 40:60] == 100).all()  # NaN cell untouched
+    assert not np.array_equal(out[70, 110], out[10, 10])  # high vs low perplexity differ
+
+
+def test_heatmap_handles_partial_border_cells_and_rejects_small_grids():
+    img = scene(100, 70)
+    out = draw_heatmap(img, PerplexityMap(np.ones((3, 4), np.float32), 32, 0))
+    assert out.shape == img.shape
+    with pytest.raises(ValueError, match="does not cover"):
+        draw_heatmap(img, PerplexityMap(np.ones((2, 2), np.float32), 32, 0))
+
+
+def test_cells_focus_text():
+    img = scene()
+    out = draw_cells(img, np.array([[1, 1]]), 32)
+    assert (out[32, 32:64] == (0, 255, 0)).all()
+    f = FocusPoint(np.array([64.0, 48.0]), 1.0, "bottom_up", 0, box_xyxy_px=np.array([32, 32, 96, 64.0]), label="x")
+    out = draw_focus(img, f)
+    assert not np.array_equal(out, img)
+    assert np.array_equal(draw_focus(img, FocusPoint.none(0)), img)
+    out = draw_text(img, ["hello"])
+    assert not np.array_equal(out, img)
+    inplace = img.copy()
+    assert draw_text(inplace, ["x"], inplace=True) is inplace
+
+
+def test_annotate_dispatch():
+    rng = np.random.default_rng(0)
+    interp = PerplexityInterpreter(warmup_s=0.0, k_lo=0.5, k_hi=math.inf)
+    interp.interpret(PerplexityMap(rng.random((3, 4)).astype(np.float32), 32, 0))
+    res = interp.interpret(PerplexityMap(rng.random((3, 4)).astype(np.float32), 32, 1))
+    img = scene()
+    assert not np.array_equal(annotate(img, res), img)
+    assert annotate(img, res.focus).shape == img.shape
+    with pytest.raises(TypeError, match="draw"):
+        annotate(img, 3)
+    with pytest.raises(TypeError, match="numpy array"):
+        annotate([[1]], res.focus)
