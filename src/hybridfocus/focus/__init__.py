@@ -5,6 +5,7 @@
 
 from __future__ import annotations
 
+from .baselines import ColourRarity, RandomFocus, SpectralResidualSaliency, spectral_residual
 from .interpreter import (
     GROUP_SCORINGS,
     ArgmaxSelector,
@@ -17,6 +18,10 @@ from .interpreter import (
 )
 
 __all__ = [
+    "ColourRarity",
+    "RandomFocus",
+    "SpectralResidualSaliency",
+    "spectral_residual",
     "GROUP_SCORINGS",
     "ArgmaxSelector",
     "FocusGroup",
