@@ -90,12 +90,12 @@ def load_detector(
             **common,
             **backend_kwargs,
         )
-    path = check_model_file(model_path, "model")
-    suffix = path.suffix.lower()
+    suffix = Path(model_path).suffix.lower()
     if backend == "ultralytics" or (backend == "auto" and suffix in _TORCH_SUFFIXES):
         if names is not None:
             logger.warning("names are ignored for ultralytics models (they carry their own)")
-        return UltralyticsDetector(path, **common, **backend_kwargs)
+        return UltralyticsDetector(model_path, **common, **backend_kwargs)
+    path = check_model_file(model_path, "model")
     if backend == "auto" and suffix != ".onnx":
         raise ValueError(
             f"unsupported model file type {suffix or '(no suffix)'!r} for {path}: expected .onnx "

@@ -298,7 +298,7 @@ class YoloOnnxDetector(DetectorBase):
         nc = len(self._names) if self._names is not None else None
         layout = self._layout_arg
         if layout == "auto":
-            if nc is not None and a == 4 + nc and a <= b:
+            if nc is not None and a == 4 + nc:
                 layout = "channels_first"
             elif b == 6 and a > b:
                 layout = "end2end"
