@@ -1,0 +1,147 @@
+"""Pipeline wiring with stand-in stages (deterministic), and with the real stages when present."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+
+from hybridfocus.focus import PerplexityInterpreter
+from hybridfocus.pipeline import STAGES, BottomUpPipeline, StepResult
+from hybridfocus.types import PerplexityMap, WordObservations
+
+W, H, S = 160, 128, 32
+SEC = 1_000_000_000
+
+
+class GridWords:
+    """One word per 16 px; the word id is 1 where the pixel is bright, else 0."""
+
+    vocabulary_size = 2
+
+    def extract(self, image_bgr, stamp_ns):
+        ys, xs = np.mgrid[8:H:16, 8:W:16]
+        ids = (image_bgr[ys, xs, 0] > 128).astype(np.int32).ravel()
+        xy = np.stack([xs.ravel(), ys.ravel()], 1).astype(np.float32)
+        return WordObservations(ids, xy, stamp_ns, 2, (W, H))
+
+
+class CountingModel:
+    """Perplexity of a cell = 1 + 9 x (fraction of rare words in it); records calls."""
+
+    def __init__(self):
+        self.frames = []
+        self.refines = []
+
+    def partial_fit(self, words):
+        self.frames.append(words)
+        return self
+
+    def refine(self, n_sweeps=None, n_samples=None, time_budget_s=None):
+        self.refines.append((n_sweeps, n_samples, time_budget_s))
+        return 7
+
+    def perplexity_map(self, frame=-1, kind="topic"):
+        words = self.frames[frame]
+        rows, cols = math.ceil(H / S), math.ceil(W / S)
+        tot = np.zeros((rows, cols))
+        rare = np.zeros((rows, cols))
+        r = (words.xy_px[:, 1] // S).astype(int)
+        c = (words.xy_px[:, 0] // S).astype(int)
+        np.add.at(tot, (r, c), 1)
+        np.add.at(rare, (r, c), words.word_ids)
+        with np.errstate(invalid="ignore"):
+            v = 1 + 9 * rare / tot
+        v = v + 0.01 * np.arange(v.size).reshape(v.shape) / v.size  # small spread: sigma > 0
+        return PerplexityMap(v.astype(np.float32), S, words.stamp_ns, kind)
+
+
+def fake_clock():
+    counter = itertools.count()
+    return lambda: next(counter) * 1e-3  # every call advances 1 ms
+
+
+def frame(bright=None):
+    img = np.zeros((H, W, 3), np.uint8)
+    if bright is not None:
+        x0, y0 = bright
+        img[y0 : y0 + 32, x0 : x0 + 32] = 255
+    return img
+
+
+def make(**kw):
+    interp = PerplexityInterpreter(warmup_s=0.25, k_lo=1.0, k_hi=math.inf)
+    return BottomUpPipeline(GridWords(), CountingModel(), interp, clock=fake_clock(), **kw)
+
+
+def test_step_wiring_previous_frame_and_timings():
+    pipe = make(refine_budget_s=0.004)
+    results = [pipe.step(frame(), i * SEC // 10) for i in range(5)]
+    r0 = results[0]
+    assert isinstance(r0, StepResult)
+    assert r0.perplexity is None and r0.perplexity_frame is None and not r0.focus.has_focus
+    assert results[1].perplexity_frame == 0 and results[1].perplexity.stamp_ns == 0
+    assert pipe.model.refines[0] == (None, None, 0.004)
+    assert r0.n_words == 80 and r0.n_resamples == 7
+    # six clock reads per step, one ms apart
+    assert set(STAGES) | {"total"} == set(r0.timings_ms)
+    assert all(r0.timings_ms[s] == pytest.approx(1.0) for s in STAGES)
+    assert r0.timings_ms["total"] == pytest.approx(5.0)
+    assert pipe.n_frames_ == 5 and pipe.image_wh_ == (W, H)
+    assert pipe.interpreter.image_wh == (W, H)
+
+
+def test_focus_follows_the_object_of_the_previous_frame():
+    pipe = make(refine_sweeps=1)
+    for i in range(4):  # warm-up: 0.0 .. 0.3 s
+        pipe.step(frame(), i * SEC // 10)
+    pipe.step(frame(bright=(96, 64)), 4 * SEC // 10)  # object appears in frame 4
+    r = pipe.step(frame(bright=(96, 64)), 5 * SEC // 10)
+    assert r.perplexity_frame == 4
+    assert r.focus.has_focus and r.focus.stamp_ns == 4 * SEC // 10
+    assert 96 <= r.focus.xy_px[0] < 128 and 64 <= r.focus.xy_px[1] < 96
+    assert r.interpretation is not None and r.interpretation.groups
+    assert pipe.model.refines[-1] == (1, None, None)
+
+
+def test_current_frame_mode():
+    pipe = make(refine_samples=100, perplexity_of="current")
+    r = pipe.step(frame(), 0)
+    assert r.perplexity_frame == 0 and r.perplexity is not None
+
+
+def test_plain_update_interpreter_is_accepted():
+    class Argmax:
+        def update(self, pmap):
+            from hybridfocus.focus import argmax_focus
+
+            return argmax_focus(pmap)
+
+    pipe = BottomUpPipeline(GridWords(), CountingModel(), Argmax(), clock=fake_clock())
+    pipe.step(frame(), 0)
+    r = pipe.step(frame(bright=(0, 0)), 1)
+    assert r.interpretation is None and r.focus.has_focus
+    assert tuple(r.focus.region_cells[0]) == (0, 0)
+
+
+def test_bad_inputs():
+    pipe = make()
+    pipe.step(frame(), 10)
+    with pytest.raises(ValueError, match="stamp_ns must increase"):
+        pipe.step(frame(), 10)
+    with pytest.raises(ValueError, match="frame 1 is 80x128"):
+        pipe.step(np.zeros((H, 80, 3), np.uint8), 20)
+    with pytest.raises(TypeError, match="uint8"):
+        pipe.step(np.zeros((H, W, 3), np.float32), 30)
+    with pytest.raises(TypeError, match="extract"):
+        BottomUpPipeline(object(), CountingModel())
+    with pytest.raises(TypeError, match="partial_fit"):
+        BottomUpPipeline(GridWords(), object())
+    with pytest.raises(ValueError, match="perplexity_of"):
+        make(perplexity_of="next")
+    with pytest.raises(ValueError, match="refine_budget_s"):
+        make(refine_budget_s=-1.0)
+    with pytest.raises(ValueError, match="one of"):
+        make(refine_budget_s=None)
