@@ -120,8 +120,8 @@ def test_plain_update_interpreter_is_accepted():
             return argmax_focus(pmap)
 
     pipe = BottomUpPipeline(GridWords(), CountingModel(), Argmax(), clock=fake_clock())
-    pipe.step(frame(), 0)
-    r = pipe.step(frame(bright=(0, 0)), 1)
+    pipe.step(frame(bright=(0, 0)), 0)
+    r = pipe.step(frame(), 1)
     assert r.interpretation is None and r.focus.has_focus
     assert tuple(r.focus.region_cells[0]) == (0, 0)
 
