@@ -6,6 +6,7 @@
 from __future__ import annotations
 
 from .baselines import ColourRarity, RandomFocus, SpectralResidualSaliency, spectral_residual
+from .evaluation import auroc, focus_hit
 from .interpreter import (
     GROUP_SCORINGS,
     ArgmaxSelector,
@@ -18,6 +19,8 @@ from .interpreter import (
 )
 
 __all__ = [
+    "auroc",
+    "focus_hit",
     "ColourRarity",
     "RandomFocus",
     "SpectralResidualSaliency",
