@@ -77,6 +77,7 @@ def test_class_filter_threshold_and_agnostic(make_const_model):
     assert YoloOnnxDetector(path, conf_threshold=0.85).detect(IMAGE).labels == ["bottle"]
     assert YoloOnnxDetector(path, agnostic_nms=True).detect(IMAGE).labels == ["bottle", "person"]
     assert YoloOnnxDetector(path, max_detections=1).detect(IMAGE).labels == ["bottle"]
+    assert len(YoloOnnxDetector(path, conf_threshold=0.95).detect(IMAGE)) == 0
     low = YoloOnnxDetector(path, conf_threshold=0.15).detect(IMAGE)
     assert "person" in low.labels and len(low) == 4
 

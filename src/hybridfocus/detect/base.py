@@ -160,6 +160,8 @@ class DetectorBase:
         """
         boxes = np.asarray(boxes_xyxy, dtype=np.float32).reshape(-1, 4)
         sc = np.asarray(scores, dtype=np.float32)
+        if boxes.shape[0] == 0:
+            return Detections.empty(self._class_names)
         if class_ids is None:
             sc = sc.reshape(boxes.shape[0], -1)
             if sc.shape[1] == 0:
