@@ -1,1 +1,5 @@
-"""hybridfocus.topics"""
+"""Online spatiotemporal topic models (ROST semantics, numba kernels)."""
+
+from .model import NEIGHBOURHOODS, NotFittedError, SpatioTemporalTopicModel
+
+__all__ = ["SpatioTemporalTopicModel", "NotFittedError", "NEIGHBOURHOODS"]

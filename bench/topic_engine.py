@@ -1,0 +1,186 @@
+#!/usr/bin/env python
+"""Benchmark: hybridfocus SpatioTemporalTopicModel vs PyPI ``rostpy`` (modern ROST C++ core).
+
+Both engines get the identical corpus (cells (t, x, y) of words), the same K, alpha, beta,
+g_sigma and the same number of sweeps, one thread each, in this one process. Reports word
+resamples per second for both, their ratio, and the training perplexity of both models
+computed by one formula from their counts:
+
+    exp(-(1/N) sum_i log sum_k phi_kw theta_ck),
+    phi_kw = (n_kw + beta) / (n_k + beta V), theta_ck = (n_ck + alpha) / (N_c + K alpha),
+
+then a streaming figure (300 cells x ~25 words per new frame, 60 000 word resamples per
+frame with ROST's realtime schedule). Prints one JSON line.
+
+Corpora: ``planted`` (spatially coherent topics: cells dominated by one topic, words that
+belong to few topics, drifting across frames like a camera) and ``uniform`` (random words).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+
+os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+
+from hybridfocus.topics import SpatioTemporalTopicModel  # noqa: E402
+from hybridfocus.types import WordObservations  # noqa: E402
+
+COLS, ROWS, CELL = 20, 15, 32
+
+
+def make_corpus(kind: str, n_frames: int, words_per_cell: int, V: int, seed: int) -> list[list[np.ndarray]]:
+    """Frames of cells (row-major, ROWS x COLS) of word ids."""
+    rng = np.random.default_rng(seed)
+    frames = []
+    if kind == "uniform":
+        for _ in range(n_frames):
+            frames.append([rng.integers(0, V, words_per_cell) for _ in range(ROWS * COLS)])
+        return frames
+    n_true = 12
+    vocab = rng.permutation(V)
+    own = np.array_split(vocab, n_true)  # each planted topic owns a block of words
+    # a world of patches, 4x4 cells each, one dominant topic per patch; the camera drifts over it
+    world = rng.integers(0, n_true, size=(64, 64))
+    for t in range(n_frames):
+        ox, oy = t // 2, t // 3
+        cells = []
+        for r in range(ROWS):
+            for c in range(COLS):
+                main = world[(r + oy) // 4 % 64, (c + ox) // 4 % 64]
+                n_minor = rng.binomial(words_per_cell, 0.15)
+                minor = rng.integers(0, n_true)
+                topics = np.r_[np.full(words_per_cell - n_minor, main), np.full(n_minor, minor)]
+                words = np.array([own[k][min(int(rng.zipf(1.6)) - 1, own[k].size - 1)] for k in topics])
+                cells.append(words)
+        frames.append(cells)
+    return frames
+
+
+def to_observations(cells: list[np.ndarray], t: int, V: int) -> WordObservations:
+    ids, xy = [], []
+    for i, w in enumerate(cells):
+        r, c = divmod(i, COLS)
+        ids.append(w)
+        xy.append(np.tile([[c * CELL + 16.0, r * CELL + 16.0]], (w.size, 1)))
+    return WordObservations(np.concatenate(ids), np.concatenate(xy), t, V, (COLS * CELL, ROWS * CELL))
+
+
+def perplexity(nkw: np.ndarray, cells: list[tuple[np.ndarray, np.ndarray]], alpha: float, beta: float) -> float:
+    """The one formula applied to both models: nkw (K, V) counts, cells of (words, topic labels)."""
+    K, V = nkw.shape
+    phi = (nkw + beta) / (nkw.sum(axis=1, keepdims=True) + beta * V)
+    total, n = 0.0, 0
+    for words, z in cells:
+        if words.size == 0:
+            continue
+        theta = (np.bincount(z, minlength=K) + alpha) / (z.size + K * alpha)
+        total += np.log(theta @ phi[:, words]).sum()
+        n += words.size
+    return float(np.exp(-total / n))
+
+
+def run_rost(frames, V, K, alpha, beta, g_sigma, sweeps, rostpy):
+    r = rostpy.ROST_txy(V, K, alpha, beta, 0.0)
+    r.g_sigma = g_sigma
+    poses = []
+    for t, cells in enumerate(frames):
+        for i, w in enumerate(cells):
+            rr, c = divmod(i, COLS)
+            pose = [t, c, rr]
+            r.add_observation(pose, w.tolist())
+            poses.append((pose, w))
+    n_words = sum(w.size for _, w in poses)
+    t0 = time.perf_counter()
+    for _ in range(sweeps):
+        rostpy.parallel_refine(r, 1)
+    dt = time.perf_counter() - t0
+    nkw = np.array(r.get_topic_model(), dtype=np.float64).reshape(V, K).T
+    cells = [(w, np.array(r.get_topics_for_pose(p), dtype=np.int64)) for p, w in poses]
+    return n_words * sweeps / dt, perplexity(nkw, cells, alpha, beta)
+
+
+def run_ours(frames, V, K, alpha, beta, g_sigma, sweeps, seed):
+    m = SpatioTemporalTopicModel(V, K, alpha=alpha, beta=beta, g_sigma=g_sigma, refine_window=len(frames),
+                                 random_state=seed)
+    for t, cells in enumerate(frames):
+        m.partial_fit(to_observations(cells, t, V))
+    t0 = time.perf_counter()
+    done = m.refine(n_sweeps=sweeps)
+    dt = time.perf_counter() - t0
+    cells = []
+    for s in m._window_slots():
+        start = m._cell_start[s]
+        for c in range(start.size - 1):
+            a, b = start[c], start[c + 1]
+            cells.append((m._words_w[s, a:b].astype(np.int64), m._words_z[s, a:b].astype(np.int64)))
+    return done / dt, perplexity(m.topic_word_counts_, cells, alpha, beta)
+
+
+def streaming(V, K, n_frames, seed):
+    frames = make_corpus("planted", n_frames, 25, V, seed + 1)
+    m = SpatioTemporalTopicModel(V, K, refine_window=30, random_state=seed)
+    times = []
+    for t, cells in enumerate(frames):
+        obs = to_observations(cells, t, V)
+        t0 = time.perf_counter()
+        m.partial_fit(obs)
+        m.refine(n_samples=60_000)
+        times.append(time.perf_counter() - t0)
+    ms = np.array(times[5:]) * 1e3
+    return {"ms_per_frame_median": float(np.median(ms)), "ms_per_frame_p90": float(np.percentile(ms, 90)),
+            "words_per_frame": int(sum(w.size for w in frames[0])), "resamples_per_frame": 60_000,
+            "target_ms": 6.0}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--frames", type=int, default=30)
+    ap.add_argument("--words-per-cell", type=int, default=8)
+    ap.add_argument("--vocab", type=int, default=5436)
+    ap.add_argument("--topics", type=int, nargs="+", default=[32, 100])
+    ap.add_argument("--sweeps", type=int, default=20)
+    ap.add_argument("--corpus", nargs="+", default=["planted", "uniform"])
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--stream-frames", type=int, default=60)
+    args = ap.parse_args(argv)
+    try:
+        import rostpy
+    except ImportError:
+        print(json.dumps({"error": "rostpy is not installed: pip install rostpy (the bench extra)"}))
+        return 2
+    alpha, beta, g_sigma = 0.1, 1.0, 0.5
+    V = args.vocab
+    # compile the kernels outside the timed region
+    warm = make_corpus("uniform", 2, 2, V, 99)
+    run_ours(warm, V, 4, alpha, beta, g_sigma, 1, 0)
+    results = []
+    for corpus in args.corpus:
+        frames = make_corpus(corpus, args.frames, args.words_per_cell, V, args.seed)
+        for K in args.topics:
+            rost_rate, rost_ppx = run_rost(frames, V, K, alpha, beta, g_sigma, args.sweeps, rostpy)
+            our_rate, our_ppx = run_ours(frames, V, K, alpha, beta, g_sigma, args.sweeps, args.seed)
+            results.append({
+                "corpus": corpus, "K": K, "sweeps": args.sweeps,
+                "words": int(sum(w.size for f in frames for w in f)),
+                "rost_words_per_s": round(rost_rate), "ours_words_per_s": round(our_rate),
+                "ratio": round(our_rate / rost_rate, 2),
+                "rost_perplexity": round(rost_ppx, 2), "ours_perplexity": round(our_ppx, 2),
+                "perplexity_excess": round(our_ppx / rost_ppx - 1.0, 4),
+            })
+    out = {"bench": "topic_engine", "V": V, "alpha": alpha, "beta": beta, "g_sigma": g_sigma,
+           "frames": args.frames, "cells_per_frame": ROWS * COLS, "threads": 1, "results": results,
+           "streaming_K32": streaming(V, 32, args.stream_frames, args.seed) if args.stream_frames else None,
+           "targets": {"ratio_min": 8.0, "perplexity_excess_max": 0.05, "stream_ms_max": 6.0}}
+    print(json.dumps(out))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
