@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from .._validation import as_array, check_int, check_positive, check_probability
+from .._validation import as_array, check_int, check_nonneg, check_positive, check_probability
 from ..types import LaserScan2D, Pose2D
 
 __all__ = ["OccupancyGrid", "OccupancyMapper", "CELL_UNKNOWN", "CELL_FREE", "CELL_OCCUPIED"]
@@ -133,13 +133,14 @@ class OccupancyGrid:
 
 @njit(cache=True)
 def _integrate_scan(
-    log_odds, stamp, scan_id, ox, oy, res, sx, sy, ex, ey, hit, l_hit, l_miss, l_min, l_max
+    log_odds, stamp, scan_id, ox, oy, res, sx, sy, ex, ey, fx, fy, hit, l_hit, l_miss, l_min, l_max
 ):  # pragma: no cover - compiled
     """Ray-cast one scan into ``log_odds`` (rows, cols) float32, in place.
 
-    sx, sy: sensor position; ex, ey (n,) float64 beam ends; hit (n,) bool: the end is an
-    obstacle. ``stamp`` (rows, cols) int32 marks cells already updated in this scan.
-    Traversal is Amanatides & Woo's exact grid walk over every cell the segment crosses.
+    sx, sy: sensor position; ex, ey (n,) float64 beam ends; fx, fy (n,) float64 ends of the
+    free part of each beam; hit (n,) bool: the end is an obstacle. ``stamp`` (rows, cols)
+    int32 marks cells already updated in this scan (hits first, so they win). Traversal is
+    Amanatides & Woo's exact grid walk over every cell the free segment crosses.
     """
     rows, cols = log_odds.shape
     n = ex.shape[0]
@@ -157,8 +158,8 @@ def _integrate_scan(
     x0 = (sx - ox) / res
     y0 = (sy - oy) / res
     for i in range(n):
-        x1 = (ex[i] - ox) / res
-        y1 = (ey[i] - oy) / res
+        x1 = (fx[i] - ox) / res
+        y1 = (fy[i] - oy) / res
         c = int(math.floor(x0))
         r = int(math.floor(y0))
         c_end = int(math.floor(x1))
@@ -182,7 +183,7 @@ def _integrate_scan(
         n_steps = abs(c_end - c) + abs(r_end - r)
         for _ in range(n_steps + 1):
             if c == c_end and r == r_end:
-                if not hit[i] and 0 <= r < rows and 0 <= c < cols and stamp[r, c] != scan_id:
+                if 0 <= r < rows and 0 <= c < cols and stamp[r, c] != scan_id:
                     stamp[r, c] = scan_id
                     v = log_odds[r, c] + l_miss
                     log_odds[r, c] = min(max(v, l_min), l_max)
@@ -218,6 +219,10 @@ class OccupancyMapper:
         The grid grows by at least this much on a side when a scan leaves it.
     initial_half_size_m : float
         Half the side of the first grid, centred on the first sensor position.
+    hit_depth_m : float, optional
+        Free-space updates stop this far before a hit (default: one cell), so that beams
+        ending on the same surface a little further on do not erode it: obstacles get a
+        thickness, and grazing beams along a wall no longer clear the wall's cells.
     """
 
     def __init__(
@@ -232,6 +237,7 @@ class OccupancyMapper:
         clear_max_range: bool = False,
         grow_block_m: float = 4.0,
         initial_half_size_m: float = 4.0,
+        hit_depth_m: float | None = None,
     ) -> None:
         self.resolution_m = resolution_m
         self.log_odds_hit = log_odds_hit
@@ -242,6 +248,7 @@ class OccupancyMapper:
         self.clear_max_range = clear_max_range
         self.grow_block_m = grow_block_m
         self.initial_half_size_m = initial_half_size_m
+        self.hit_depth_m = hit_depth_m
         self._validate()
         self.reset()
 
@@ -257,6 +264,8 @@ class OccupancyMapper:
             check_positive("max_range_m", self.max_range_m)
         check_positive("grow_block_m", self.grow_block_m)
         check_positive("initial_half_size_m", self.initial_half_size_m)
+        if self.hit_depth_m is not None:
+            check_nonneg("hit_depth_m", self.hit_depth_m)
 
     def reset(self) -> "OccupancyMapper":
         """Forget the map."""
@@ -345,6 +354,10 @@ class OccupancyMapper:
         ang = scan.angles_rad[use] + sensor.yaw_rad
         ex = sensor.x_m + rr * np.cos(ang)
         ey = sensor.y_m + rr * np.sin(ang)
+        depth = self.resolution_m if self.hit_depth_m is None else self.hit_depth_m
+        rf = np.where(hit[use], np.maximum(rr - depth, 0.0), rr)
+        fx = sensor.x_m + rf * np.cos(ang)
+        fy = sensor.y_m + rf * np.sin(ang)
         self._ensure(
             min(ex.min(), sensor.x_m), max(ex.max(), sensor.x_m), min(ey.min(), sensor.y_m), max(ey.max(), sensor.y_m)
         )
@@ -352,7 +365,7 @@ class OccupancyMapper:
         ox, oy = self._origin
         _integrate_scan(
             self._log_odds, self._stamp, scan_id, ox, oy, float(self.resolution_m),
-            sensor.x_m, sensor.y_m, ex, ey, hit[use], np.float32(self.log_odds_hit),
+            sensor.x_m, sensor.y_m, ex, ey, fx, fy, hit[use], np.float32(self.log_odds_hit),
             np.float32(self.log_odds_miss), np.float32(self.log_odds_min), np.float32(self.log_odds_max),
         )
         return self
