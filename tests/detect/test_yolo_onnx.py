@@ -151,6 +151,36 @@ def test_dynamic_input_and_float16(make_const_model):
         YoloOnnxDetector(fixed, imgsz=640)
 
 
+class _SymbolicOutputs:
+    """A session proxy whose output shapes are symbolic, as in ``dynamic=True`` exports."""
+
+    def __init__(self, session, dims):
+        self._s, self._dims = session, dims
+
+    def get_outputs(self):
+        import types
+
+        return [types.SimpleNamespace(name=o.name, shape=list(self._dims), type=o.type) for o in self._s.get_outputs()]
+
+    def __getattr__(self, name):
+        return getattr(self._s, name)
+
+
+def test_dynamic_output_shape(make_const_model):
+    from hybridfocus.detect._onnx import open_session
+
+    path = make_const_model(channels_first(), metadata={"names": NAMES_META})
+    session = _SymbolicOutputs(open_session(path), ["batch", 7, "anchors"])
+    det = YoloOnnxDetector(path, classes="cup", _session=session)
+    assert det.layout is None and det.class_filter.tolist() == [1]
+    assert det.detect(IMAGE).labels == ["cup"] and det.layout == "channels_first"
+    with pytest.raises(ValueError, match="unknown class"):
+        YoloOnnxDetector(path, classes="cat", _session=session)
+    plain = make_const_model(channels_first())
+    unnamed = YoloOnnxDetector(plain, _session=_SymbolicOutputs(open_session(plain), ["batch", "c", "anchors"]))
+    assert unnamed.class_names == () and unnamed.detect(IMAGE).labels == ["class0", "class1", "class2"]
+
+
 def test_preprocess_letterbox_rgb_scale(make_const_model):
     det = YoloOnnxDetector(make_const_model(channels_first(), metadata={"names": NAMES_META}))
     img = np.zeros((64, 128, 3), np.uint8)

@@ -10,7 +10,6 @@ from __future__ import annotations
 import importlib
 import logging
 import os
-from pathlib import Path
 from typing import Any, Iterable
 
 import numpy as np

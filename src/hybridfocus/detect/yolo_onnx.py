@@ -291,6 +291,8 @@ class YoloOnnxDetector(DetectorBase):
         self.layout: str | None = None
         if all(isinstance(d, int) for d in out_shape[1:]):
             self._resolve_layout(tuple(out_shape))
+        elif self._names is not None:  # dynamic output shape: the layout is settled on the first image
+            self._set_class_names(self._names)
 
     # -- layout and names ------------------------------------------------------------
     def _resolve_layout(self, shape: tuple) -> None:
