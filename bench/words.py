@@ -7,6 +7,7 @@ Measures, on one core (``cv2.setNumThreads(1)``, ``NUMBA_NUM_THREADS=1``):
   scikit-image photos (astronaut, coffee, chelsea, rocket), median over repeats;
 - ``combined_ms_per_photo``: the same on each photo resized to 640 x 480 alone;
 - ``orb_ms`` / ``quantize_ms``: the ORB detector and the quantiser alone on the mosaic;
+- ``*_min``: the fastest repeat (closest to the uncontended cost on a shared machine);
 - ``quantize_speedup_vs_bfmatcher``: ``cv2.BFMatcher(NORM_HAMMING).match`` time divided by
   the quantiser's time on the same descriptors and vocabulary (the results are checked equal).
 
@@ -46,7 +47,7 @@ def mosaic_640x480() -> np.ndarray:
     return np.ascontiguousarray(np.vstack([np.hstack(tiles[:2]), np.hstack(tiles[2:])]))
 
 
-def _median_ms(fn, repeats: int) -> float:
+def _times_ms(fn, repeats: int) -> np.ndarray:
     fn()
     fn()
     times = []
@@ -54,7 +55,11 @@ def _median_ms(fn, repeats: int) -> float:
         t0 = time.perf_counter()
         fn()
         times.append(time.perf_counter() - t0)
-    return float(np.median(times) * 1e3)
+    return np.asarray(times) * 1e3
+
+
+def _median_ms(fn, repeats: int) -> float:
+    return float(np.median(_times_ms(fn, repeats)))
 
 
 def main() -> None:
@@ -68,14 +73,15 @@ def main() -> None:
     quantizer = orb.vocabulary.quantizer
     frame = mosaic_640x480()
 
-    combined_ms = _median_ms(lambda: extractor.extract(frame, 0), args.repeats)
+    combined = _times_ms(lambda: extractor.extract(frame, 0), args.repeats)
     per_photo = {
         name: round(_median_ms(lambda img=_photo_bgr(name, (640, 480)): extractor.extract(img, 0), args.repeats), 3)
         for name in PHOTOS
     }
     _, descriptors = orb.detector.detect_and_describe(frame)
-    orb_ms = _median_ms(lambda: orb.detector.detect_and_describe(frame), args.repeats)
-    quantize_ms = _median_ms(lambda: quantizer.quantize(descriptors), args.repeats)
+    orb_t = _times_ms(lambda: orb.detector.detect_and_describe(frame), args.repeats)
+    quantize_t = _times_ms(lambda: quantizer.quantize(descriptors), args.repeats)
+    quantize_ms = float(np.median(quantize_t))
 
     words = orb.vocabulary.words
     matcher = cv2.BFMatcher(cv2.NORM_HAMMING)
@@ -93,10 +99,13 @@ def main() -> None:
         "n_descriptors": int(descriptors.shape[0]),
         "vocabulary_size_orb": orb.vocabulary_size,
         "vocabulary_size_total": extractor.vocabulary_size,
-        "combined_ms_per_frame": round(combined_ms, 3),
+        "combined_ms_per_frame": round(float(np.median(combined)), 3),
+        "combined_ms_per_frame_min": round(float(combined.min()), 3),
         "combined_ms_per_photo": per_photo,
-        "orb_ms": round(orb_ms, 3),
+        "orb_ms": round(float(np.median(orb_t)), 3),
+        "orb_ms_min": round(float(orb_t.min()), 3),
         "quantize_ms": round(quantize_ms, 3),
+        "quantize_ms_min": round(float(quantize_t.min()), 3),
         "bfmatcher_ms": round(bf_ms, 3),
         "quantize_speedup_vs_bfmatcher": round(bf_ms / quantize_ms, 2),
         "same_nearest_distances_as_bfmatcher": agree,

@@ -191,8 +191,13 @@ def train_kmajority(
         logger.debug("k-majority iteration %d: %d changed, mean distance %.2f", it, changed, mean_distance)
         if callback is not None:
             callback(
-                {"iteration": it, "max_iter": max_iter, "changed": changed,
-                 "mean_distance": mean_distance, "empty": empty}
+                {
+                    "iteration": it,
+                    "max_iter": max_iter,
+                    "changed": changed,
+                    "mean_distance": mean_distance,
+                    "empty": empty,
+                }
             )
         if converged:
             break
@@ -242,8 +247,9 @@ def train_vocabulary(
         raise ValueError(f"{descriptor_type} descriptors must have {want} bytes each, got shape {d.shape}")
     words, info = train_kmajority(d, size, max_iter=max_iter, random_state=random_state, callback=callback)
     meta = dict(metadata or {})
-    seed = random_state if isinstance(random_state, (int, np.integer)) or random_state is None else "generator"
+    if random_state is None or isinstance(random_state, (int, np.integer)):
+        seed: int | str | None = None if random_state is None else int(random_state)
+    else:
+        seed = "generator"
     meta["training"] = {"method": "k-majority", "max_iter": max_iter, "random_state": seed, **info}
-    if isinstance(seed, np.integer):
-        meta["training"]["random_state"] = int(seed)
     return Vocabulary(words, descriptor_type, tuple(training_inputs), meta)

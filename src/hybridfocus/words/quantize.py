@@ -75,26 +75,36 @@ def _nearest4_kernel(desc, words_t, out_ids, out_dist):  # pragma: no cover - co
 
     The running minimum of the key ``distance << 32 | index`` gives the smallest distance and,
     among equal distances, the lowest index, in one vectorisable pass without a second
-    search for the index.
+    search for the index. Two descriptors share each pass over the vocabulary.
     """
     n = desc.shape[0]
     n_words = words_t.shape[1]
-    for i in range(n):
-        d0 = desc[i, 0]
-        d1 = desc[i, 1]
-        d2 = desc[i, 2]
-        d3 = desc[i, 3]
-        best = _KEY_MAX
+    for i in range(0, n, 2):
+        k = min(i + 1, n - 1)  # odd n: the last descriptor is simply done twice
+        a0 = desc[i, 0]
+        a1 = desc[i, 1]
+        a2 = desc[i, 2]
+        a3 = desc[i, 3]
+        b0 = desc[k, 0]
+        b1 = desc[k, 1]
+        b2 = desc[k, 2]
+        b3 = desc[k, 3]
+        best_a = _KEY_MAX
+        best_b = _KEY_MAX
         for j in range(n_words):
-            dist = (
-                _popcount64(d0 ^ words_t[0, j])
-                + _popcount64(d1 ^ words_t[1, j])
-                + _popcount64(d2 ^ words_t[2, j])
-                + _popcount64(d3 ^ words_t[3, j])
-            )
-            best = min(best, (dist << _KEY_SHIFT) | np.uint64(j))
-        out_ids[i] = best & _KEY_MASK
-        out_dist[i] = best >> _KEY_SHIFT
+            w0 = words_t[0, j]
+            w1 = words_t[1, j]
+            w2 = words_t[2, j]
+            w3 = words_t[3, j]
+            jj = np.uint64(j)
+            da = _popcount64(a0 ^ w0) + _popcount64(a1 ^ w1) + _popcount64(a2 ^ w2) + _popcount64(a3 ^ w3)
+            db = _popcount64(b0 ^ w0) + _popcount64(b1 ^ w1) + _popcount64(b2 ^ w2) + _popcount64(b3 ^ w3)
+            best_a = min(best_a, (da << _KEY_SHIFT) | jj)
+            best_b = min(best_b, (db << _KEY_SHIFT) | jj)
+        out_ids[i] = best_a & _KEY_MASK
+        out_dist[i] = best_a >> _KEY_SHIFT
+        out_ids[k] = best_b & _KEY_MASK
+        out_dist[k] = best_b >> _KEY_SHIFT
 
 
 @njit(cache=True)
