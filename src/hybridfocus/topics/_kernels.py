@@ -34,8 +34,10 @@ _INV53 = 1.0 / 9007199254740992.0
 
 
 def new_scratch(n_topics: int) -> tuple[np.ndarray, ...]:
-    """Work arrays of the refine kernels: pool m, its topic list and positions, word bucket."""
-    return (np.zeros(n_topics), np.zeros(n_topics, np.int64), np.full(n_topics, -1, np.int64), np.zeros(n_topics))
+    """Work arrays of the refine kernels: pool m, its topic list (one spare slot for the
+    branch-free insertion) and positions, word bucket."""
+    return (np.zeros(n_topics), np.zeros(n_topics + 1, np.int64), np.full(n_topics, -1, np.int64),
+            np.zeros(n_topics))
 
 
 def n_blocks(n_topics: int) -> int:
@@ -366,22 +368,6 @@ def slot_cell_counts(slot, words_z, cell_start, out):
     for c in range(cell_start.shape[1] - 1):
         for i in range(cell_start[slot, c], cell_start[slot, c + 1]):
             out[c, words_z[slot, i]] += 1.0
-
-
-@njit(cache=True)
-def rebuild_sparse(nwk, nz_topics, nz_len, nz_pos):
-    """Rebuild the per-word lists of non-zero topics from the counts ``nwk`` int32 (V, K)."""
-    V, K = nwk.shape
-    for w in range(V):
-        n = 0
-        for k in range(K):
-            if nwk[w, k] != 0:
-                nz_topics[w, n] = k
-                nz_pos[w, k] = n
-                n += 1
-            else:
-                nz_pos[w, k] = -1
-        nz_len[w] = n
 
 
 @njit(cache=True)

@@ -12,13 +12,13 @@ from typing import Any
 
 import numpy as np
 
-from ._kernels import n_blocks, new_scratch, rebuild_sparse
+from ._kernels import n_blocks, new_scratch
 
 FORMAT = "hybridfocus.SpatioTemporalTopicModel"
 FORMAT_VERSION = 1
 
 _ARRAYS = (
-    "nwk_", "nk_", "_inv_denom", "_inv_minus", "_words_w", "_words_z", "_words_cell", "_cell_start",
+    "nwk_", "_nz_topics", "_nz_len", "_nz_pos", "nk_", "_inv_denom", "_inv_minus", "_words_w", "_words_z", "_words_cell", "_cell_start",
     "_slot_n", "_slot_time", "_nonempty", "_n_nonempty", "_slot_stamp_ns", "_active_k", "_offsets", "_rng",
 )
 _SCALARS = ("n_frames_", "n_words_seen_", "n_resampled_", "_cap", "_n_slots", "_beta_v")
@@ -90,10 +90,6 @@ def load_model(cls: type, path: Any, vocabulary_size: int | None = None) -> Any:
         setattr(model, k, v)
     model.image_wh_ = tuple(meta["image_wh"])
     model.grid_shape_ = tuple(meta["grid_shape"])
-    model._nz_topics = np.zeros((V, K), dtype=np.int16)
-    model._nz_len = np.zeros(V, dtype=np.int32)
-    model._nz_pos = np.full((V, K), -1, dtype=np.int16)
-    rebuild_sparse(model.nwk_, model._nz_topics, model._nz_len, model._nz_pos)
     model._scratch = new_scratch(K)
     model._s_blocks = np.zeros(n_blocks(K))
     return model

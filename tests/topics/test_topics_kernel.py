@@ -1,0 +1,157 @@
+"""The Gibbs kernel against a slow numpy reference of the conditional, and state invariants."""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy import stats
+
+from hybridfocus.topics import SpatioTemporalTopicModel
+from hybridfocus.topics import _kernels as K_
+from hybridfocus.topics.model import neighbourhood_offsets
+from hybridfocus.types import WordObservations
+
+
+def obs(ids, xy, t=0, V=6, wh=(64, 64)):
+    return WordObservations(np.asarray(ids), np.asarray(xy, dtype=np.float32).reshape(-1, 2), t, V, wh)
+
+
+def reference_conditional(model: SpatioTemporalTopicModel, slot: int, index: int) -> np.ndarray:
+    """p(k) ∝ (n_kw + β)/(n_k + βV) · (n_ck + g·Σ_neigh n_c'k + α), the word removed, from scratch."""
+    V, K = model.vocabulary_size, model.n_topics
+    a, b, g = model.alpha, model.beta, model.g_sigma
+    # recount everything from the labels (the window holds every frame in these tests)
+    nwk = np.zeros((V, K))
+    for s in model._window_slots():
+        n = model._slot_n[s]
+        np.add.at(nwk, (model._words_w[s, :n], model._words_z[s, :n]), 1)
+    w = model._words_w[slot, index]
+    z = model._words_z[slot, index]
+    nwk[w, z] -= 1
+    nk = nwk.sum(axis=0)
+    rows, cols = model.grid_shape_
+    cell = model._words_cell[slot, index]
+    t = model._slot_time[slot]
+    y, x = divmod(cell, cols)
+
+    def counts(s, c):
+        out = np.zeros(K)
+        st_, en = model._cell_start[s, c], model._cell_start[s, c + 1]
+        np.add.at(out, model._words_z[s, st_:en], 1)
+        return out
+
+    pool = counts(slot, cell)
+    pool[z] -= 1
+    for dt, dx, dy in neighbourhood_offsets(model.neighbourhood, model.neighbourhood_radius):
+        tt, xx, yy = t + dt, x + dx, y + dy
+        if not (0 <= xx < cols and 0 <= yy < rows and tt >= 0):
+            continue
+        s2 = tt % model._n_slots
+        if model._slot_time[s2] != tt:
+            continue
+        pool += g * counts(s2, yy * cols + xx)
+    p = (nwk[w] + b) / (nk + b * V) * (pool + a)
+    return p / p.sum()
+
+
+@pytest.mark.parametrize("neighbourhood,g_sigma", [("cross", 0.5), ("box", 1.0)])
+def test_sampled_topic_follows_reference_conditional(neighbourhood, g_sigma):
+    rng = np.random.default_rng(3)
+    V, K = 6, 4
+    model = SpatioTemporalTopicModel(V, K, alpha=0.3, beta=0.5, g_sigma=g_sigma, neighbourhood=neighbourhood,
+                                     random_state=1)
+    for t in range(3):
+        n = 40
+        model.partial_fit(obs(rng.integers(0, V, n), rng.uniform(0, 63.9, (n, 2)), t=t, V=V))
+    model.refine(n_sweeps=5)  # a non-trivial state
+    # the newest frame: exactly one word, in cell (0, 1)
+    model.partial_fit(obs([2], [[40.0, 10.0]], t=3, V=V))
+    slot = int(model._window_slots()[-1])
+    expected = reference_conditional(model, slot, 0)
+    assert expected.max() > 1.5 * expected.min()  # the test can tell a wrong conditional from uniform
+    n_trials = 6000
+    draws = np.empty(n_trials, dtype=np.int64)
+    for i in range(n_trials):
+        trial = copy.deepcopy(model)
+        trial._rng[0] = np.uint64(1 + 7919 * i)
+        K_.refine(0, 1, np.array([slot]), *trial._kernel_args())
+        draws[i] = trial._words_z[slot, 0]
+    observed = np.bincount(draws, minlength=K)
+    _, pvalue = stats.chisquare(observed, expected * n_trials)
+    assert pvalue > 1e-3, (observed / n_trials, expected)
+
+
+def assert_consistent(model: SpatioTemporalTopicModel) -> None:
+    """Counts, sparse lists and cached reciprocals agree with a recount from the labels."""
+    V, K = model.vocabulary_size, model.n_topics
+    nwk = np.zeros((V, K), dtype=np.int64)
+    for s in model._window_slots():
+        n = model._slot_n[s]
+        np.add.at(nwk, (model._words_w[s, :n], model._words_z[s, :n]), 1)
+        cells = model._words_cell[s, :n]
+        assert np.all(np.diff(cells) >= 0)
+        np.testing.assert_array_equal(np.bincount(cells, minlength=model._cell_start.shape[1] - 1),
+                                      np.diff(model._cell_start[s]))
+    np.testing.assert_array_equal(model.nwk_, nwk)
+    np.testing.assert_array_equal(model.nk_, nwk.sum(axis=0))
+    bv = model.beta * V
+    np.testing.assert_allclose(model._inv_denom, 1 / (model.nk_ + bv), rtol=1e-12)
+    live = model.nk_ >= 1
+    np.testing.assert_allclose(model._inv_minus[live], 1 / (model.nk_[live] - 1 + bv), rtol=1e-12)
+    for w in range(V):
+        listed = sorted(model._nz_topics[w, : model._nz_len[w]].tolist())
+        assert listed == np.flatnonzero(nwk[w]).tolist()
+        for j, k in enumerate(model._nz_topics[w, : model._nz_len[w]]):
+            assert model._nz_pos[w, k] == j
+    for s in model._window_slots():
+        assert np.all(model._words_z[s, : model._slot_n[s]] < model.n_active_topics_)
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    K=st.integers(1, 20),
+    V=st.integers(1, 30),
+    g_sigma=st.sampled_from([0.0, 0.3, 0.5, 1.0]),
+    neighbourhood=st.sampled_from(["cross", "box"]),
+    cell_time=st.integers(1, 3),
+    gamma=st.sampled_from([0.0, 0.0, 5.0]),
+    seed=st.integers(0, 10_000),
+    n_frames=st.integers(1, 6),
+)
+def test_invariants_hold_after_refinement(K, V, g_sigma, neighbourhood, cell_time, gamma, seed, n_frames):
+    rng = np.random.default_rng(seed)
+    model = SpatioTemporalTopicModel(V, K, alpha=0.2, beta=0.7, g_sigma=g_sigma, neighbourhood=neighbourhood,
+                                     cell_time=cell_time, gamma=gamma, refine_window=n_frames * cell_time,
+                                     random_state=seed)
+    for t in range(n_frames):
+        n = int(rng.integers(0, 30))
+        model.partial_fit(obs(rng.integers(0, V, n), rng.uniform(0, [95.9, 69.9], (n, 2)), t=t, V=V, wh=(96, 70)))
+        model.refine(n_samples=int(rng.integers(0, 200)))
+    model.refine(n_sweeps=2)
+    assert_consistent(model)
+    assert 1 <= model.n_active_topics_ <= K
+
+
+def test_fixed_seed_gives_identical_runs():
+    def run():
+        rng = np.random.default_rng(0)
+        m = SpatioTemporalTopicModel(50, 8, random_state=42)
+        for t in range(5):
+            m.partial_fit(obs(rng.integers(0, 50, 200), rng.uniform(0, 127, (200, 2)), t=t, V=50, wh=(128, 128)))
+            m.refine(n_samples=3000)
+        m.refine(n_sweeps=3)
+        return m
+
+    a, b = run(), run()
+    np.testing.assert_array_equal(a._words_z, b._words_z)
+    np.testing.assert_array_equal(a.nwk_, b.nwk_)
+    c = SpatioTemporalTopicModel(50, 8, random_state=43)
+    rng = np.random.default_rng(0)
+    for t in range(5):
+        c.partial_fit(obs(rng.integers(0, 50, 200), rng.uniform(0, 127, (200, 2)), t=t, V=50, wh=(128, 128)))
+        c.refine(n_samples=3000)
+    assert not np.array_equal(a._words_z, c._words_z)
