@@ -85,7 +85,17 @@ def main() -> None:
 
     words = orb.vocabulary.words
     matcher = cv2.BFMatcher(cv2.NORM_HAMMING)
-    bf_ms = _median_ms(lambda: matcher.match(descriptors, words), max(5, args.repeats // 5))
+    # Interleave the two so that load from other processes hits both alike.
+    pairs = []
+    for _ in range(max(5, args.repeats // 4)):
+        t0 = time.perf_counter()
+        quantizer.quantize(descriptors)
+        t1 = time.perf_counter()
+        matcher.match(descriptors, words)
+        t2 = time.perf_counter()
+        pairs.append((t1 - t0, t2 - t1))
+    q_pair, bf_pair = (np.asarray(x) * 1e3 for x in zip(*pairs))
+    bf_ms = float(np.median(bf_pair))
     bf_ids = np.array([m.trainIdx for m in matcher.match(descriptors, words)], np.int32)
     ids, dist = quantizer.quantize(descriptors, return_distance=True)
     bf_dist = np.array([m.distance for m in matcher.match(descriptors, words)])
@@ -107,7 +117,7 @@ def main() -> None:
         "quantize_ms": round(quantize_ms, 3),
         "quantize_ms_min": round(float(quantize_t.min()), 3),
         "bfmatcher_ms": round(bf_ms, 3),
-        "quantize_speedup_vs_bfmatcher": round(bf_ms / quantize_ms, 2),
+        "quantize_speedup_vs_bfmatcher": round(float(np.median(bf_pair / q_pair)), 2),
         "same_nearest_distances_as_bfmatcher": agree,
         "same_ids_as_bfmatcher_fraction": round(float(np.mean(bf_ids == ids)), 4),
         "target_ms_per_frame": 8.0,

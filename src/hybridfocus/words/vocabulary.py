@@ -143,7 +143,7 @@ class Vocabulary:
             The path written.
         """
         path = Path(path)
-        folder = path.parent if str(path.parent) else Path(".")
+        folder = path.parent
         if not folder.is_dir():
             raise FileNotFoundError(f"cannot write vocabulary {path}: folder {folder} does not exist")
         arrays = {
@@ -161,9 +161,7 @@ class Vocabulary:
                 np.savez_compressed(fh, **arrays)
                 fh.flush()
                 os.fsync(fh.fileno())
-            umask = os.umask(0)
-            os.umask(umask)
-            os.chmod(tmp, 0o666 & ~umask)
+            os.chmod(tmp, 0o644)  # mkstemp creates 0600; vocabularies are meant to be shared
             os.replace(tmp, path)
         except BaseException:
             try:
