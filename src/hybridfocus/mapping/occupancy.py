@@ -121,6 +121,20 @@ class OccupancyGrid:
         c = np.asarray(col, dtype=np.float64)
         return np.stack([ox + (c + 0.5) * self.resolution_m, oy + (r + 0.5) * self.resolution_m], axis=-1)
 
+    def cropped(self, margin_m: float = 0.5) -> "OccupancyGrid":
+        """The smallest sub-grid holding every known (non-zero log-odds) cell, plus ``margin_m``."""
+        known = np.argwhere(self.log_odds != 0)
+        if known.size == 0:
+            return self
+        m = int(math.ceil(max(0.0, float(margin_m)) / self.resolution_m))
+        r0, c0 = np.maximum(known.min(0) - m, 0)
+        r1, c1 = np.minimum(known.max(0) + m + 1, self.shape)
+        ox, oy = self.origin_xy_m
+        return OccupancyGrid(
+            self.log_odds[r0:r1, c0:c1].copy(), self.resolution_m,
+            (ox + c0 * self.resolution_m, oy + r0 * self.resolution_m), self.occupied_threshold, self.free_threshold,
+        )
+
     def state_at(self, xy_m: np.ndarray) -> np.ndarray:
         """Cell state (-1/0/100) at map points ``xy_m`` (..., 2); points outside the grid are unknown."""
         rc = self.world_to_cell(xy_m)
