@@ -6,7 +6,8 @@ All files are written atomically (temporary file in the same folder, then ``os.r
   ``map_saver`` format. The PGM (binary P5) is "trinary": 254 free, 0 occupied, 205
   unknown, north (+y) up; the YAML gives ``image``, ``mode``, ``resolution``, ``origin``
   (map-frame pose of the lower-left pixel: ``[x, y, yaw]``), ``negate``,
-  ``occupied_thresh`` and ``free_thresh``.
+  ``occupied_thresh: 0.65`` and ``free_thresh: 0.196`` (ROS defaults; they tell map_server
+  how to read the grey levels, so unknown 205 = p 0.196 stays unknown).
 - :func:`write_map_png`: the grid as a greyscale picture with a coloured marker and the
   class name per landmark (and an optional robot path). OpenCV is imported lazily.
 - :func:`write_landmarks_json`: ``[{class, x_m, y_m, n, ...}]``.
@@ -97,8 +98,8 @@ def write_map_pgm_yaml(grid: OccupancyGrid, yaml_path: str | os.PathLike, *, pgm
         f"resolution: {grid.resolution_m:.6g}\n"
         f"origin: [{ox:.6f}, {oy:.6f}, 0.0]\n"
         "negate: 0\n"
-        f"occupied_thresh: {grid.occupied_threshold:.6g}\n"
-        f"free_thresh: {grid.free_threshold:.6g}\n"
+        "occupied_thresh: 0.65\n"
+        "free_thresh: 0.196\n"
     )
     with atomic_path(yaml_path) as tmp:
         _readable(tmp)

@@ -48,15 +48,16 @@ class OccupancyGrid:
     origin_xy_m : tuple of float
         Map-frame (x, y) of the lower-left corner of cell (0, 0).
     occupied_threshold, free_threshold : float
-        Probabilities above / below which a cell counts as occupied / free (ROS
-        map_server defaults 0.65 and 0.196).
+        Probabilities above / below which a cell counts as occupied / free (0.65 and
+        0.35: with the mapper's default updates one hit makes a cell occupied and one
+        miss makes it free).
     """
 
     log_odds: np.ndarray
     resolution_m: float
     origin_xy_m: tuple[float, float] = (0.0, 0.0)
     occupied_threshold: float = 0.65
-    free_threshold: float = 0.196
+    free_threshold: float = 0.35
 
     def __post_init__(self) -> None:
         lo = as_array("log_odds", self.log_odds, dtype=np.float32, ndim=2)
@@ -223,6 +224,8 @@ class OccupancyMapper:
         Cell size.
     log_odds_hit, log_odds_miss : float
         Log-odds added to a beam's end cell and to the cells before it (hit > 0 > miss).
+        The defaults (p = 0.80 for one hit, 0.33 for one miss) make one observation decide
+        a cell's state, and two misses undo a hit.
     log_odds_min, log_odds_max : float
         Clamping bounds, which keep the map able to change.
     max_range_m : float, optional
@@ -243,8 +246,8 @@ class OccupancyMapper:
         self,
         resolution_m: float = 0.05,
         *,
-        log_odds_hit: float = 0.85,
-        log_odds_miss: float = -0.4,
+        log_odds_hit: float = 1.4,
+        log_odds_miss: float = -0.7,
         log_odds_min: float = -4.0,
         log_odds_max: float = 4.0,
         max_range_m: float | None = None,
