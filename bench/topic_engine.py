@@ -101,7 +101,9 @@ def run_rost(frames, V, K, alpha, beta, g_sigma, sweeps, rostpy):
     for _ in range(sweeps):
         rostpy.parallel_refine(r, 1)
     dt = time.perf_counter() - t0
-    nkw = np.array(r.get_topic_model(), dtype=np.float64).reshape(V, K).T
+    nkw = np.array(r.get_topic_model(), dtype=np.float64)  # (K, V)
+    if nkw.shape != (K, V):
+        raise RuntimeError(f"rostpy topic model has shape {nkw.shape}, expected ({K}, {V})")
     cells = [(w, np.array(r.get_topics_for_pose(p), dtype=np.int64)) for p, w in poses]
     return n_words * sweeps / dt, perplexity(nkw, cells, alpha, beta)
 

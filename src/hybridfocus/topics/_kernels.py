@@ -123,6 +123,7 @@ def refine(mode, n_work, order_slots, words_w, words_z, cell_start, slot_time, n
     ka = active_k[0]
     nb = s_blocks.shape[0]
     alpha_beta = alpha * beta
+    inv_beta = 1.0 / beta
     for b in range(nb):
         acc = 0.0
         for k in range(b * BLOCK, min(b * BLOCK + BLOCK, ka)):
@@ -215,11 +216,18 @@ def refine(mode, n_work, order_slots, words_w, words_z, cell_start, slot_time, n
                 mpos[zz] = n_m if isnew else pz
                 n_m += 1 if isnew else 0
                 m[zz] += g_sigma
+        # neighbourhood-bucket mass, kept up to date below as m and D change
+        r_run = 0.0
+        for jr in range(n_m):
+            k = mnz[jr]
+            r_run += m[k] * inv_denom[k]
+        r_run *= beta
         # ---- resample each word of the cell
         for i in range(start, end):
             w = words_w[slot, i]
             z = words_z[slot, i]
-            mz = m[z] - 1.0
+            m_old = m[z]
+            mz = m_old - 1.0
             if mz <= 1e-9:
                 mz = 0.0
                 jp = mpos[z]
@@ -254,11 +262,7 @@ def refine(mode, n_work, order_slots, words_w, words_z, cell_start, slot_time, n
                 v = nwk[w, k] * (m[k] + alpha) * inv_denom[k]
                 qv[jq] = v
                 q += v
-            r = 0.0
-            for jr in range(n_m):
-                k = mnz[jr]
-                r += m[k] * inv_denom[k]
-            r *= beta
+            r = max(r_run + beta * (mz * saved_minus - m_old * saved_inv), 0.0)
             sm = 0.0
             for b in range(nb):
                 sm += s_blocks[b]
@@ -275,7 +279,7 @@ def refine(mode, n_work, order_slots, words_w, words_z, cell_start, slot_time, n
                     jq += 1
                 znew = np.int64(nz_topics[w, jq])
             elif u < q + r and n_m > 0:
-                u = (u - q) / beta
+                u = (u - q) * inv_beta
                 jr = 0
                 k = mnz[0]
                 while jr < n_m - 1:
@@ -311,7 +315,8 @@ def refine(mode, n_work, order_slots, words_w, words_z, cell_start, slot_time, n
                 mpos[znew] = n_m
                 mnz[n_m] = znew
                 n_m += 1
-            m[znew] += 1.0
+            m_before = m[znew]
+            m[znew] = m_before + 1.0
             nk[znew] += 1.0
             if znew == z:
                 inv_denom[z] = saved_inv
@@ -320,6 +325,7 @@ def refine(mode, n_work, order_slots, words_w, words_z, cell_start, slot_time, n
             else:
                 inv_minus[z] = 1.0 / (max(nk[z] - 1.0, 0.0) + beta_v)
                 d_new = 1.0 / (nk[znew] + beta_v)
+                r_run = r + beta * ((m_before + 1.0) * d_new - m_before * inv_denom[znew])
                 s_blocks[znew // BLOCK] += alpha_beta * (d_new - inv_denom[znew])
                 inv_minus[znew] = inv_denom[znew]
                 inv_denom[znew] = d_new
@@ -330,6 +336,16 @@ def refine(mode, n_work, order_slots, words_w, words_z, cell_start, slot_time, n
                 nz_pos[w, znew] = jp
                 nz_len[w] = jp + 1
             nwk[w, znew] = c + 1
+            # keep the word's topic list roughly sorted by count (one bubble step), so that
+            # the word-bucket scan usually stops at its first entry
+            jp = nz_pos[w, znew]
+            if jp > 0:
+                kp = nz_topics[w, jp - 1]
+                if nwk[w, kp] < c + 1:
+                    nz_topics[w, jp - 1] = znew
+                    nz_topics[w, jp] = kp
+                    nz_pos[w, znew] = jp - 1
+                    nz_pos[w, kp] = jp
         for jr in range(n_m):
             k = mnz[jr]
             m[k] = 0.0
