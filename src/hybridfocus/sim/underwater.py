@@ -7,8 +7,9 @@ first), a blue-green haze that thickens towards the image border, optional caust
 sensor noise. An object new to the scene (a photo cut-out from scikit-image's images, or a
 procedural crate) is fixed in the world and either *appears* at the onset frame (``entry=
 "appear"``) or is there from the start and *drifts* into the view (``entry="drift"``).
-Ground-truth object masks are given per frame. ``camouflage=True`` recolours the object so
-that its colour statistics (CIE Lab mean and spread) match the seabed under it.
+Ground-truth object masks are given per frame. ``camouflage=True`` recolours the object to
+the seabed under it: in CIE Lab its chroma (a, b) takes the seabed's mean and spread and its
+lightness the seabed's mean, keeping only its own lightness pattern (shape and texture).
 
 OpenCV and scikit-image are imported lazily, inside the functions that use them.
 """
@@ -63,7 +64,7 @@ class SurveyConfig:
     with_object : bool
         False for control sequences (no object ever).
     camouflage : bool
-        Match the object's colours to the seabed.
+        Match the object's colours (chroma and mean lightness) to the seabed.
     entry : {"appear", "drift"}
         How the object enters the view.
     object_size_px : int
@@ -82,6 +83,9 @@ class SurveyConfig:
         Amplitude of moving caustic light (0 disables).
     noise_sd : float
         Sensor noise, grey levels.
+    distractors : float
+        Familiar clutter strewn over the whole seabed from the first frame (rocks, starfish,
+        weed tufts): expected number per 640 x 480 view. Salient, but not new.
     seed : int
         Random seed (object placement, noise, wobble phases).
     """
@@ -105,6 +109,7 @@ class SurveyConfig:
     water_bgr: tuple[int, int, int] = (120, 105, 25)
     caustics: float = 0.0
     noise_sd: float = 2.0
+    distractors: float = 0.0
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -119,7 +124,7 @@ class SurveyConfig:
         check_in("obj", self.obj, SURVEY_OBJECTS)
         check_in("entry", self.entry, ENTRIES)
         check_int("object_size_px", self.object_size_px, minimum=8, maximum=min(self.image_wh) - 8)
-        for name in ("wobble_px", "wobble_deg", "wobble_zoom", "caustics", "noise_sd"):
+        for name in ("wobble_px", "wobble_deg", "wobble_zoom", "caustics", "noise_sd", "distractors"):
             check_nonneg(name, getattr(self, name))
         if not 0.0 <= float(self.haze) < 1.0:
             raise ValueError(f"haze must be in [0, 1), got {self.haze}")
@@ -168,6 +173,63 @@ def _seabed(cfg: SurveyConfig, world_wh: tuple[int, int], rng: np.random.Generat
     return np.clip(img, 0, 255).astype(np.float32)
 
 
+def _blob_polygon(rng: np.random.Generator, cx: float, cy: float, r: float, kind: str) -> np.ndarray:
+    """Outline (n, 2) int32 of a rock (lumpy polygon) or a starfish (five arms)."""
+    if kind == "starfish":
+        n = 10
+        ang = np.arange(n) * (2 * math.pi / n) + rng.uniform(0, 2 * math.pi)
+        rad = np.where(np.arange(n) % 2 == 0, r, r * rng.uniform(0.3, 0.45))
+    else:
+        n = 11
+        ang = np.sort(rng.uniform(0, 2 * math.pi, n))
+        rad = r * rng.uniform(0.65, 1.0, n)
+    pts = np.stack([cx + rad * np.cos(ang), cy + rad * np.sin(ang)], axis=1)
+    return np.round(pts).astype(np.int32)
+
+
+def _strew_distractors(world: np.ndarray, cfg: SurveyConfig, rng: np.random.Generator) -> None:
+    """Paint familiar clutter (rocks, starfish, weed tufts) into the seabed, in place."""
+    import cv2
+
+    h, w = world.shape[:2]
+    vw, vh = cfg.image_wh
+    n = int(rng.poisson(cfg.distractors * (w * h) / (vw * vh)))
+    grass = _texture("grass").astype(np.float32) / 255.0
+    gravel = _texture("gravel").astype(np.float32) / 255.0
+    kinds = rng.choice(["rock", "rock", "starfish", "weed"], size=n)
+    for kind in kinds:
+        r = float(rng.uniform(18, 60))
+        cx, cy = float(rng.uniform(0, w)), float(rng.uniform(0, h))
+        x0, y0 = int(max(0, cx - r - 8)), int(max(0, cy - r - 8))
+        x1, y1 = int(min(w, cx + r + 9)), int(min(h, cy + r + 9))
+        if x1 - x0 < 4 or y1 - y0 < 4:
+            continue
+        alpha = np.zeros((y1 - y0, x1 - x0), np.float32)
+        if kind == "weed":
+            cv2.ellipse(alpha, (int(cx) - x0, int(cy) - y0), (int(r), int(r * 0.6)), float(rng.uniform(0, 180)), 0, 360, 1.0, -1)
+            tex = grass
+            tint = np.array([60, 150, 110], np.float32) * rng.uniform(0.8, 1.2)
+        else:
+            poly = _blob_polygon(rng, cx - x0, cy - y0, r, kind)
+            cv2.fillPoly(alpha, [poly], 1.0)
+            tex = gravel
+            if kind == "starfish":
+                tint = np.array([[70, 110, 230], [150, 80, 200], [60, 170, 230]][int(rng.integers(3))], np.float32)
+            else:
+                tint = np.array([120, 135, 145], np.float32) * rng.uniform(0.45, 1.1)
+        alpha = cv2.GaussianBlur(alpha, (5, 5), 1.2)
+        ty, tx = int(rng.integers(0, tex.shape[0] - alpha.shape[0])), int(rng.integers(0, tex.shape[1] - alpha.shape[1]))
+        patch = tex[ty : ty + alpha.shape[0], tx : tx + alpha.shape[1]]
+        img = (0.45 + 0.7 * patch)[..., None] * tint[None, None, :]
+        region = world[y0:y1, x0:x1]
+        # soft shadow below-right, then the distractor
+        shadow = np.roll(alpha, (4, 4), axis=(0, 1))[..., None] * 0.35
+        region *= 1.0 - shadow
+        a = alpha[..., None]
+        region[:] = a * img + (1 - a) * region
+    np.clip(world, 0, 255, out=world)
+
+
 def _disc_alpha(size: int, feather: float = 2.0) -> np.ndarray:
     yy, xx = np.mgrid[0:size, 0:size].astype(np.float32)
     c = (size - 1) / 2.0
@@ -211,7 +273,12 @@ def _object_sprite(cfg: SurveyConfig, rng: np.random.Generator) -> tuple[np.ndar
 
 
 def _camouflage(obj: np.ndarray, alpha: np.ndarray, under: np.ndarray) -> np.ndarray:
-    """Recolour ``obj`` so that its Lab mean and spread (inside alpha) match ``under``'s."""
+    """Recolour ``obj`` to the colours of the seabed ``under`` it.
+
+    In CIE Lab, the chroma channels (a, b) get the seabed's mean and spread and the lightness
+    gets the seabed's mean; the object's own lightness pattern (its texture and contrast)
+    is kept, so that only its shape and texture give it away.
+    """
     import cv2
 
     inside = alpha > 0.5
@@ -221,7 +288,8 @@ def _camouflage(obj: np.ndarray, alpha: np.ndarray, under: np.ndarray) -> np.nda
     for ch in range(3):
         mo, so = lab_o[..., ch][inside].mean(), lab_o[..., ch][inside].std() + 1e-6
         mu, su = lab_u[..., ch][inside].mean(), lab_u[..., ch][inside].std()
-        out[..., ch] = (lab_o[..., ch] - mo) * (su / so) + mu
+        gain = 1.0 if ch == 0 else su / so
+        out[..., ch] = (lab_o[..., ch] - mo) * gain + mu
     bgr = cv2.cvtColor(out, cv2.COLOR_Lab2BGR) * 255.0
     return np.clip(bgr, 0, 255).astype(np.float32)
 
@@ -275,6 +343,8 @@ class UnderwaterSurvey:
         self._yaw = np.deg2rad(cfg.wobble_deg) * np.sin(2 * math.pi * t / self._periods[2] + self._phase[2])
         self._zoom = 1.0 + cfg.wobble_zoom * np.sin(2 * math.pi * t / self._periods[3] + self._phase[3])
         self._seabed = _seabed(cfg, self.world_wh, rng)
+        if cfg.distractors > 0:
+            _strew_distractors(self._seabed, cfg, np.random.default_rng([cfg.seed, 104729]))
         self._with = None
         self._alpha_world = None
         self.object_world_xy = None

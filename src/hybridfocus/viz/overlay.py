@@ -47,7 +47,7 @@ def _target(scene: np.ndarray, inplace: bool) -> np.ndarray:
 
 
 def draw_heatmap(
-    scene: np.ndarray, pmap: PerplexityMap, alpha: float = 0.45, colormap: int | None = None, inplace: bool = False
+    scene: np.ndarray, pmap: PerplexityMap, alpha: float = 0.35, colormap: int | None = None, inplace: bool = False
 ) -> np.ndarray:
     """Blend the perplexity map, with Sunshine's normalisation, over the scene.
 

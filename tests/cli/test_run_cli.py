@@ -1,0 +1,146 @@
+"""`hybridfocus run` and `hybridfocus demo` end to end, on real encoded videos."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+cv2 = pytest.importorskip("cv2")
+pytest.importorskip("hybridfocus.topics", reason="topic model not available")
+
+from hybridfocus.cli import main  # noqa: E402
+from hybridfocus.cli._run import execute_run  # noqa: E402
+from hybridfocus.io import FOCUS_CSV_HEADER, open_source, probe_video, read_focus_csv, write_video  # noqa: E402
+from hybridfocus.pipeline import build_bottom_up_pipeline  # noqa: E402
+from hybridfocus.sim.underwater import make_survey  # noqa: E402
+
+W, H = 192, 128
+
+
+@pytest.fixture(scope="module")
+def survey_video(tmp_path_factory):
+    d = tmp_path_factory.mktemp("video")
+    s = make_survey(image_wh=(W, H), n_frames=14, onset=8, object_size_px=48, drift_px=(2.0, 1.0), wobble_px=2.0, seed=2)
+    path = d / "survey.mp4"
+    write_video(path, (f.image for f in s), fps=10)
+    return path
+
+
+def run_cli(*argv):
+    return main([str(a) for a in argv])
+
+
+FAST = ("--budget-ms", "1", "--topics", "4", "--warmup-s", "0.3")
+
+
+def test_run_writes_all_outputs(survey_video, tmp_path):
+    out = tmp_path / "out"
+    assert run_cli("run", survey_video, "--out", out, *FAST) == 0
+    lines = (out / "focus.csv").read_text().splitlines()
+    assert lines[0] == ",".join(FOCUS_CSV_HEADER)
+    assert len(lines) == 15
+    cols = read_focus_csv(out / "focus.csv")
+    assert cols["frame"].tolist() == list(range(14))
+    np.testing.assert_allclose(cols["t_s"], np.arange(14) / 10, atol=1e-3)
+    assert set(cols["source"]) <= {"none", "bottom_up"}
+    assert cols["source"][0] == "none"  # no previous frame yet
+    has = cols["source"] == "bottom_up"
+    assert np.isnan(cols["x_px"][~has]).all() and np.isfinite(cols["x_px"][has]).all()
+    assert (cols["x0_px"][has] <= cols["x_px"][has]).all() and (cols["x_px"][has] <= cols["x1_px"][has]).all()
+    with np.load(out / "perplexity.npz") as z:
+        assert z["topic"].shape == (14, 4, 6) and z["topic"].dtype == np.float32
+        assert z["t_s"].dtype == np.float64 and z["t_s"].shape == (14,)
+        assert np.isnan(z["topic"][0]).all() and np.isfinite(z["topic"][1]).any()
+    info = probe_video(out / "overlay.mp4")
+    assert info["codec"] == "h264" and (info["width"], info["height"]) == (W, H)
+    with open_source(out / "overlay.mp4") as src:
+        assert sum(1 for _ in src) == 14
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "complete" and summary["frames"] == 14
+    assert summary["fps_wall"] > 0 and set(summary["ms_per_frame"]) >= {"words", "fit", "refine", "perplexity", "focus", "total"}
+    assert summary["parameters"]["topics"] == 4 and summary["parameters"]["focus"] == "bottom-up"
+
+
+def test_run_no_video_and_max_frames(survey_video, tmp_path):
+    out = tmp_path / "out"
+    assert run_cli("run", survey_video, "--out", out, *FAST, "--no-video", "--max-frames", "5") == 0
+    assert not (out / "overlay.mp4").exists()
+    assert len((out / "focus.csv").read_text().splitlines()) == 6
+    assert json.loads((out / "summary.json").read_text())["frames"] == 5
+
+
+def test_image_folder_with_size_change_keeps_outputs(tmp_path, caplog):
+    folder = tmp_path / "imgs"
+    folder.mkdir()
+    s = make_survey(image_wh=(W, H), n_frames=5, onset=3, object_size_px=48, seed=1)
+    for f in s:
+        cv2.imwrite(str(folder / f"{f.index:04d}.png"), f.image)
+    cv2.imwrite(str(folder / "0005.png"), np.zeros((H, W + 32, 3), np.uint8))
+    out = tmp_path / "out"
+    assert run_cli("run", folder, "--out", out, "--fps", "5", *FAST) == 2
+    assert "frame 5 is 224x128" in caplog.text
+    assert len((out / "focus.csv").read_text().splitlines()) == 6  # header + 5 frames kept
+    with np.load(out / "perplexity.npz") as z:
+        assert z["topic"].shape[0] == 5
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"].startswith("error") and summary["frames"] == 5
+
+
+def test_bad_inputs_exit_2(tmp_path, caplog):
+    assert run_cli("run", tmp_path / "nope.mp4", "--out", tmp_path / "o") == 2
+    assert "nope.mp4" in caplog.text and "does not exist" in caplog.text
+    assert not (tmp_path / "o").exists()
+    junk = tmp_path / "junk.mp4"
+    junk.write_bytes(b"\x00" * 2000)
+    assert run_cli("run", junk, "--out", tmp_path / "o2") == 2
+    assert "junk.mp4" in caplog.text
+    folder = tmp_path / "imgs"
+    folder.mkdir()
+    cv2.imwrite(str(folder / "a.png"), np.zeros((H, W, 3), np.uint8))
+    assert run_cli("run", folder, "--out", tmp_path / "o3") == 2
+    assert "--fps" in caplog.text
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    assert run_cli("run", empty, "--out", tmp_path / "o4", "--fps", "5") == 2
+    assert "no images" in caplog.text
+
+
+def test_focus_modes(survey_video, tmp_path, caplog):
+    assert run_cli("run", survey_video, "--out", tmp_path / "o", "--focus", "hybrid") == 2
+    assert "hybrid" in caplog.text and "bottom-up" in caplog.text
+    assert run_cli("run", survey_video, "--out", tmp_path / "o", "--topics", "1") == 2
+
+
+def test_interrupt_keeps_outputs(survey_video, tmp_path):
+    calls = []
+
+    def stop_after_three(frame, step):
+        calls.append(frame.index)
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+
+    pipe = build_bottom_up_pipeline(n_topics=4, budget_ms=1.0, warmup_s=0.3)
+    out = tmp_path / "out"
+    with open_source(survey_video) as src, pytest.raises(KeyboardInterrupt):
+        execute_run(src, out, pipe, video=True, progress=False, on_step=stop_after_three)
+    assert len((out / "focus.csv").read_text().splitlines()) == 4
+    with np.load(out / "perplexity.npz") as z:
+        assert z["topic"].shape[0] == 3
+    assert json.loads((out / "summary.json").read_text())["status"] == "interrupted"
+    with open_source(out / "overlay.mp4") as src:
+        assert sum(1 for _ in src) == 3
+
+
+def test_demo_small(tmp_path):
+    out = tmp_path / "demo"
+    rc = run_cli("demo", "--out", out, "--frames", "16", "--onset", "8", "--size", "192x128", "--budget-ms", "1", "--warmup-s", "0.4")
+    assert rc == 0
+    for name in ("survey.mp4", "truth.csv", "focus.csv", "perplexity.npz", "summary.json", "overlay.mp4"):
+        assert (out / name).is_file(), name
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["frames"] == 16 and summary["demo"]["frames_with_object"] >= 1
+    assert summary["parameters"]["k_hi"] is None or math.isinf(summary["parameters"]["k_hi"])
+    assert probe_video(out / "survey.mp4")["codec"] == "h264"
