@@ -29,7 +29,7 @@ test: $(VENV)/.installed-test
 	$(PY) -m pytest -q -p no:cacheprovider tests
 
 bench: $(VENV)/.installed-test
-	$(PY) bench/topic_engine.py
+	@for b in bench/*.py; do echo "== $$b"; $(PY) $$b || exit 1; done
 
 clean:
 	rm -rf $(VENV) .numba_cache demo_out

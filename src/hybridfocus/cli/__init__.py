@@ -12,7 +12,7 @@ from typing import Sequence
 __all__ = ["main", "build_parser"]
 
 # Subcommand modules, in help order. Each defines register(subparsers).
-_COMMANDS = ("_run", "_demo", "_topics", "_vocab", "_detect", "_sim")
+_COMMANDS = ("_run", "_demo", "_vocab", "_detect", "_sim")
 
 
 class CLIError(Exception):
@@ -27,13 +27,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output (-vv for debug)")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in _COMMANDS:
-        try:
-            mod = importlib.import_module(f"{__name__}.{name}")
-        except ModuleNotFoundError as exc:  # a subcommand not written yet
-            if exc.name == f"{__name__}.{name}":
-                continue
-            raise
-        mod.register(sub)
+        importlib.import_module(f"{__name__}.{name}").register(sub)
     return parser
 
 
