@@ -256,3 +256,11 @@ def test_load_rejects_other_version_vocabulary_and_corrupt_files(tmp_path):
     with pytest.raises(FileNotFoundError, match="does not exist"):
         SpatioTemporalTopicModel.load(tmp_path / "missing.npz")
     assert zipfile.is_zipfile(path)
+
+
+def test_saved_model_is_readable_by_others(tmp_path):
+    frames, _ = planted_frames(1)
+    m = SpatioTemporalTopicModel(40, 4, random_state=0).partial_fit(frames[0])
+    path = tmp_path / "m.npz"
+    m.save(path)
+    assert path.stat().st_mode & 0o044  # not owner-only like a raw mkstemp file

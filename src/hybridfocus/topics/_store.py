@@ -4,14 +4,13 @@ JSON metadata string. Written atomically (temporary file in the target folder, t
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 import zipfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from .._atomic import atomic_path
 from ._kernels import n_blocks, new_scratch
 
 FORMAT = "hybridfocus.SpatioTemporalTopicModel"
@@ -40,16 +39,8 @@ def save_model(model: Any, path: Any) -> None:
         "scalars": {k: getattr(model, k) for k in _SCALARS},
     }
     arrays = {k.strip("_"): getattr(model, k) for k in _ARRAYS}
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            np.savez_compressed(fh, meta=np.array(json.dumps(meta)), **arrays)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    with atomic_path(path) as tmp:
+        np.savez_compressed(tmp, meta=np.array(json.dumps(meta)), **arrays)
 
 
 def load_model(cls: type, path: Any, vocabulary_size: int | None = None) -> Any:

@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 import zipfile
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -30,6 +29,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from .._atomic import atomic_path
 from .._validation import as_array
 from .quantize import HammingQuantizer
 
@@ -155,20 +155,8 @@ class Vocabulary:
             "training_inputs": np.array(self.training_inputs, dtype=str).reshape(-1),
             "metadata_json": np.array(json.dumps(self.metadata, sort_keys=True)),
         }
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                np.savez_compressed(fh, **arrays)
-                fh.flush()
-                os.fsync(fh.fileno())
-            os.chmod(tmp, 0o644)  # mkstemp creates 0600; vocabularies are meant to be shared
-            os.replace(tmp, path)
-        except BaseException:
-            try:
-                os.unlink(tmp)
-            except OSError:
-                pass
-            raise
+        with atomic_path(path) as tmp:
+            np.savez_compressed(tmp, **arrays)
         return path
 
     @classmethod
