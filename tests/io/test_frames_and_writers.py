@@ -167,3 +167,9 @@ def test_perplexity_npz_periodic_atomic(tmp_path):
 def test_json_atomic(tmp_path):
     p = write_json_atomic(tmp_path / "s" / "summary.json", {"a": np.float32(1.5), "b": np.arange(3), "c": float("nan")})
     assert json.loads(p.read_text()) == {"a": 1.5, "b": [0, 1, 2], "c": None}
+
+
+def test_missing_camera_is_a_clear_error(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # "7" must not name a file here
+    with pytest.raises(FrameSourceError, match="camera 7"):
+        open_source("7")
