@@ -9,7 +9,7 @@ computed by one formula from their counts:
     exp(-(1/N) sum_i log sum_k phi_kw theta_ck),
     phi_kw = (n_kw + beta) / (n_k + beta V), theta_ck = (n_ck + alpha) / (N_c + K alpha),
 
-then a streaming figure (300 cells x ~25 words per new frame, 60 000 word resamples per
+pooled over a few corpus seeds (both samplers have run-to-run variance), then a streaming figure (300 cells x ~25 words per new frame, 60 000 word resamples per
 frame with ROST's realtime schedule). Prints one JSON line.
 
 Corpora: ``planted`` (spatially coherent topics: cells dominated by one topic, words that
@@ -150,6 +150,7 @@ def main(argv=None) -> int:
     ap.add_argument("--sweeps", type=int, default=20)
     ap.add_argument("--corpus", nargs="+", default=["planted", "uniform"])
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--repeats", type=int, default=3, help="corpora (seeds) per setting; rates and perplexities pooled")
     ap.add_argument("--stream-frames", type=int, default=60)
     args = ap.parse_args(argv)
     try:
@@ -164,17 +165,27 @@ def main(argv=None) -> int:
     run_ours(warm, V, 4, alpha, beta, g_sigma, 1, 0)
     results = []
     for corpus in args.corpus:
-        frames = make_corpus(corpus, args.frames, args.words_per_cell, V, args.seed)
         for K in args.topics:
-            rost_rate, rost_ppx = run_rost(frames, V, K, alpha, beta, g_sigma, args.sweeps, rostpy)
-            our_rate, our_ppx = run_ours(frames, V, K, alpha, beta, g_sigma, args.sweeps, args.seed)
+            rost_w = rost_t = ours_w = ours_t = 0.0
+            rost_ppx, ours_ppx = [], []
+            for rep in range(args.repeats):
+                frames = make_corpus(corpus, args.frames, args.words_per_cell, V, args.seed + rep)
+                n = sweeps_words = sum(w.size for f in frames for w in f) * args.sweeps
+                rate, ppx = run_rost(frames, V, K, alpha, beta, g_sigma, args.sweeps, rostpy)
+                rost_w, rost_t = rost_w + n, rost_t + n / rate
+                rost_ppx.append(ppx)
+                rate, ppx = run_ours(frames, V, K, alpha, beta, g_sigma, args.sweeps, args.seed + rep)
+                ours_w, ours_t = ours_w + sweeps_words, ours_t + sweeps_words / rate
+                ours_ppx.append(ppx)
+            rost_rate, our_rate = rost_w / rost_t, ours_w / ours_t
             results.append({
-                "corpus": corpus, "K": K, "sweeps": args.sweeps,
+                "corpus": corpus, "K": K, "sweeps": args.sweeps, "repeats": args.repeats,
                 "words": int(sum(w.size for f in frames for w in f)),
                 "rost_words_per_s": round(rost_rate), "ours_words_per_s": round(our_rate),
                 "ratio": round(our_rate / rost_rate, 2),
-                "rost_perplexity": round(rost_ppx, 2), "ours_perplexity": round(our_ppx, 2),
-                "perplexity_excess": round(our_ppx / rost_ppx - 1.0, 4),
+                "rost_perplexity": round(float(np.mean(rost_ppx)), 2),
+                "ours_perplexity": round(float(np.mean(ours_ppx)), 2),
+                "perplexity_excess": round(float(np.mean(ours_ppx) / np.mean(rost_ppx)) - 1.0, 4),
             })
     out = {"bench": "topic_engine", "V": V, "alpha": alpha, "beta": beta, "g_sigma": g_sigma,
            "frames": args.frames, "cells_per_frame": ROWS * COLS, "threads": 1, "results": results,

@@ -155,3 +155,49 @@ def test_fixed_seed_gives_identical_runs():
         c.partial_fit(obs(rng.integers(0, 50, 200), rng.uniform(0, 127, (200, 2)), t=t, V=50, wh=(128, 128)))
         c.refine(n_samples=3000)
     assert not np.array_equal(a._words_z, c._words_z)
+
+
+def lda_posterior(words_by_cell, V, K, alpha, beta):
+    """Exact LDA posterior over all labelings (enumeration), as a dict state -> probability."""
+    from itertools import product
+    from math import lgamma
+
+    flat = [(c, w) for c, ws in enumerate(words_by_cell) for w in ws]
+    logp = {}
+    for z in product(range(K), repeat=len(flat)):
+        nkw = np.zeros((K, V))
+        nck = np.zeros((len(words_by_cell), K))
+        for (c, w), k in zip(flat, z):
+            nkw[k, w] += 1
+            nck[c, k] += 1
+        lp = sum(lgamma(n + beta) for n in nkw.ravel()) - sum(lgamma(n + beta * V) for n in nkw.sum(1))
+        lp += sum(lgamma(n + alpha) for n in nck.ravel()) - sum(lgamma(n + K * alpha) for n in nck.sum(1))
+        logp[z] = lp
+    top = max(logp.values())
+    total = sum(np.exp(v - top) for v in logp.values())
+    return {z: float(np.exp(v - top) / total) for z, v in logp.items()}
+
+
+def test_chain_samples_the_exact_lda_posterior_without_neighbours():
+    """With g_sigma = 0 the conditional is plain collapsed LDA, whose stationary distribution is
+    known exactly: the chain over multi-word cells (all three buckets, deferred removals,
+    sparse-list upkeep) must visit labelings with those probabilities."""
+    V, K, alpha, beta = 3, 2, 0.5, 0.3
+    cells = [[0, 0, 1], [2, 1]]
+    m = SpatioTemporalTopicModel(V, K, alpha=alpha, beta=beta, g_sigma=0.0, random_state=5)
+    xy = [[5.0, 5.0]] * 3 + [[40.0, 5.0]] * 2
+    m.partial_fit(obs([0, 0, 1, 2, 1], xy, V=V))
+    slot = int(m._window_slots()[0])
+    exact = lda_posterior(cells, V, K, alpha, beta)
+    counts: dict[tuple, int] = {}
+    n_sweeps = 30_000
+    for _ in range(n_sweeps):
+        m.refine(n_sweeps=1)
+        # words are stored grouped by cell in arrival order: cell 0's three, then cell 1's two
+        state = tuple(int(v) for v in m._words_z[slot, :5])
+        counts[state] = counts.get(state, 0) + 1
+    states = sorted(exact)
+    observed = np.array([counts.get(s, 0) for s in states], dtype=float) / n_sweeps
+    expected = np.array([exact[s] for s in states])
+    assert 0.5 * np.abs(observed - expected).sum() < 0.03, (observed, expected)
+    assert_consistent(m)

@@ -97,7 +97,8 @@ def refine(mode, n_work, order_slots, words_w, words_z, cell_start, slot_time, n
            beta_v, new_topic_weight, n_rows, n_cols, rng, m, mnz, mpos, qv):
     """Collapsed Gibbs refinement: visit cells and resample every word of each visited cell.
 
-    ``mode`` 0 (systematic): ``n_work`` sweeps over every non-empty cell of ``order_slots``.
+    ``mode`` 0 (systematic): ``n_work`` sweeps over every non-empty cell of ``order_slots``, in
+    a fresh random order each sweep.
     ``mode`` 1 (ROST's realtime schedule): until at least ``n_work`` words were resampled,
     each pick is, with probability 0.5, a random non-empty cell of the newest slot
     (``order_slots[-1]``), else of a history slot drawn with a triangular bias toward recent
@@ -138,20 +139,45 @@ def refine(mode, n_work, order_slots, words_w, words_z, cell_start, slot_time, n
     cur_j = 0
     cur_q = 0
     misses = 0
+    perm = order_slots.copy()
+    reshuffle = mode == 0
     while True:
         # ---- choose the next cell
         if mode == 0:
-            while cur_j < n_order and cur_q >= n_nonempty[order_slots[cur_j]]:
+            if reshuffle:
+                # a fresh random visiting order each sweep (slots, then cells within a slot):
+                # a fixed raster order drags topics along the scan direction and mixes worse
+                reshuffle = False
+                for j in range(n_order - 1, 0, -1):
+                    x ^= x >> _S12
+                    x ^= x << _S25
+                    x ^= x >> _S27
+                    jj = min(int(float((x * _MULT) >> _S11) * _INV53 * (j + 1)), j)
+                    tmp = perm[j]
+                    perm[j] = perm[jj]
+                    perm[jj] = tmp
+                for j in range(n_order):
+                    sj = perm[j]
+                    for qq in range(n_nonempty[sj] - 1, 0, -1):
+                        x ^= x >> _S12
+                        x ^= x << _S25
+                        x ^= x >> _S27
+                        jj = min(int(float((x * _MULT) >> _S11) * _INV53 * (qq + 1)), qq)
+                        tc = nonempty[sj, qq]
+                        nonempty[sj, qq] = nonempty[sj, jj]
+                        nonempty[sj, jj] = tc
+            while cur_j < n_order and cur_q >= n_nonempty[perm[cur_j]]:
                 cur_j += 1
                 cur_q = 0
             if cur_j >= n_order:
                 sweeps_done += 1
                 cur_j = 0
                 cur_q = 0
+                reshuffle = True
                 if sweeps_done >= n_work:
                     break
                 continue
-            slot = order_slots[cur_j]
+            slot = perm[cur_j]
             cell = nonempty[slot, cur_q]
             cur_q += 1
         else:
@@ -226,44 +252,29 @@ def refine(mode, n_work, order_slots, words_w, words_z, cell_start, slot_time, n
         for i in range(start, end):
             w = words_w[slot, i]
             z = words_z[slot, i]
+            # The word's removal is deferred: its effect on z's entries is applied in registers
+            # (m_rm, inv_rm, c_rm) and written only if the word moves to another topic, so the
+            # common case of a word keeping its topic stores nothing and the next word does not
+            # wait on store-to-load forwarding.
             m_old = m[z]
-            mz = m_old - 1.0
-            if mz <= 1e-9:
-                mz = 0.0
-                jp = mpos[z]
-                n_m -= 1
-                kl = mnz[n_m]
-                mnz[jp] = kl
-                mpos[kl] = jp
-                mpos[z] = -1
-            m[z] = mz
-            # n_z - 1: the cached 1 / (n_z - 1 + βV) avoids a division; restored if z is redrawn
-            nk[z] -= 1.0
-            saved_inv = inv_denom[z]
-            saved_minus = inv_minus[z]
-            saved_block = s_blocks[z // BLOCK]
-            s_blocks[z // BLOCK] += alpha_beta * (saved_minus - saved_inv)
-            inv_denom[z] = saved_minus
-            c = nwk[w, z] - 1
-            nwk[w, z] = c
-            if c == 0:
-                jp = nz_pos[w, z]
-                last = nz_len[w] - 1
-                kl = nz_topics[w, last]
-                nz_topics[w, jp] = kl
-                nz_pos[w, kl] = jp
-                nz_pos[w, z] = -1
-                nz_len[w] = last
-            # bucket masses
+            m_rm = m_old - 1.0
+            inv_old = inv_denom[z]
+            inv_rm = inv_minus[z]
+            c_rm = nwk[w, z] - 1
+            bz = z // BLOCK
+            # word bucket over the word's topics
             q = 0.0
             nl = nz_len[w]
             for jq in range(nl):
                 k = nz_topics[w, jq]
-                v = nwk[w, k] * (m[k] + alpha) * inv_denom[k]
+                isz = k == z
+                v = ((c_rm if isz else nwk[w, k]) * ((m_rm if isz else m[k]) + alpha)
+                     * (inv_rm if isz else inv_denom[k]))
                 qv[jq] = v
                 q += v
-            r = max(r_run + beta * (mz * saved_minus - m_old * saved_inv), 0.0)
-            sm = 0.0
+            r = max(r_run + beta * (m_rm * inv_rm - m_old * inv_old), 0.0)
+            dz = alpha_beta * (inv_rm - inv_old)
+            sm = dz
             for b in range(nb):
                 sm += s_blocks[b]
             grow = new_topic_weight > 0.0 and ka < K
@@ -283,7 +294,7 @@ def refine(mode, n_work, order_slots, words_w, words_z, cell_start, slot_time, n
                 jr = 0
                 k = mnz[0]
                 while jr < n_m - 1:
-                    v = m[k] * inv_denom[k]
+                    v = (m_rm * inv_rm) if k == z else (m[k] * inv_denom[k])
                     if u < v:
                         break
                     u -= v
@@ -293,13 +304,16 @@ def refine(mode, n_work, order_slots, words_w, words_z, cell_start, slot_time, n
             elif u < q + r + sm or not grow:
                 u = max(u - q - r, 0.0)
                 b = 0
-                while b < nb - 1 and u >= s_blocks[b]:
-                    u -= s_blocks[b]
+                while b < nb - 1:
+                    bs = s_blocks[b] + (dz if b == bz else 0.0)
+                    if u < bs:
+                        break
+                    u -= bs
                     b += 1
                 znew = b * BLOCK
                 kend = min(znew + BLOCK, ka) - 1
                 while znew < kend:
-                    v = alpha_beta * inv_denom[znew]
+                    v = alpha_beta * (inv_rm if znew == z else inv_denom[znew])
                     if u < v:
                         break
                     u -= v
@@ -309,8 +323,33 @@ def refine(mode, n_work, order_slots, words_w, words_z, cell_start, slot_time, n
                 ka += 1
                 active_k[0] = ka
                 s_blocks[znew // BLOCK] += alpha_beta * inv_denom[znew]
-            # add the new assignment
+            if znew == z:
+                continue  # the state is exactly as before
+            # apply the removal from z
             words_z[slot, i] = znew
+            m[z] = m_rm
+            if m_rm <= 1e-9:
+                m[z] = 0.0
+                jp = mpos[z]
+                n_m -= 1
+                kl = mnz[n_m]
+                mnz[jp] = kl
+                mpos[kl] = jp
+                mpos[z] = -1
+            nk[z] -= 1.0
+            inv_denom[z] = inv_rm
+            inv_minus[z] = 1.0 / (max(nk[z] - 1.0, 0.0) + beta_v)
+            s_blocks[bz] += dz
+            nwk[w, z] = c_rm
+            if c_rm == 0:
+                jp = nz_pos[w, z]
+                last = nz_len[w] - 1
+                kl = nz_topics[w, last]
+                nz_topics[w, jp] = kl
+                nz_pos[w, kl] = jp
+                nz_pos[w, z] = -1
+                nz_len[w] = last
+            # add to znew
             if mpos[znew] < 0:
                 mpos[znew] = n_m
                 mnz[n_m] = znew
@@ -318,17 +357,11 @@ def refine(mode, n_work, order_slots, words_w, words_z, cell_start, slot_time, n
             m_before = m[znew]
             m[znew] = m_before + 1.0
             nk[znew] += 1.0
-            if znew == z:
-                inv_denom[z] = saved_inv
-                inv_minus[z] = saved_minus
-                s_blocks[z // BLOCK] = saved_block
-            else:
-                inv_minus[z] = 1.0 / (max(nk[z] - 1.0, 0.0) + beta_v)
-                d_new = 1.0 / (nk[znew] + beta_v)
-                r_run = r + beta * ((m_before + 1.0) * d_new - m_before * inv_denom[znew])
-                s_blocks[znew // BLOCK] += alpha_beta * (d_new - inv_denom[znew])
-                inv_minus[znew] = inv_denom[znew]
-                inv_denom[znew] = d_new
+            d_new = 1.0 / (nk[znew] + beta_v)
+            r_run = r + beta * ((m_before + 1.0) * d_new - m_before * inv_denom[znew])
+            s_blocks[znew // BLOCK] += alpha_beta * (d_new - inv_denom[znew])
+            inv_minus[znew] = inv_denom[znew]
+            inv_denom[znew] = d_new
             c = nwk[w, znew]
             if c == 0:
                 jp = nz_len[w]
