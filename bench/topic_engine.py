@@ -12,6 +12,10 @@ computed by one formula from their counts:
 pooled over a few corpus seeds (both samplers have run-to-run variance), then a streaming figure (300 cells x ~25 words per new frame, 60 000 word resamples per
 frame with ROST's realtime schedule). Prints one JSON line.
 
+Sampling rates use process CPU time (``time.process_time``), so that other load on the machine
+does not skew the ratio; both engines are single-threaded CPU-bound loops, where CPU time and
+wall time agree on a quiet machine. The streaming figure is wall time.
+
 Corpora: ``planted`` (spatially coherent topics: cells dominated by one topic, words that
 belong to few topics, drifting across frames like a camera) and ``uniform`` (random words).
 """
@@ -97,10 +101,10 @@ def run_rost(frames, V, K, alpha, beta, g_sigma, sweeps, rostpy):
             r.add_observation(pose, w.tolist())
             poses.append((pose, w))
     n_words = sum(w.size for _, w in poses)
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     for _ in range(sweeps):
         rostpy.parallel_refine(r, 1)
-    dt = time.perf_counter() - t0
+    dt = time.process_time() - t0
     nkw = np.array(r.get_topic_model(), dtype=np.float64)  # (K, V)
     if nkw.shape != (K, V):
         raise RuntimeError(f"rostpy topic model has shape {nkw.shape}, expected ({K}, {V})")
@@ -113,9 +117,9 @@ def run_ours(frames, V, K, alpha, beta, g_sigma, sweeps, seed):
                                  random_state=seed)
     for t, cells in enumerate(frames):
         m.partial_fit(to_observations(cells, t, V))
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     done = m.refine(n_sweeps=sweeps)
-    dt = time.perf_counter() - t0
+    dt = time.process_time() - t0
     cells = []
     for s in m._window_slots():
         start = m._cell_start[s]
