@@ -31,6 +31,14 @@ same post-onset frames. By default refinement does a fixed number of word resamp
 (``--refine-samples``) so that results do not depend on how loaded the machine is; pass
 ``--budget-ms`` to use the realtime time budget instead.
 
+The seabed carries familiar clutter (rocks, starfish, weed; ``--distractors``, per view) from
+the first frame: salient but not new, the case where novelty and saliency part ways;
+``--distractors 0`` gives bare textures, where saliency alone does well.
+
+Parameters: the defaults (64 px cells, K=8, band 2 sigma..inf, 1 s warm-up, 40 000 word
+resamples per frame) were chosen on ``--scene-set tune``; the default ``--scene-set test``
+holds scenes never used for choosing them.
+
 Prints one JSON document (and writes it to ``--out`` when given).
 """
 
@@ -69,6 +77,15 @@ DEFAULT_SCENES = (
     ("grass", "cat", 4),
     ("brick", "cup", 5),
 )
+#: held-out scenes: never used to choose parameters; report these
+TEST_SCENES = (
+    ("grass", "cup", 10),
+    ("brick", "helmet", 11),
+    ("gravel", "crate", 12),
+    ("grass", "coin", 13),
+    ("brick", "cat", 14),
+    ("gravel", "cat", 15),
+)
 METHODS = ("bottom_up", "bottom_up_thesis_band", "argmax_perplexity", "spectral_residual", "colour_rarity", "random")
 VARIANTS = ("normal", "camo", "control")
 
@@ -78,15 +95,18 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--onset", type=int, default=40, help="frames of background before the object (default 40)")
     p.add_argument("--n-post", type=int, default=40, help="frames with the object (default 40)")
     p.add_argument("--fps", type=float, default=10.0)
-    p.add_argument("--scenes", type=int, default=len(DEFAULT_SCENES), help=f"how many of the {len(DEFAULT_SCENES)} scenes")
-    p.add_argument("--topics", type=int, default=16)
+    p.add_argument("--scene-set", choices=("tune", "test"), default="test",
+                   help="'tune': the scenes the defaults were chosen on; 'test': held-out scenes (default)")
+    p.add_argument("--scenes", type=int, default=6, help="how many scenes of the set (default all 6)")
+    p.add_argument("--topics", type=int, default=8)
+    p.add_argument("--cell-px", type=int, default=64, help="cell size of the topic model (default 64)")
     p.add_argument("--gamma", type=float, default=0.0, help="topic growth rate of the model")
     p.add_argument("--alpha", type=float, default=0.1)
     p.add_argument("--beta", type=float, default=1.0)
     p.add_argument("--refine-samples", type=int, default=40000, help="word resamples per frame (deterministic)")
     p.add_argument("--budget-ms", type=float, default=None, help="refine for this long per frame instead")
     p.add_argument("--warmup-s", type=float, default=1.0)
-    p.add_argument("--k-lo", type=float, default=1.0)
+    p.add_argument("--k-lo", type=float, default=2.0)
     p.add_argument("--k-hi", type=float, default=math.inf)
     p.add_argument("--scoring", default="mass")
     p.add_argument("--dilate-px", type=float, default=16.0)
@@ -104,6 +124,7 @@ def _pipeline(args: argparse.Namespace):
         k_lo=args.k_lo,
         k_hi=args.k_hi,
         scoring=args.scoring,
+        cell_size_px=args.cell_px,
         random_state=args.seed,
         model_kwargs={"gamma": args.gamma, "alpha": args.alpha, "beta": args.beta},
         **kw,
@@ -152,7 +173,7 @@ def main(argv: list[str] | None = None) -> dict:
         pass
     n_frames = args.onset + args.n_post + 1  # +1: the pipeline's focus lags by one frame
     post = range(args.onset, args.onset + args.n_post)
-    scenes = DEFAULT_SCENES[: args.scenes]
+    scenes = (DEFAULT_SCENES if args.scene_set == "tune" else TEST_SCENES)[: args.scenes]
     # results[variant][method] -> lists
     hits = {v: {m: [] for m in METHODS} for v in ("normal", "camo")}
     first = {v: {m: [] for m in METHODS} for v in ("normal", "camo")}

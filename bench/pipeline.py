@@ -40,6 +40,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--rounds", type=int, default=3, help="interleaved rounds (default 3)")
     p.add_argument("--budget-ms", type=float, default=5.0, help="refinement budget per frame (default 5, as hybridfocus run)")
     p.add_argument("--topics", type=int, default=32, help="topics K (default 32, as hybridfocus run)")
+    p.add_argument("--cell-px", type=int, default=32, help="cell size (default 32, as hybridfocus run)")
     p.add_argument("--cpu", type=int, default=None, help="CPU to pin to (default: the last one allowed)")
     p.add_argument("--out", default=None, help="also write the JSON here")
     return p.parse_args(argv)
@@ -74,7 +75,7 @@ def main(argv: list[str] | None = None) -> dict:
     frames = [f.image for f in survey]
     orb = cv2.ORB_create(nfeatures=1000)
     # warm-up: numba compilation / cache loading and OpenCV first-call costs stay out
-    warm = build_bottom_up_pipeline(n_topics=args.topics, budget_ms=args.budget_ms, warmup_s=1.0)
+    warm = build_bottom_up_pipeline(n_topics=args.topics, budget_ms=args.budget_ms, warmup_s=1.0, cell_size_px=args.cell_px)
     for i, img in enumerate(frames[:3]):
         warm.step(img, i)
         orb.detectAndCompute(cv2.cvtColor(img, cv2.COLOR_BGR2GRAY), None)
@@ -90,7 +91,7 @@ def main(argv: list[str] | None = None) -> dict:
             kps, _desc = orb.detectAndCompute(cv2.cvtColor(img, cv2.COLOR_BGR2GRAY), None)
             orb_ms.append((time.perf_counter() - t0) * 1e3)
             n_kp.append(len(kps))
-        pipe = build_bottom_up_pipeline(n_topics=args.topics, budget_ms=args.budget_ms, warmup_s=1.0)
+        pipe = build_bottom_up_pipeline(n_topics=args.topics, budget_ms=args.budget_ms, warmup_s=1.0, cell_size_px=args.cell_px)
         for i, img in enumerate(frames):
             t0 = time.perf_counter()
             step = pipe.step(img, int(i * 1e8))
@@ -102,7 +103,7 @@ def main(argv: list[str] | None = None) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         video = Path(tmp) / "survey.mp4"
         write_video(video, frames, fps=10, crf=18)
-        pipe = build_bottom_up_pipeline(n_topics=args.topics, budget_ms=args.budget_ms, warmup_s=1.0)
+        pipe = build_bottom_up_pipeline(n_topics=args.topics, budget_ms=args.budget_ms, warmup_s=1.0, cell_size_px=args.cell_px)
         with open_source(video) as src:
             t0 = time.perf_counter()
             summary = execute_run(src, Path(tmp) / "out", pipe, video=False, progress=False)
@@ -117,6 +118,7 @@ def main(argv: list[str] | None = None) -> dict:
         "rounds": args.rounds,
         "budget_ms": args.budget_ms,
         "topics": args.topics,
+        "cell_px": args.cell_px,
         "orb_ms": _stats(orb_ms),
         "orb_keypoints_mean": float(np.mean(n_kp)),
         "loop_ms": _stats(loop_ms),

@@ -24,8 +24,9 @@ __all__ = ["register", "DEMO_DEFAULTS"]
 
 log = logging.getLogger("hybridfocus.demo")
 
-#: pipeline settings the demo uses unless told otherwise (short clip: short warm-up)
-DEMO_DEFAULTS = {"warmup_s": 2.0, "topics": 16, "k_hi": math.inf}
+#: pipeline settings the demo uses unless told otherwise: a short clip (short warm-up) and the
+#: settings bench/novelty.py found best on such surveys (64 px cells, K=8, band 2 sigma..inf)
+DEMO_DEFAULTS = {"warmup_s": 2.0, "topics": 8, "k_lo": 2.0, "k_hi": math.inf, "cell_px": 64}
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -45,7 +46,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     g.add_argument("--camouflage", action="store_true", help="match the object's colours to the seabed")
     g.add_argument("--survey-seed", type=int, default=3, help="seed of the survey (default 3)")
     g.add_argument("--size", default="640x480", help="frame size WxH (default 640x480)")
-    add_pipeline_arguments(p, DEMO_DEFAULTS["warmup_s"], DEMO_DEFAULTS["topics"], DEMO_DEFAULTS["k_hi"])
+    add_pipeline_arguments(p, **DEMO_DEFAULTS)
     p.set_defaults(func=_main)
 
 

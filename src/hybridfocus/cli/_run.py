@@ -53,18 +53,23 @@ FOCUS_BUILDERS: dict[str, Callable[[argparse.Namespace], Any]] = {"bottom-up": _
 
 
 def add_pipeline_arguments(
-    p: argparse.ArgumentParser, warmup_default: float = 30.0, topics_default: int = 32, k_hi_default: float = 2.0
+    p: argparse.ArgumentParser,
+    warmup_s: float = 30.0,
+    topics: int = 32,
+    k_lo: float = 1.0,
+    k_hi: float = 2.0,
+    cell_px: int = 32,
 ) -> None:
-    """Options shared by ``run`` and ``demo``."""
+    """Options shared by ``run`` and ``demo`` (the keywords are their defaults)."""
     g = p.add_argument_group("pipeline")
     g.add_argument("--focus", default="bottom-up", help="focus mode: " + ", ".join(sorted(FOCUS_BUILDERS)) + " (default bottom-up)")
     g.add_argument("--budget-ms", type=float, default=5.0, help="topic refinement time per frame, ms (default 5)")
-    g.add_argument("--topics", type=int, default=topics_default, metavar="K", help=f"number of topics (default {topics_default})")
-    g.add_argument("--warmup-s", type=float, default=warmup_default, help=f"warm-up of the interpreter's statistics, s of stream time (default {warmup_default:g})")
-    g.add_argument("--k-lo", type=float, default=1.0, help="lower band edge, sigmas above the mean (default 1)")
-    g.add_argument("--k-hi", type=float, default=k_hi_default, help=f"upper band edge, sigmas above the mean (default {k_hi_default:g}; 'inf' for none)")
+    g.add_argument("--topics", type=int, default=topics, metavar="K", help=f"number of topics (default {topics})")
+    g.add_argument("--warmup-s", type=float, default=warmup_s, help=f"warm-up of the interpreter's statistics, s of stream time (default {warmup_s:g})")
+    g.add_argument("--k-lo", type=float, default=k_lo, help=f"lower band edge, sigmas above the mean (default {k_lo:g})")
+    g.add_argument("--k-hi", type=float, default=k_hi, help=f"upper band edge, sigmas above the mean (default {k_hi:g}; 'inf' for none)")
     g.add_argument("--scoring", choices=("mass", "area", "peak"), default="mass", help="how groups of cells are ranked (default mass)")
-    g.add_argument("--cell-px", type=int, default=32, help="cell size, pixels (default 32)")
+    g.add_argument("--cell-px", type=int, default=cell_px, help=f"cell size, pixels (default {cell_px})")
     g.add_argument("--seed", type=int, default=0, help="random seed of the topic model (default 0)")
     g.add_argument("--no-video", action="store_true", help="do not write overlay.mp4")
     g.add_argument("--max-frames", type=int, default=None, help="stop after this many frames")

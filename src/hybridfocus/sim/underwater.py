@@ -196,19 +196,19 @@ def _strew_distractors(world: np.ndarray, cfg: SurveyConfig, rng: np.random.Gene
     n = int(rng.poisson(cfg.distractors * (w * h) / (vw * vh)))
     grass = _texture("grass").astype(np.float32) / 255.0
     gravel = _texture("gravel").astype(np.float32) / 255.0
-    kinds = rng.choice(["rock", "rock", "starfish", "weed"], size=n)
+    kinds = rng.choice(["rock", "rock", "rock", "starfish", "weed"], size=n)
     for kind in kinds:
-        r = float(rng.uniform(18, 60))
+        r = float(rng.uniform(20, 70)) if kind != "starfish" else float(rng.uniform(18, 45))
         cx, cy = float(rng.uniform(0, w)), float(rng.uniform(0, h))
-        x0, y0 = int(max(0, cx - r - 8)), int(max(0, cy - r - 8))
-        x1, y1 = int(min(w, cx + r + 9)), int(min(h, cy + r + 9))
+        x0, y0 = int(max(0, cx - r - 10)), int(max(0, cy - r - 10))
+        x1, y1 = int(min(w, cx + r + 11)), int(min(h, cy + r + 11))
         if x1 - x0 < 4 or y1 - y0 < 4:
             continue
         alpha = np.zeros((y1 - y0, x1 - x0), np.float32)
         if kind == "weed":
             cv2.ellipse(alpha, (int(cx) - x0, int(cy) - y0), (int(r), int(r * 0.6)), float(rng.uniform(0, 180)), 0, 360, 1.0, -1)
             tex = grass
-            tint = np.array([60, 150, 110], np.float32) * rng.uniform(0.8, 1.2)
+            tint = np.array([60, 150, 110], np.float32) * rng.uniform(0.7, 1.3)
         else:
             poly = _blob_polygon(rng, cx - x0, cy - y0, r, kind)
             cv2.fillPoly(alpha, [poly], 1.0)
@@ -216,14 +216,19 @@ def _strew_distractors(world: np.ndarray, cfg: SurveyConfig, rng: np.random.Gene
             if kind == "starfish":
                 tint = np.array([[70, 110, 230], [150, 80, 200], [60, 170, 230]][int(rng.integers(3))], np.float32)
             else:
-                tint = np.array([120, 135, 145], np.float32) * rng.uniform(0.45, 1.1)
+                tint = np.array([120, 135, 145], np.float32) * rng.uniform(0.3, 1.3)
         alpha = cv2.GaussianBlur(alpha, (5, 5), 1.2)
         ty, tx = int(rng.integers(0, tex.shape[0] - alpha.shape[0])), int(rng.integers(0, tex.shape[1] - alpha.shape[1]))
         patch = tex[ty : ty + alpha.shape[0], tx : tx + alpha.shape[1]]
         img = (0.45 + 0.7 * patch)[..., None] * tint[None, None, :]
+        if kind == "rock":  # light from the top left: a rounded, three-dimensional look
+            yy, xx = np.mgrid[0 : alpha.shape[0], 0 : alpha.shape[1]].astype(np.float32)
+            shade = 1.0 + 0.35 * (-(xx - (cx - x0)) - (yy - (cy - y0))) / (1.414 * r)
+            img *= np.clip(shade, 0.5, 1.5)[..., None]
         region = world[y0:y1, x0:x1]
         # soft shadow below-right, then the distractor
-        shadow = np.roll(alpha, (4, 4), axis=(0, 1))[..., None] * 0.35
+        off = max(3, int(r * 0.15))
+        shadow = cv2.GaussianBlur(np.roll(alpha, (off, off), axis=(0, 1)), (9, 9), 3.0)[..., None] * 0.45
         region *= 1.0 - shadow
         a = alpha[..., None]
         region[:] = a * img + (1 - a) * region
