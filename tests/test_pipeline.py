@@ -145,3 +145,27 @@ def test_bad_inputs():
         make(refine_budget_s=-1.0)
     with pytest.raises(ValueError, match="one of"):
         make(refine_budget_s=None)
+
+
+def test_real_stages_are_deterministic_with_a_fixed_amount_of_work():
+    pytest.importorskip("cv2")
+    from hybridfocus.pipeline import build_bottom_up_pipeline
+    from hybridfocus.sim.underwater import make_survey
+
+    survey = make_survey(image_wh=(192, 128), n_frames=8, onset=4, object_size_px=48, seed=1)
+    frames = list(survey)
+
+    def run():
+        pipe = build_bottom_up_pipeline(n_topics=4, warmup_s=0.2, refine_samples=3000, random_state=7, clock=fake_clock())
+        return [pipe.step(f.image, f.stamp_ns) for f in frames]
+
+    a, b = run(), run()
+    assert a[0].perplexity is None and a[1].perplexity.shape == (4, 6)
+    assert all(r.n_resamples >= 3000 and r.n_words > 0 for r in a)
+    for ra, rb in zip(a, b):
+        if ra.perplexity is not None:
+            np.testing.assert_array_equal(ra.perplexity.values, rb.perplexity.values)
+        assert ra.focus.has_focus == rb.focus.has_focus
+        if ra.focus.has_focus:
+            np.testing.assert_array_equal(ra.focus.xy_px, rb.focus.xy_px)
+    assert any(r.focus.has_focus for r in a[3:])
