@@ -1,0 +1,267 @@
+"""Hybrid perception pipeline (L2): bottom-up curiosity + detector + ego-motion -> hybrid focus.
+
+Per frame, :meth:`HybridPipeline.step`:
+
+1. runs the bottom-up pipeline (:class:`~hybridfocus.pipeline.BottomUpPipeline`): words, topic
+   model, refinement, the topic perplexity of the *described* frame (the previous one, as ROST
+   does) and the interpreter's ranked groups;
+2. estimates the ego-motion from the previously described frame to this one (an
+   :class:`~hybridfocus.focus.motion.EgoMotionSource`: odometry, recorded shifts, or phase
+   correlation of the images);
+3. runs the detector on the described frame's image every ``detect_every`` described frames
+   (stored detections are moved by the ego-motion in between);
+4. asks :class:`~hybridfocus.focus.hybrid.HybridFocus` for the focus and the decision.
+
+Everything refers to the described frame, so detections, perplexity and the image agree. The
+detector is injected (anything with ``detect(image_bgr) -> Detections``); no I/O happens here
+and the stage clock is injected.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any, Callable, Protocol, runtime_checkable
+
+import numpy as np
+
+from ._validation import check_image_bgr, check_int
+from .focus.hybrid import HybridDecision, HybridFocus
+from .focus.motion import EgoMotionSource, ImageMotion, PhaseCorrelationMotion
+from .pipeline import BottomUpPipeline, StepResult, build_bottom_up_pipeline
+from .types import Detections, FocusPoint
+
+__all__ = ["HYBRID_STAGES", "Detector", "HybridStepResult", "HybridPipeline", "build_hybrid_pipeline"]
+
+#: stages the hybrid pipeline adds to ``StepResult.timings_ms``
+HYBRID_STAGES = ("motion", "detect", "hybrid")
+
+
+@runtime_checkable
+class Detector(Protocol):
+    """What the pipeline needs from a detector (:mod:`hybridfocus.detect`)."""
+
+    def detect(self, image_bgr: np.ndarray) -> Detections: ...
+
+
+@dataclass(frozen=True, eq=False)
+class HybridStepResult(StepResult):
+    """A :class:`~hybridfocus.pipeline.StepResult` with the hybrid focus in ``focus``, plus:
+
+    Attributes
+    ----------
+    bottom_up_focus : FocusPoint or None
+        What the bottom-up interpreter alone chose for the described frame.
+    hybrid : HybridDecision or None
+        The hybrid focus's candidates, suppression, predicted ROI and decision; None for frame 0.
+    detections : Detections or None
+        Detections of the described frame when the detector ran in this step, else None.
+    motion : ImageMotion or None
+        Ego-motion from the previously described frame to this one.
+    """
+
+    bottom_up_focus: FocusPoint | None = None
+    hybrid: HybridDecision | None = None
+    detections: Detections | None = None
+    motion: ImageMotion | None = None
+
+    @property
+    def decision(self) -> str:
+        """The hybrid decision of this step (``none`` before the first described frame)."""
+        return self.hybrid.decision if self.hybrid is not None else "none"
+
+
+class HybridPipeline:
+    """Bottom-up pipeline, detector and ego-motion combined by a :class:`HybridFocus`.
+
+    Parameters
+    ----------
+    bottom_up : BottomUpPipeline
+        The curiosity loop; its interpreter's groups are the candidates.
+    hybrid : HybridFocus, optional
+        Default ``HybridFocus()``; its ``image_wh`` is set from the first frame when unset.
+    detector : Detector, optional
+        ``detect(image_bgr) -> Detections``. Without one the focus is the bottom-up candidate,
+        still motion-corrected (source ``bottom_up``).
+    motion : EgoMotionSource, optional
+        ``update(stamp_ns, image_bgr) -> ImageMotion``; default
+        :class:`~hybridfocus.focus.motion.PhaseCorrelationMotion` (estimated from the images).
+    detect_every : int
+        Run the detector on every this many described frames (default 3; 1: every frame).
+    clock : callable returning float seconds
+        Times the added stages (default ``time.perf_counter``).
+
+    Attributes
+    ----------
+    n_detections_ : int
+        Times the detector ran.
+    """
+
+    def __init__(
+        self,
+        bottom_up: BottomUpPipeline,
+        hybrid: HybridFocus | None = None,
+        detector: Detector | None = None,
+        motion: EgoMotionSource | None = None,
+        *,
+        detect_every: int = 3,
+        clock: Callable[[], float] = time.perf_counter,
+    ) -> None:
+        if not callable(getattr(bottom_up, "step", None)):
+            raise TypeError(f"bottom_up must be a BottomUpPipeline (with step()), got {type(bottom_up).__name__}")
+        self.bottom_up = bottom_up
+        self.hybrid = HybridFocus() if hybrid is None else hybrid
+        if not callable(getattr(self.hybrid, "decide", None)):
+            raise TypeError(f"hybrid must be a HybridFocus, got {type(self.hybrid).__name__}")
+        if detector is not None and not callable(getattr(detector, "detect", None)):
+            raise TypeError(f"detector must have detect(image_bgr) -> Detections, got {type(detector).__name__}")
+        self.detector = detector
+        self.motion = PhaseCorrelationMotion() if motion is None else motion
+        if not callable(getattr(self.motion, "update", None)):
+            raise TypeError(f"motion must have update(stamp_ns, image_bgr) -> ImageMotion, got {type(self.motion).__name__}")
+        self.detect_every = check_int("detect_every", detect_every, minimum=1)
+        if not callable(clock):
+            raise TypeError("clock must be a callable returning seconds")
+        self.clock = clock
+        self.n_detections_ = 0
+        self._n_described = 0
+        self._prev: tuple[int, np.ndarray] | None = None
+
+    @property
+    def model(self) -> Any:
+        """The bottom-up pipeline's topic model (for callers that read its cell size)."""
+        return self.bottom_up.model
+
+    @property
+    def n_frames_(self) -> int:
+        return int(getattr(self.bottom_up, "n_frames_", 0))
+
+    def step(self, image_bgr: np.ndarray, stamp_ns: int) -> HybridStepResult:
+        """Process one frame (see the module notes).
+
+        Parameters
+        ----------
+        image_bgr : ndarray, shape (H, W, 3), uint8
+            The frame, BGR.
+        stamp_ns : int
+            Its timestamp, increasing.
+
+        Returns
+        -------
+        HybridStepResult
+            ``focus`` is the hybrid focus of the described frame (``focus.decision`` set).
+        """
+        check_image_bgr("image_bgr", image_bgr)
+        r = self.bottom_up.step(image_bgr, stamp_ns)
+        if self.hybrid.image_wh is None:
+            h, w = image_bgr.shape[:2]
+            self.hybrid.image_wh = (w, h)
+        described = self._described_image(r, image_bgr)
+        self._prev = (int(r.frame_index), image_bgr)
+        timings = dict(r.timings_ms)
+        if r.perplexity is None or described is None:
+            for k in HYBRID_STAGES:
+                timings[k] = 0.0
+            none = FocusPoint(None, 0.0, "none", int(stamp_ns), decision="none")
+            return _result(r, none, timings, bottom_up_focus=r.focus)
+        stamp = int(r.perplexity.stamp_ns)
+        clock = self.clock
+        t0 = clock()
+        motion = self.motion.update(stamp, described)
+        t1 = clock()
+        dets = None
+        if self.detector is not None and self._n_described % self.detect_every == 0:
+            dets = self.detector.detect(described)
+            self.n_detections_ += 1
+        self._n_described += 1
+        t2 = clock()
+        candidates = r.interpretation if r.interpretation is not None else r.perplexity
+        decision = self.hybrid.decide(candidates, dets, motion, stamp_ns=stamp)
+        t3 = clock()
+        timings["motion"] = (t1 - t0) * 1e3
+        timings["detect"] = (t2 - t1) * 1e3
+        timings["hybrid"] = (t3 - t2) * 1e3
+        timings["total"] = timings.get("total", 0.0) + (t3 - t0) * 1e3
+        return _result(r, decision.focus, timings, bottom_up_focus=r.focus, hybrid=decision, detections=dets, motion=motion)
+
+    def _described_image(self, r: StepResult, image_bgr: np.ndarray) -> np.ndarray | None:
+        if r.perplexity_frame is None:
+            return None
+        if r.perplexity_frame == r.frame_index:
+            return image_bgr
+        if self._prev is not None and self._prev[0] == r.perplexity_frame:
+            return self._prev[1]
+        return None
+
+    def __repr__(self) -> str:
+        det = "none" if self.detector is None else type(self.detector).__name__
+        return f"HybridPipeline({self.bottom_up!r}, {self.hybrid!r}, detector={det}, motion={self.motion!r}, detect_every={self.detect_every})"
+
+
+def _result(r: StepResult, focus: FocusPoint, timings: dict[str, float], **extra: Any) -> HybridStepResult:
+    return HybridStepResult(
+        r.frame_index,
+        r.stamp_ns,
+        focus,
+        r.perplexity,
+        r.perplexity_frame,
+        r.interpretation,
+        r.n_words,
+        r.n_resamples,
+        timings,
+        **extra,
+    )
+
+
+def build_hybrid_pipeline(
+    detector: Detector | None = None,
+    *,
+    classes: Any = None,
+    detect_every: int = 3,
+    motion: EgoMotionSource | None = None,
+    hybrid_kwargs: dict[str, Any] | None = None,
+    clock: Callable[[], float] = time.perf_counter,
+    **bottom_up_kwargs: Any,
+) -> HybridPipeline:
+    """Build the default hybrid pipeline around :func:`~hybridfocus.pipeline.build_bottom_up_pipeline`.
+
+    Parameters
+    ----------
+    detector : Detector, optional
+        E.g. ``hybridfocus.detect.load_detector()`` (the shipped NanoDet).
+    classes : str, int, iterable, or None
+        Objects of interest (top-down task), checked against ``detector.class_names`` now.
+    detect_every : int
+        Detector period in described frames.
+    motion : EgoMotionSource, optional
+        Default: phase correlation of the images.
+    hybrid_kwargs : dict, optional
+        More :class:`~hybridfocus.focus.hybrid.HybridFocus` parameters (``overlap``, ...).
+    clock : callable
+        Stage clock (shared with the bottom-up pipeline).
+    **bottom_up_kwargs
+        Passed to :func:`~hybridfocus.pipeline.build_bottom_up_pipeline`.
+
+    Returns
+    -------
+    HybridPipeline
+
+    Raises
+    ------
+    ValueError
+        If a class of interest is unknown to the detector (with close matches).
+    """
+    hk = dict(hybrid_kwargs or {})
+    cell = int(bottom_up_kwargs.get("cell_size_px", 32))
+    hk.setdefault("cell_size_px", cell)
+    hybrid = HybridFocus(classes=classes, **hk)
+    names = tuple(getattr(detector, "class_names", ()) or ())
+    if names:
+        from .focus.top_down import match_class_ids
+
+        if classes is not None:
+            match_class_ids(names, classes)
+        if hk.get("known_classes") is not None:
+            match_class_ids(names, hk["known_classes"])
+    bottom_up = build_bottom_up_pipeline(clock=clock, **bottom_up_kwargs)
+    return HybridPipeline(bottom_up, hybrid, detector, motion, detect_every=detect_every, clock=clock)

@@ -1,0 +1,207 @@
+"""Hybrid pipeline wiring with stand-in stages (deterministic), and with the real stages."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+
+from hybridfocus.focus import PerplexityInterpreter
+from hybridfocus.focus.hybrid import HybridFocus
+from hybridfocus.focus.motion import ImageMotion, NoMotion
+from hybridfocus.hybrid_pipeline import HYBRID_STAGES, HybridPipeline, HybridStepResult, build_hybrid_pipeline
+from hybridfocus.pipeline import BottomUpPipeline
+from hybridfocus.types import Detections, PerplexityMap, WordObservations
+
+W, H, S = 320, 256, 32
+SEC = 1_000_000_000
+NAMES = ("person", "bottle")
+
+
+class GridWords:
+    """One word per 16 px; word 1 where the blue channel is bright, else 0."""
+
+    vocabulary_size = 2
+
+    def extract(self, image_bgr, stamp_ns):
+        ys, xs = np.mgrid[8:H:16, 8:W:16]
+        ids = (image_bgr[ys, xs, 0] > 128).astype(np.int32).ravel()
+        xy = np.stack([xs.ravel(), ys.ravel()], 1).astype(np.float32)
+        return WordObservations(ids, xy, stamp_ns, 2, (W, H))
+
+
+class RareWordModel:
+    """Perplexity of a cell = 1 + 9 x (fraction of rare words)."""
+
+    cell_size_px = S
+
+    def __init__(self):
+        self.frames = []
+
+    def partial_fit(self, words):
+        self.frames.append(words)
+        return self
+
+    def refine(self, n_sweeps=None, n_samples=None, time_budget_s=None):
+        return 0
+
+    def perplexity_map(self, frame=-1, kind="topic"):
+        words = self.frames[frame]
+        rows, cols = math.ceil(H / S), math.ceil(W / S)
+        tot, rare = np.zeros((rows, cols)), np.zeros((rows, cols))
+        r = (words.xy_px[:, 1] // S).astype(int)
+        c = (words.xy_px[:, 0] // S).astype(int)
+        np.add.at(tot, (r, c), 1)
+        np.add.at(rare, (r, c), words.word_ids)
+        v = 1 + 9 * rare / tot + 0.01 * np.arange(rows * cols).reshape(rows, cols) / (rows * cols)
+        return PerplexityMap(v.astype(np.float32), S, words.stamp_ns, kind)
+
+
+class RedDetector:
+    """'Detects' a person wherever the red channel is 200 (and records what it saw)."""
+
+    class_names = NAMES
+
+    def __init__(self):
+        self.seen = []
+
+    def detect(self, image_bgr):
+        self.seen.append(image_bgr)
+        ys, xs = np.nonzero(image_bgr[..., 2] == 200)
+        if not len(xs):
+            return Detections.empty(NAMES)
+        box = [[xs.min(), ys.min(), xs.max() + 1, ys.max() + 1]]
+        return Detections(np.array(box, np.float32), np.array([0.9], np.float32), np.array([0], np.int32), NAMES)
+
+
+class ScriptedMotion:
+    def __init__(self, shifts):
+        self.shifts = shifts
+        self.calls = []
+
+    def update(self, stamp_ns, image_bgr=None):
+        self.calls.append(stamp_ns)
+        return ImageMotion.translation(*self.shifts.get(stamp_ns, (0.0, 0.0)))
+
+    def reset(self):
+        return self
+
+
+def fake_clock():
+    counter = itertools.count()
+    return lambda: next(counter) * 1e-3
+
+
+def frame(t, onset=3, shift_px=0):
+    """Dark frame; from `onset` a known object (red 200) and an unknown one, both moving by -shift_px per frame."""
+    img = np.zeros((H, W, 3), np.uint8)
+    if t >= onset:
+        dx = -shift_px * (t - onset)
+        img[64:96, 192 + dx : 256 + dx] = (255, 0, 200)  # known, two cells: more curious
+        img[160:192, 224 + dx : 256 + dx] = (255, 0, 0)  # unknown
+    return img
+
+
+def make(detector=None, motion=None, **kw):
+    interp = PerplexityInterpreter(warmup_s=0.25, k_lo=1.0, k_hi=math.inf)
+    bu = BottomUpPipeline(GridWords(), RareWordModel(), interp, refine_sweeps=0, clock=fake_clock())
+    hybrid = HybridFocus(confirm_frames=2, **kw)
+    return HybridPipeline(bu, hybrid, detector, NoMotion() if motion is None else motion, clock=fake_clock(), detect_every=1)
+
+
+def test_known_object_suppressed_unknown_object_becomes_a_novel_target():
+    det = RedDetector()
+    pipe = make(det)
+    steps = [pipe.step(frame(t), t * SEC // 10) for t in range(8)]
+    assert all(isinstance(s, HybridStepResult) for s in steps)
+    assert steps[0].focus.decision == "none" and steps[0].hybrid is None
+    # the focus of step t describes frame t-1; frame 3 is the onset
+    decisions = [s.decision for s in steps]
+    assert decisions[4:] == ["tracking", "novel_target", "novel_target", "novel_target"]
+    for s in steps[4:]:
+        assert s.focus.stamp_ns == s.perplexity.stamp_ns == (s.frame_index - 1) * SEC // 10
+        assert s.focus.source == "hybrid"
+        np.testing.assert_allclose(s.focus.xy_px, [240, 176])  # the unknown object
+        assert s.hybrid.suppressed.sum() == 1 and s.hybrid.suppressed_by[list(s.hybrid.suppressed).index(True)] == "person"
+        assert s.bottom_up_focus is not None
+    # the detector saw the described (previous) frames
+    assert len(det.seen) == 7 and np.array_equal(det.seen[3], frame(3))
+    assert set(HYBRID_STAGES) <= set(steps[5].timings_ms)
+    assert steps[5].timings_ms["total"] >= steps[5].timings_ms["detect"]
+
+
+def test_without_a_detector_the_known_object_can_win():
+    pipe = make(None)
+    steps = [pipe.step(frame(t), t * SEC // 10) for t in range(6)]
+    s = steps[5]
+    assert s.focus.source == "bottom_up" and s.hybrid.detections_age == -1
+    np.testing.assert_allclose(s.focus.xy_px, [224, 80], atol=0.01)  # the known one: the larger perplexity mass
+
+
+def test_detector_period_and_motion_source():
+    det = RedDetector()
+    shifts = {t * SEC // 10: (-8.0, 0.0) for t in range(4, 10)}
+    motion = ScriptedMotion(shifts)
+    pipe = make(det, motion)
+    pipe.detect_every = 3
+    steps = [pipe.step(frame(t, shift_px=8), t * SEC // 10) for t in range(10)]
+    ran = [s.detections is not None for s in steps]
+    assert ran == [False, True, False, False, True, False, False, True, False, False]
+    assert pipe.n_detections_ == 3
+    assert motion.calls == [s.perplexity.stamp_ns for s in steps[1:]]
+    # stored detections moved with the scene keep the known object suppressed between runs
+    for s in steps[5:]:
+        assert s.hybrid.suppressed.any()
+        assert s.focus.has_focus and abs(s.focus.xy_px[1] - 176) < 1
+    assert steps[-1].decision == "novel_target"
+    assert steps[-1].motion.shift_px[0] == -8.0
+
+
+def test_current_frame_perplexity_is_described_by_the_current_image():
+    det = RedDetector()
+    interp = PerplexityInterpreter(warmup_s=0.25, k_hi=math.inf)
+    bu = BottomUpPipeline(GridWords(), RareWordModel(), interp, refine_sweeps=0, perplexity_of="current")
+    pipe = HybridPipeline(bu, HybridFocus(), det, NoMotion(), detect_every=1)
+    pipe.step(frame(0), 0)
+    s = pipe.step(frame(4), 1)
+    assert np.array_equal(det.seen[-1], frame(4)) and s.focus.stamp_ns == 1
+
+
+def test_bad_components_give_clear_errors():
+    bu = make().bottom_up
+    with pytest.raises(TypeError, match="bottom_up must be"):
+        HybridPipeline(object())
+    with pytest.raises(TypeError, match="detector must have detect"):
+        HybridPipeline(bu, detector=object())
+    with pytest.raises(TypeError, match="motion must have update"):
+        HybridPipeline(bu, motion=object())
+    with pytest.raises(ValueError, match="detect_every must be >= 1"):
+        HybridPipeline(bu, detect_every=0)
+    with pytest.raises(ValueError, match="unknown class 'botle'"):
+        build_hybrid_pipeline(RedDetector(), classes="botle", extractor=GridWords())
+
+
+def test_real_stages_on_a_mixed_scene():
+    pytest.importorskip("skimage")
+    pytest.importorskip("onnxruntime")
+    from hybridfocus.detect import NanoDetDetector
+    from hybridfocus.sim.mixed import MixedScene
+
+    scene = MixedScene(n_frames=16, onset=8, seed=0)
+    pipe = build_hybrid_pipeline(NanoDetDetector(), detect_every=2, warmup_s=0.3, k_hi=math.inf, n_topics=8, refine_samples=5000, refine_budget_s=None)
+    steps = [pipe.step(f.image, f.stamp_ns) for f in scene]
+    described = {s.perplexity_frame: s for s in steps if s.hybrid is not None}
+    known_hits = 0
+    for j in range(9, 15):
+        s = described[j]
+        # NanoDet sees the person in every described frame it ran on after the onset
+        if s.detections is not None:
+            assert "person" in s.detections.labels
+        xy = s.focus.xy_px
+        if xy is not None:
+            known_hits += bool(scene.masks(j)[0][int(xy[1]), int(xy[0])])
+        # the visual ego-motion is the scene's true shift
+        np.testing.assert_allclose(s.motion.shift_px, scene.image_shift(j), atol=1.0)
+    assert known_hits == 0
