@@ -8,8 +8,9 @@ Per frame, :meth:`HybridPipeline.step`:
 2. estimates the ego-motion from the previously described frame to this one (an
    :class:`~hybridfocus.focus.motion.EgoMotionSource`: odometry, recorded shifts, or phase
    correlation of the images);
-3. runs the detector on the described frame's image every ``detect_every`` described frames
-   (stored detections are moved by the ego-motion in between);
+3. runs the detector on the described frame's image every ``detect_every`` described frames,
+   and in between when a new target would start on a region no detection has checked (stored
+   detections are moved by the ego-motion in between);
 4. asks :class:`~hybridfocus.focus.hybrid.HybridFocus` for the focus and the decision.
 
 Everything refers to the described frame, so detections, perplexity and the image agree. The
@@ -88,6 +89,11 @@ class HybridPipeline:
         :class:`~hybridfocus.focus.motion.PhaseCorrelationMotion` (estimated from the images).
     detect_every : int
         Run the detector on every this many described frames (default 3; 1: every frame).
+    detect_new_targets : bool
+        Also run it, between those frames, when the hybrid focus would otherwise start a new
+        target on a region the stored detections have not checked
+        (:meth:`HybridFocus.wants_detection`), so that a known object just come into view is
+        recognised before it is tracked (default True).
     clock : callable returning float seconds
         Times the added stages (default ``time.perf_counter``).
 
@@ -105,6 +111,7 @@ class HybridPipeline:
         motion: EgoMotionSource | None = None,
         *,
         detect_every: int = 3,
+        detect_new_targets: bool = True,
         clock: Callable[[], float] = time.perf_counter,
     ) -> None:
         if not callable(getattr(bottom_up, "step", None)):
@@ -120,6 +127,7 @@ class HybridPipeline:
         if not callable(getattr(self.motion, "update", None)):
             raise TypeError(f"motion must have update(stamp_ns, image_bgr) -> ImageMotion, got {type(self.motion).__name__}")
         self.detect_every = check_int("detect_every", detect_every, minimum=1)
+        self.detect_new_targets = bool(detect_new_targets)
         if not callable(clock):
             raise TypeError("clock must be a callable returning seconds")
         self.clock = clock
@@ -170,12 +178,14 @@ class HybridPipeline:
         motion = self.motion.update(stamp, described)
         t1 = clock()
         dets = None
-        if self.detector is not None and self._n_described % self.detect_every == 0:
-            dets = self.detector.detect(described)
-            self.n_detections_ += 1
+        candidates = r.interpretation if r.interpretation is not None else r.perplexity
+        if self.detector is not None:
+            due = self._n_described % self.detect_every == 0
+            if due or (self.detect_new_targets and self.hybrid.wants_detection(candidates, motion)):
+                dets = self.detector.detect(described)
+                self.n_detections_ += 1
         self._n_described += 1
         t2 = clock()
-        candidates = r.interpretation if r.interpretation is not None else r.perplexity
         decision = self.hybrid.decide(candidates, dets, motion, stamp_ns=stamp)
         t3 = clock()
         timings["motion"] = (t1 - t0) * 1e3
@@ -218,6 +228,7 @@ def build_hybrid_pipeline(
     *,
     classes: Any = None,
     detect_every: int = 3,
+    detect_new_targets: bool = True,
     motion: EgoMotionSource | None = None,
     hybrid_kwargs: dict[str, Any] | None = None,
     clock: Callable[[], float] = time.perf_counter,
@@ -233,6 +244,8 @@ def build_hybrid_pipeline(
         Objects of interest (top-down task), checked against ``detector.class_names`` now.
     detect_every : int
         Detector period in described frames.
+    detect_new_targets : bool
+        Run the detector at once before a new target starts (see :class:`HybridPipeline`).
     motion : EgoMotionSource, optional
         Default: phase correlation of the images.
     hybrid_kwargs : dict, optional
@@ -264,4 +277,4 @@ def build_hybrid_pipeline(
         if hk.get("known_classes") is not None:
             match_class_ids(names, hk["known_classes"])
     bottom_up = build_bottom_up_pipeline(clock=clock, **bottom_up_kwargs)
-    return HybridPipeline(bottom_up, hybrid, detector, motion, detect_every=detect_every, clock=clock)
+    return HybridPipeline(bottom_up, hybrid, detector, motion, detect_every=detect_every, detect_new_targets=detect_new_targets, clock=clock)

@@ -344,3 +344,20 @@ def test_bad_parameters_give_clear_errors(kw, match):
 
 def test_every_decision_is_documented():
     assert set(DECISIONS) == {"novel_target", "tracking", "known_object", "object_of_interest", "none"}
+
+
+def test_wants_detection_before_an_unchecked_new_target():
+    h = hf()
+    g, other = group(block(6, 8)), group(block(1, 1))
+    assert h.wants_detection([g])  # nothing checked yet
+    h.decide([g], dets([[32, 32, 96, 96]], ["person"]), stamp_ns=0)  # target on g, a person at `other`
+    state = (h.target_["id"], h.n_frames_)
+    assert not h.wants_detection([g])  # agrees with the target
+    assert h.wants_detection([group(block(6, 8), score=400.0)])  # agrees, but a sudden surge of curiosity
+    assert not h.wants_detection([other])  # covered by the stored detection
+    assert h.wants_detection([group(block(10, 14)), g][:1])  # a new region elsewhere
+    # a shift that moves the stored person box off `other` makes it unchecked
+    assert h.wants_detection([other], (200.0, 0.0))
+    assert (h.target_["id"], h.n_frames_) == state  # changes nothing
+    assert h.wants_detection(PerplexityMap(np.ones((15, 20), np.float32), S, 0))
+    assert not h.wants_detection([])

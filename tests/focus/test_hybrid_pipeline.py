@@ -146,6 +146,7 @@ def test_detector_period_and_motion_source():
     motion = ScriptedMotion(shifts)
     pipe = make(det, motion)
     pipe.detect_every = 3
+    pipe.detect_new_targets = False
     steps = [pipe.step(frame(t, shift_px=8), t * SEC // 10) for t in range(10)]
     ran = [s.detections is not None for s in steps]
     assert ran == [False, True, False, False, True, False, False, True, False, False]
@@ -157,6 +158,21 @@ def test_detector_period_and_motion_source():
         assert s.focus.has_focus and abs(s.focus.xy_px[1] - 176) < 1
     assert steps[-1].decision == "novel_target"
     assert steps[-1].motion.shift_px[0] == -8.0
+
+
+def test_detector_runs_at_once_before_a_new_target_starts():
+    det = RedDetector()
+    pipe = make(det)
+    pipe.detect_every = 100  # only the first described frame, by the period
+    steps = [pipe.step(frame(t), t * SEC // 10) for t in range(8)]
+    ran = [s.detections is not None for s in steps]
+    # frames 1..3 described background without groups; frame 3 (the onset) is described at step 4
+    assert ran[1] and ran[4] and sum(ran) == 2
+    assert all(not s.focus.has_focus or abs(s.focus.xy_px[1] - 176) < 1 for s in steps)
+    pipe = make(RedDetector())
+    pipe.detect_every, pipe.detect_new_targets = 100, False
+    late = [pipe.step(frame(t), t * SEC // 10) for t in range(6)]
+    assert late[4].focus.has_focus and abs(late[4].focus.xy_px[1] - 80) < 1  # the known object, unchecked
 
 
 def test_current_frame_perplexity_is_described_by_the_current_image():

@@ -511,6 +511,60 @@ class HybridFocus:
             return result(focus, "known_object")
         return result(FocusPoint(None, 0.0, "none", stamp, decision="none"), "none")
 
+    def wants_detection(
+        self,
+        candidates: Interpretation | PerplexityMap | Sequence[FocusGroup] | None,
+        ego_motion: ImageMotion | tuple[float, float] | np.ndarray | None = None,
+    ) -> bool:
+        """Would this frame start a new target on a region no fresh detection has checked?
+
+        Changes nothing. True when no detections are stored, or when the strongest candidate
+        region left after suppression by the stored detections (moved by ``ego_motion``) does
+        not agree with the current target's prediction, or agrees but is ``switch_ratio`` times
+        more curious than the target's running score (something new came into view there). A pipeline that runs its detector only
+        every N frames calls this to run it at once in that case, so a known object that has just
+        come into view is not taken for a new target while the detections are stale.
+
+        Parameters
+        ----------
+        candidates : Interpretation, list of FocusGroup, or None
+            This frame's groups (a PerplexityMap counts as "yes": it is interpreted only in
+            :meth:`decide`).
+        ego_motion : ImageMotion, (dx_px, dy_px), (2, 3) matrix, or None
+            Image motion since the previous frame.
+
+        Returns
+        -------
+        bool
+        """
+        if self._dets is None or isinstance(candidates, PerplexityMap):
+            return True
+        motion = as_image_motion(ego_motion)
+        if isinstance(candidates, Interpretation):
+            groups, weights, s, shape = list(candidates.groups), candidates.volume, candidates.cell_size_px or int(self.cell_size_px), candidates.accepted.shape
+        else:
+            groups, weights, s, shape = self._candidates(candidates, 0)[0], None, int(self.cell_size_px), None
+        if not groups:
+            return False
+        dets = self._dets
+        known = dets[np.flatnonzero(self._known_mask(dets))] if len(dets) else dets
+        free = groups
+        if len(known):
+            boxes = motion.apply_box(known.xyxy.astype(np.float64))
+            grid = self._grid_shape(groups, shape if shape and all(shape) else None, s)
+            cov = known_coverage(boxes, grid, s, self.image_wh, self.box_margin_px)
+            free = [g for g in groups if group_coverage(g.cells, cov, weights if weights is not None and weights.shape == cov.shape else None) < float(self.overlap)]
+        regions = merge_regions(free, self.merge_px)
+        if not regions:
+            return False
+        t = self._track
+        if t is None:
+            return True
+        grown = motion.apply_box(t.box) + np.array([-1.0, -1.0, 1.0, 1.0]) * float(self.match_px)
+        best = regions[0]
+        # a new region, or a sudden surge of curiosity on the target (something came into view there)
+        return not boxes_meet(best.box, grown) or best.score > float(self.switch_ratio) * t.score
+
     def _target_result(self, result: Any, track: _Track, stamp: int, src: str) -> HybridDecision:
         new_goal = False
         if not track.confirmed and track.hits >= int(self.confirm_frames):
