@@ -38,7 +38,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--frames", type=int, default=120, help="frames per round (default 120)")
     p.add_argument("--rounds", type=int, default=3, help="interleaved rounds (default 3)")
-    p.add_argument("--budget-ms", type=float, default=5.0, help="refinement budget per frame (default 5, as hybridfocus run)")
+    p.add_argument("--budget-ms", type=float, default=4.0, help="refinement budget per frame (default 4, as hybridfocus run)")
     p.add_argument("--topics", type=int, default=32, help="topics K (default 32, as hybridfocus run)")
     p.add_argument("--cell-px", type=int, default=32, help="cell size (default 32, as hybridfocus run)")
     p.add_argument("--cpu", type=int, default=None, help="CPU to pin to (default: the last one allowed)")

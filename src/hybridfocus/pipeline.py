@@ -115,7 +115,7 @@ class BottomUpPipeline:
         Default: ``PerplexityInterpreter()``. When it has ``interpret`` (the interpreter), the
         step also carries its groups. Its ``image_wh`` is set from the first frame if unset.
     refine_budget_s : float, optional
-        Refinement time per frame in seconds (default 0.005). Ignored when ``refine_sweeps``
+        Refinement time per frame in seconds (default 0.004). Ignored when ``refine_sweeps``
         or ``refine_samples`` is given.
     refine_sweeps, refine_samples : int, optional
         A fixed amount of refinement per frame instead of a time budget (deterministic).
@@ -138,7 +138,7 @@ class BottomUpPipeline:
         model: TopicModel,
         interpreter: Any = None,
         *,
-        refine_budget_s: float | None = 0.005,
+        refine_budget_s: float | None = 0.004,
         refine_sweeps: int | None = None,
         refine_samples: int | None = None,
         perplexity_of: str = "previous",
@@ -259,7 +259,7 @@ class BottomUpPipeline:
 def build_bottom_up_pipeline(
     *,
     n_topics: int = 32,
-    budget_ms: float = 5.0,
+    budget_ms: float = 4.0,
     warmup_s: float = 30.0,
     warmup_frames: int = 1,
     k_lo: float = 1.0,

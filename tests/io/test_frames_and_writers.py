@@ -173,3 +173,13 @@ def test_missing_camera_is_a_clear_error(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)  # "7" must not name a file here
     with pytest.raises(FrameSourceError, match="camera 7"):
         open_source("7")
+
+
+def test_atomic_files_get_normal_permissions(tmp_path):
+    import os
+    import stat
+
+    umask = os.umask(0o022)
+    os.umask(umask)
+    p = write_json_atomic(tmp_path / "s.json", {})
+    assert stat.S_IMODE(p.stat().st_mode) == 0o666 & ~umask

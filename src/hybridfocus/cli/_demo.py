@@ -44,7 +44,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     g.add_argument("--texture", default="gravel", choices=("gravel", "grass", "brick"), help="seabed texture (default gravel)")
     g.add_argument("--object", default="crate", choices=("cup", "helmet", "coin", "cat", "crate"), help="the new object (default crate)")
     g.add_argument("--camouflage", action="store_true", help="match the object's colours to the seabed")
-    g.add_argument("--survey-seed", type=int, default=3, help="seed of the survey (default 3)")
+    g.add_argument("--survey-seed", type=int, default=2, help="seed of the survey (default 2)")
     g.add_argument("--size", default="640x480", help="frame size WxH (default 640x480)")
     add_pipeline_arguments(p, **DEMO_DEFAULTS)
     p.set_defaults(func=_main)

@@ -63,7 +63,7 @@ def add_pipeline_arguments(
     """Options shared by ``run`` and ``demo`` (the keywords are their defaults)."""
     g = p.add_argument_group("pipeline")
     g.add_argument("--focus", default="bottom-up", help="focus mode: " + ", ".join(sorted(FOCUS_BUILDERS)) + " (default bottom-up)")
-    g.add_argument("--budget-ms", type=float, default=5.0, help="topic refinement time per frame, ms (default 5)")
+    g.add_argument("--budget-ms", type=float, default=4.0, help="topic refinement time per frame, ms (default 4)")
     g.add_argument("--topics", type=int, default=topics, metavar="K", help=f"number of topics (default {topics})")
     g.add_argument("--warmup-s", type=float, default=warmup_s, help=f"warm-up of the interpreter's statistics, s of stream time (default {warmup_s:g})")
     g.add_argument("--k-lo", type=float, default=k_lo, help=f"lower band edge, sigmas above the mean (default {k_lo:g})")

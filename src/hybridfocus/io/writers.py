@@ -13,7 +13,7 @@ import csv
 import json
 import math
 import os
-import tempfile
+import uuid
 from pathlib import Path
 from typing import Any
 
@@ -44,10 +44,18 @@ class atomic_path:
 
     def __enter__(self) -> Path:
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{self.path.stem}.", suffix=self.path.suffix, dir=self.path.parent)
-        os.close(fd)
-        self.tmp = Path(tmp)
-        return self.tmp
+        # created with open(..., "x") rather than mkstemp so that the file gets the usual
+        # permissions (0666 & ~umask), not mkstemp's 0600
+        for _ in range(100):
+            tmp = self.path.parent / f".{self.path.stem}.{uuid.uuid4().hex[:12]}{self.path.suffix}"
+            try:
+                with open(tmp, "xb"):
+                    pass
+            except FileExistsError:  # pragma: no cover - 48 random bits
+                continue
+            self.tmp = tmp
+            return tmp
+        raise OSError(f"cannot create a temporary file next to {self.path}")  # pragma: no cover
 
     def __exit__(self, exc_type: Any, *rest: Any) -> None:
         if exc_type is None:
