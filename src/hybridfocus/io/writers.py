@@ -13,12 +13,12 @@ import csv
 import json
 import math
 import os
-import uuid
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from .._atomic import atomic_path
 from ..types import FocusPoint
 
 __all__ = [
@@ -31,37 +31,6 @@ __all__ = [
 ]
 
 FOCUS_CSV_HEADER = ("frame", "t_s", "x_px", "y_px", "score", "source", "x0_px", "y0_px", "x1_px", "y1_px")
-
-
-class atomic_path:
-    """Context manager giving a temporary path next to ``path``; moved onto ``path`` on success.
-
-    The temporary file keeps ``path``'s suffix (numpy appends ``.npz`` otherwise).
-    """
-
-    def __init__(self, path: str | os.PathLike) -> None:
-        self.path = Path(path)
-
-    def __enter__(self) -> Path:
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        # created with open(..., "x") rather than mkstemp so that the file gets the usual
-        # permissions (0666 & ~umask), not mkstemp's 0600
-        for _ in range(100):
-            tmp = self.path.parent / f".{self.path.stem}.{uuid.uuid4().hex[:12]}{self.path.suffix}"
-            try:
-                with open(tmp, "xb"):
-                    pass
-            except FileExistsError:  # pragma: no cover - 48 random bits
-                continue
-            self.tmp = tmp
-            return tmp
-        raise OSError(f"cannot create a temporary file next to {self.path}")  # pragma: no cover
-
-    def __exit__(self, exc_type: Any, *rest: Any) -> None:
-        if exc_type is None:
-            os.replace(self.tmp, self.path)
-        else:
-            self.tmp.unlink(missing_ok=True)
 
 
 def _jsonable(obj: Any) -> Any:
