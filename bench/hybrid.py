@@ -114,6 +114,7 @@ def run_sequence(scene: MixedScene, detector, args: argparse.Namespace) -> dict:
             "hybrid": (s.focus.xy_px, t["total"]),
             "decision": s.decision,
             "detected_known": None if s.detections is None else scene.known_class in s.detections.labels,
+            "detector_ran": s.detections is not None,
             "motion": s.motion.shift_px,
         }
     return rows
@@ -155,7 +156,7 @@ def main(argv: list[str] | None = None) -> dict:
     jitter = {m: [] for m in METHODS}
     ms = {m: [] for m in METHODS}
     decisions = {v: Counter() for v in variants}
-    detected, motion_err = [], []
+    detected, motion_err, ran = [], [], []
     t_start = time.perf_counter()
     for texture, known_obj, seed in scenes:
         for variant in variants:
@@ -175,6 +176,7 @@ def main(argv: list[str] | None = None) -> dict:
                 ms[m].extend(r[m][1] for j, r in rows.items() if j > 0)
             decisions[variant].update(rows[j]["decision"] for j in post if j in rows)
             detected.extend(rows[j]["detected_known"] for j in post if j in rows and rows[j]["detected_known"] is not None)
+            ran.extend(r["detector_ran"] for r in rows.values())
             motion_err.extend(float(np.hypot(*(rows[j]["motion"] - scene.image_shift(j)))) for j in rows if j > 0)
             line = " ".join(f"{m} known {np.mean(known[variant][m][-1]):.2f}" + (f" novel {np.mean(novel[m][-1]):.2f}" if variant == "mixed" else "") for m in METHODS)
             print(f"{texture}/{known_obj}/{seed}/{variant}: {line}", file=sys.stderr, flush=True)
@@ -189,6 +191,7 @@ def main(argv: list[str] | None = None) -> dict:
         "methods": {},
         "hybrid_decisions": {v: dict(decisions[v]) for v in variants},
         "known_object_detected_rate": float(np.mean(detected)) if detected else None,
+        "detector_runs_per_frame": float(np.mean(ran)) if ran else None,
         "ego_motion_error_px": _stats(motion_err) | {"max": max(motion_err) if motion_err else None},
         "machine": {
             "python": platform.python_version(),

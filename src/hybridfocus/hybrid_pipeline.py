@@ -88,7 +88,8 @@ class HybridPipeline:
         ``update(stamp_ns, image_bgr) -> ImageMotion``; default
         :class:`~hybridfocus.focus.motion.PhaseCorrelationMotion` (estimated from the images).
     detect_every : int
-        Run the detector on every this many described frames (default 3; 1: every frame).
+        Run the detector at least on every this many described frames (default 3; 1: every
+        frame); the count restarts whenever it runs.
     detect_new_targets : bool
         Also run it, between those frames, when the hybrid focus would otherwise start a new
         target on a region the stored detections have not checked
@@ -132,7 +133,7 @@ class HybridPipeline:
             raise TypeError("clock must be a callable returning seconds")
         self.clock = clock
         self.n_detections_ = 0
-        self._n_described = 0
+        self._since_detection: int | None = None  # described frames since the detector last ran
         self._prev: tuple[int, np.ndarray] | None = None
 
     @property
@@ -180,11 +181,13 @@ class HybridPipeline:
         dets = None
         candidates = r.interpretation if r.interpretation is not None else r.perplexity
         if self.detector is not None:
-            due = self._n_described % self.detect_every == 0
+            due = self._since_detection is None or self._since_detection + 1 >= self.detect_every
             if due or (self.detect_new_targets and self.hybrid.wants_detection(candidates, motion)):
                 dets = self.detector.detect(described)
                 self.n_detections_ += 1
-        self._n_described += 1
+                self._since_detection = 0
+            else:
+                self._since_detection += 1
         t2 = clock()
         decision = self.hybrid.decide(candidates, dets, motion, stamp_ns=stamp)
         t3 = clock()

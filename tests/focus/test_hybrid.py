@@ -347,17 +347,22 @@ def test_every_decision_is_documented():
 
 
 def test_wants_detection_before_an_unchecked_new_target():
-    h = hf()
+    h = hf(confirm_frames=1)
     g, other = group(block(6, 8)), group(block(1, 1))
     assert h.wants_detection([g])  # nothing checked yet
     h.decide([g], dets([[32, 32, 96, 96]], ["person"]), stamp_ns=0)  # target on g, a person at `other`
     state = (h.target_["id"], h.n_frames_)
+    assert h.target_["confirmed"]
     assert not h.wants_detection([g])  # agrees with the target
     assert h.wants_detection([group(block(6, 8), score=400.0)])  # agrees, but a sudden surge of curiosity
     assert not h.wants_detection([other])  # covered by the stored detection
-    assert h.wants_detection([group(block(10, 14)), g][:1])  # a new region elsewhere
-    # a shift that moves the stored person box off `other` makes it unchecked
-    assert h.wants_detection([other], (200.0, 0.0))
+    assert not h.wants_detection([group(block(10, 14))])  # elsewhere, but the target would be held
+    assert h.wants_detection([group(block(10, 14), score=400.0)])  # elsewhere and strong: a new target
+    # a shift that moves the stored person box off `other` leaves it unchecked (and strong enough)
+    assert h.wants_detection([group(block(1, 1), score=400.0)], (200.0, 0.0))
     assert (h.target_["id"], h.n_frames_) == state  # changes nothing
     assert h.wants_detection(PerplexityMap(np.ones((15, 20), np.float32), S, 0))
     assert not h.wants_detection([])
+    fresh = hf()
+    fresh.decide([], Detections.empty(NAMES), stamp_ns=0)
+    assert fresh.wants_detection([g])  # no target: any unchecked region would become one

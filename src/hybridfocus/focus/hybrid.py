@@ -518,10 +518,10 @@ class HybridFocus:
     ) -> bool:
         """Would this frame start a new target on a region no fresh detection has checked?
 
-        Changes nothing. True when no detections are stored, or when the strongest candidate
-        region left after suppression by the stored detections (moved by ``ego_motion``) does
-        not agree with the current target's prediction, or agrees but is ``switch_ratio`` times
-        more curious than the target's running score (something new came into view there). A pipeline that runs its detector only
+        Changes nothing. True when no detections are stored, or when, with the stored detections
+        moved by ``ego_motion``, :meth:`decide` would start a new target (by the same rules), or
+        a confirmed target's agreeing region is ``switch_ratio`` times more curious than its
+        running score (something new came into view there). A pipeline that runs its detector only
         every N frames calls this to run it at once in that case, so a known object that has just
         come into view is not taken for a new target while the detections are stale.
 
@@ -561,9 +561,18 @@ class HybridFocus:
         if t is None:
             return True
         grown = motion.apply_box(t.box) + np.array([-1.0, -1.0, 1.0, 1.0]) * float(self.match_px)
-        best = regions[0]
-        # a new region, or a sudden surge of curiosity on the target (something came into view there)
-        return not boxes_meet(best.box, grown) or best.score > float(self.switch_ratio) * t.score
+        ratio = float(self.switch_ratio)
+        agree = [boxes_meet(r.box, grown) for r in regions]
+        rival = next((r for r, ok in zip(regions, agree) if not ok), None)
+        matched = next((r for r, ok in zip(regions, agree) if ok), None)
+        if matched is not None:
+            if t.confirmed and matched.score > ratio * t.score:
+                return True  # a sudden surge of curiosity on the target: something came into view there
+            ref = max(matched.score, t.score) if t.confirmed else matched.score
+            return rival is not None and rival.score > ratio * ref
+        if t.confirmed and t.misses < int(self.max_coast_frames) and (rival is None or rival.score <= ratio * t.score):
+            return False  # the target would be held at its prediction
+        return rival is not None
 
     def _target_result(self, result: Any, track: _Track, stamp: int, src: str) -> HybridDecision:
         new_goal = False
