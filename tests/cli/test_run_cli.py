@@ -38,7 +38,7 @@ FAST = ("--budget-ms", "1", "--topics", "4", "--warmup-s", "0.3")
 
 def test_run_writes_all_outputs(survey_video, tmp_path):
     out = tmp_path / "out"
-    assert run_cli("run", survey_video, "--out", out, *FAST) == 0
+    assert run_cli("run", survey_video, "--out", out, *FAST, "--focus", "bottom-up") == 0
     lines = (out / "focus.csv").read_text().splitlines()
     assert lines[0] == ",".join(FOCUS_CSV_HEADER)
     assert len(lines) == 15
@@ -109,7 +109,7 @@ def test_bad_inputs_exit_2(tmp_path, caplog):
 
 
 def test_focus_modes(survey_video, tmp_path, caplog):
-    assert run_cli("run", survey_video, "--out", tmp_path / "o", "--focus", "hybrid") == 2
+    assert run_cli("run", survey_video, "--out", tmp_path / "o", "--focus", "magic") == 2
     assert "hybrid" in caplog.text and "bottom-up" in caplog.text
     assert run_cli("run", survey_video, "--out", tmp_path / "o", "--topics", "1") == 2
 

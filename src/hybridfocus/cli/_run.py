@@ -8,6 +8,12 @@ Outputs (written as the run goes, so an interrupted run keeps everything up to t
 * ``DIR/overlay.mp4`` - H.264 overlay (unless ``--no-video``);
 * ``DIR/summary.json`` - parameters, frames, frames per second, per-stage milliseconds.
 
+Focus modes (``--focus``): ``hybrid`` (the default when a detector is available: the shipped
+NanoDet needs onnxruntime) combines the curiosity loop with the detector, run every
+``--detect-every`` frames, and the ego-motion (``--motion FILE`` or estimated from the images)
+in :class:`hybridfocus.focus.hybrid.HybridFocus`; ``bottom-up`` is the curiosity loop alone.
+focus.csv's ``label,decision`` columns are filled in hybrid mode only.
+
 Row t of focus.csv and of perplexity.npz, and frame t of the overlay, hold the analysis
 that the pipeline produced *at* input frame t: the topic perplexity of frame t-1's cells
 (as ROST does) and the focus found in it. The overlay draws it on frame t-1's image, which
@@ -47,9 +53,109 @@ def _build_bottom_up(args: argparse.Namespace) -> Any:
     )
 
 
+def _camera_factory(args: argparse.Namespace) -> Callable[[tuple[int, int]], Any]:
+    """Check the camera options for a pose file now; build the camera once the frame size is known."""
+    from ..focus.motion import DownwardCamera, ForwardCamera
+
+    where = f"--motion {args.motion} holds robot poses (t_s,x_m,y_m,yaw_rad)"
+    if args.camera is None:
+        raise CLIError(
+            f"{where}: say how the camera sees that motion with --camera downward --altitude-m H "
+            "or --camera forward, and its focal length with --focal-px F or --hfov-deg A"
+        )
+    if args.focal_px is None and args.hfov_deg is None:
+        raise CLIError(f"{where}: give the camera's focal length with --focal-px F or its horizontal field of view with --hfov-deg A")
+    if args.hfov_deg is not None and not 0 < args.hfov_deg < 180:
+        raise CLIError(f"--hfov-deg must be in (0, 180), got {args.hfov_deg}")
+    if args.camera == "downward" and args.altitude_m is None:
+        raise CLIError(f"{where} and --camera downward: give the camera's height above the ground with --altitude-m H")
+
+    def make(wh: tuple[int, int]) -> Any:
+        focal = args.focal_px if args.focal_px is not None else (wh[0] / 2.0) / math.tan(math.radians(args.hfov_deg) / 2.0)
+        if args.camera == "downward":
+            return DownwardCamera(focal, args.altitude_m, wh)
+        return ForwardCamera(focal, wh, depth_m=args.depth_m)
+
+    return make
+
+
+class _PoseMotion:
+    """Odometry motion whose camera model is built from the first frame's size."""
+
+    def __init__(self, trajectory: Any, make_camera: Callable[[tuple[int, int]], Any]) -> None:
+        self.trajectory = trajectory
+        self.make_camera = make_camera
+        self.odometry: Any = None
+
+    def update(self, stamp_ns: int, image_bgr: np.ndarray | None = None) -> Any:
+        if self.odometry is None:
+            from ..focus.motion import OdometryMotion
+
+            if image_bgr is None:
+                raise ValueError("the first frame is needed to build the camera model")
+            h, w = image_bgr.shape[:2]
+            self.odometry = OdometryMotion(self.trajectory, self.make_camera((w, h)))
+        return self.odometry.update(stamp_ns, image_bgr)
+
+    def reset(self) -> "_PoseMotion":
+        if self.odometry is not None:
+            self.odometry.reset()
+        return self
+
+    def __repr__(self) -> str:
+        return f"OdometryMotion({self.trajectory!r}, camera={self.odometry.camera if self.odometry else 'from the first frame'!r})"
+
+
+def _motion_source(args: argparse.Namespace) -> Any:
+    """None (estimate from the images), a ShiftTrajectory, or odometry for --motion FILE."""
+    if args.motion is None:
+        return None
+    from ..focus.motion import PoseTrajectory
+    from ..io.motion_csv import read_motion_csv
+
+    traj = read_motion_csv(args.motion)
+    if isinstance(traj, PoseTrajectory):
+        return _PoseMotion(traj, _camera_factory(args))
+    return traj
+
+
+def _build_hybrid(args: argparse.Namespace) -> Any:
+    from ..detect import load_detector
+    from ..hybrid_pipeline import build_hybrid_pipeline
+
+    motion = _motion_source(args)
+    detector = load_detector(args.model, conf_threshold=args.conf)
+    return build_hybrid_pipeline(
+        detector,
+        classes=args.classes,
+        detect_every=args.detect_every,
+        motion=motion,
+        hybrid_kwargs={"overlap": args.overlap, "confirm_frames": args.confirm_frames},
+        n_topics=args.topics,
+        budget_ms=args.budget_ms,
+        warmup_s=args.warmup_s,
+        k_lo=args.k_lo,
+        k_hi=args.k_hi,
+        scoring=args.scoring,
+        cell_size_px=args.cell_px,
+        random_state=args.seed,
+    )
+
+
+def detector_available() -> bool:
+    """True when the shipped detector can run (onnxruntime installed, model file present)."""
+    try:
+        import onnxruntime  # noqa: F401
+    except ImportError:
+        return False
+    from ..detect import default_model_path
+
+    return default_model_path().is_file()
+
+
 #: ``--focus`` mode -> builder(args) returning an object with ``step(image_bgr, stamp_ns)``
-#: giving a StepResult-like result. The hybrid focus (issue 6) registers "hybrid" here.
-FOCUS_BUILDERS: dict[str, Callable[[argparse.Namespace], Any]] = {"bottom-up": _build_bottom_up}
+#: giving a StepResult-like result.
+FOCUS_BUILDERS: dict[str, Callable[[argparse.Namespace], Any]] = {"bottom-up": _build_bottom_up, "hybrid": _build_hybrid}
 
 
 def add_pipeline_arguments(
@@ -59,10 +165,13 @@ def add_pipeline_arguments(
     k_lo: float = 1.0,
     k_hi: float = 2.0,
     cell_px: int = 32,
+    focus: str | None = None,
 ) -> None:
-    """Options shared by ``run`` and ``demo`` (the keywords are their defaults)."""
+    """Options shared by ``run`` and ``demo`` (the keywords are their defaults; ``focus=None``:
+    hybrid when a detector is available, else bottom-up)."""
     g = p.add_argument_group("pipeline")
-    g.add_argument("--focus", default="bottom-up", help="focus mode: " + ", ".join(sorted(FOCUS_BUILDERS)) + " (default bottom-up)")
+    focus_help = "run: hybrid when a detector is available, else bottom-up; demo: bottom-up" if focus is None else focus
+    g.add_argument("--focus", default=focus, help="focus mode: " + ", ".join(sorted(FOCUS_BUILDERS)) + f" (default: {focus_help})")
     g.add_argument("--budget-ms", type=float, default=4.0, help="topic refinement time per frame, ms (default 4)")
     g.add_argument("--topics", type=int, default=topics, metavar="K", help=f"number of topics (default {topics})")
     g.add_argument("--warmup-s", type=float, default=warmup_s, help=f"warm-up of the interpreter's statistics, s of stream time (default {warmup_s:g})")
@@ -73,6 +182,19 @@ def add_pipeline_arguments(
     g.add_argument("--seed", type=int, default=0, help="random seed of the topic model (default 0)")
     g.add_argument("--no-video", action="store_true", help="do not write overlay.mp4")
     g.add_argument("--max-frames", type=int, default=None, help="stop after this many frames")
+    h = p.add_argument_group("hybrid focus (--focus hybrid)")
+    h.add_argument("--detect-every", type=int, default=3, metavar="N", help="run the detector at least every N frames, and before a new target starts (default 3)")
+    h.add_argument("--classes", default=None, help="objects of interest (top-down task), e.g. bottle,cup: when detected they are the focus")
+    h.add_argument("--model", default=None, metavar="PATH", help="detector model (.onnx NanoDet/YOLO, .pt ultralytics); default: the shipped NanoDet-m COCO")
+    h.add_argument("--conf", type=float, default=0.35, help="detector confidence threshold (default 0.35)")
+    h.add_argument("--overlap", type=float, default=0.5, help="a curious region at least this much inside a known object's box is skipped (default 0.5)")
+    h.add_argument("--confirm-frames", type=int, default=5, metavar="N", help="frames a target must be held to become a novel target (default 5)")
+    h.add_argument("--motion", default=None, metavar="FILE", help="ego-motion CSV: t_s,x_m,y_m,yaw_rad (robot poses) or t_s,dx_px,dy_px (image shifts); default: estimated from the images")
+    h.add_argument("--camera", choices=("downward", "forward"), default=None, help="camera model for a pose file: downward (metres -> pixels by altitude) or forward (yaw -> horizontal shift)")
+    h.add_argument("--focal-px", type=float, default=None, help="focal length in pixels (pose files)")
+    h.add_argument("--hfov-deg", type=float, default=None, help="horizontal field of view in degrees, instead of --focal-px")
+    h.add_argument("--altitude-m", type=float, default=None, help="height of a downward camera above the ground, metres")
+    h.add_argument("--depth-m", type=float, default=None, help="typical scene distance of a forward camera, metres (adds the sideways term)")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -89,10 +211,31 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _check_args(args: argparse.Namespace) -> None:
+    if args.focus is None:
+        # `run` defaults to the hybrid focus when it can; `demo` shows the bottom-up loop
+        auto = getattr(args, "command", "run") == "run"
+        args.focus = "hybrid" if auto and detector_available() else "bottom-up"
+        if auto and args.focus == "bottom-up":
+            log.info("no detector available (onnxruntime missing): bottom-up focus")
     if args.focus not in FOCUS_BUILDERS:
         known = ", ".join(sorted(FOCUS_BUILDERS))
-        hint = " (the hybrid focus is not part of this version yet)" if args.focus == "hybrid" else ""
-        raise CLIError(f"--focus {args.focus!r} is not available{hint}; choose one of: {known}")
+        raise CLIError(f"--focus {args.focus!r} is not available; choose one of: {known}")
+    if args.detect_every < 1:
+        raise CLIError(f"--detect-every must be >= 1, got {args.detect_every}")
+    if not 0.0 <= args.conf <= 1.0:
+        raise CLIError(f"--conf must be in [0, 1], got {args.conf}")
+    if not 0.0 < args.overlap <= 1.0:
+        raise CLIError(f"--overlap must be in (0, 1], got {args.overlap}")
+    if args.confirm_frames < 1:
+        raise CLIError(f"--confirm-frames must be >= 1, got {args.confirm_frames}")
+    for name in ("focal_px", "altitude_m", "depth_m"):
+        v = getattr(args, name)
+        if v is not None and not (v > 0 and math.isfinite(v)):
+            raise CLIError(f"--{name.replace('_', '-')} must be > 0, got {v}")
+    if args.focus != "hybrid":
+        used = [opt for opt, v in (("--motion", args.motion), ("--classes", args.classes), ("--model", args.model)) if v is not None]
+        if used:
+            raise CLIError(f"{', '.join(used)} only apply to --focus hybrid (this run uses --focus {args.focus})")
     if not (args.budget_ms >= 0 and math.isfinite(args.budget_ms)):
         raise CLIError(f"--budget-ms must be >= 0, got {args.budget_ms}")
     if args.topics < 2:
@@ -200,6 +343,8 @@ def execute_run(
     n_focus = 0
     n_words: list[int] = []
     n_res: list[int] = []
+    decisions: dict[str, int] = {}
+    n_detect = 0
     status = "running"
     grid: tuple[int, int] | None = None
     t_wall0 = time.perf_counter()
@@ -228,6 +373,9 @@ def execute_run(
             n_words.append(step.n_words)
             n_res.append(step.n_resamples)
             n_focus += int(step.focus.has_focus)
+            if getattr(step, "hybrid", None) is not None:
+                decisions[step.hybrid.decision] = decisions.get(step.hybrid.decision, 0) + 1
+                n_detect += int(step.detections is not None)
             if on_step is not None:
                 on_step(frame, step)
             bar.update(1)
@@ -263,6 +411,7 @@ def execute_run(
             "resamples_per_frame": float(np.mean(n_res)) if n else None,
             "parameters": params or {},
             "pipeline": repr(pipeline),
+            **({"decisions": decisions, "detector_runs": n_detect} if decisions else {}),
             "outputs": {k: str(v) for k, v in outputs.items()},
         }
         write_json_atomic(outputs["summary"], summary)

@@ -16,8 +16,10 @@ from .frames import (
     open_source,
 )
 from .video import H264Writer, probe_video, write_video
+from .motion_csv import MotionFileError, read_motion_csv, write_motion_csv
 from .writers import (
     FOCUS_CSV_HEADER,
+    FOCUS_CSV_HEADER_V1,
     FocusCsvWriter,
     PerplexityNpzWriter,
     atomic_path,
@@ -38,6 +40,10 @@ __all__ = [
     "probe_video",
     "write_video",
     "FOCUS_CSV_HEADER",
+    "FOCUS_CSV_HEADER_V1",
+    "MotionFileError",
+    "read_motion_csv",
+    "write_motion_csv",
     "FocusCsvWriter",
     "PerplexityNpzWriter",
     "atomic_path",

@@ -23,6 +23,7 @@ from ..types import FocusPoint
 
 __all__ = [
     "FOCUS_CSV_HEADER",
+    "FOCUS_CSV_HEADER_V1",
     "FocusCsvWriter",
     "PerplexityNpzWriter",
     "read_focus_csv",
@@ -30,7 +31,11 @@ __all__ = [
     "atomic_path",
 ]
 
-FOCUS_CSV_HEADER = ("frame", "t_s", "x_px", "y_px", "score", "source", "x0_px", "y0_px", "x1_px", "y1_px")
+#: the ten columns of the bottom-up issue, then the hybrid focus's ``label,decision``
+FOCUS_CSV_HEADER = ("frame", "t_s", "x_px", "y_px", "score", "source", "x0_px", "y0_px", "x1_px", "y1_px", "label", "decision")
+#: header of focus.csv files written before ``label,decision`` were added (still readable)
+FOCUS_CSV_HEADER_V1 = FOCUS_CSV_HEADER[:10]
+_TEXT_COLUMNS = ("source", "label", "decision")
 
 
 def _jsonable(obj: Any) -> Any:
@@ -64,8 +69,11 @@ def _fmt(x: float | None, digits: int = 2) -> str:
 class FocusCsvWriter:
     """``focus.csv``: one row per input frame, flushed as it is written.
 
-    Columns ``frame,t_s,x_px,y_px,score,source,x0_px,y0_px,x1_px,y1_px``; position and box are
-    empty without focus (``source`` = ``none``).
+    Columns ``frame,t_s,x_px,y_px,score,source,x0_px,y0_px,x1_px,y1_px,label,decision``;
+    position and box are empty without focus (``source`` = ``none``). ``label`` (the class of
+    a top-down focus or of the known object that explains a ``known_object`` decision) and
+    ``decision`` (the hybrid focus's: ``novel_target``, ``tracking``, ``known_object``,
+    ``object_of_interest``, ``none``) come from the focus point and are empty in bottom-up mode.
 
     Parameters
     ----------
@@ -91,6 +99,7 @@ class FocusCsvWriter:
             row = [int(frame), f"{t_s:.6f}", _fmt(x), _fmt(y), f"{focus.score:.6g}", focus.source, *(_fmt(v) for v in b)]
         else:
             row = [int(frame), f"{t_s:.6f}", "", "", f"{focus.score:.6g}", "none", "", "", "", ""]
+        row += [focus.label, focus.decision]
         self._csv.writerow(row)
         self._fh.flush()
         self.n_rows += 1
@@ -107,16 +116,19 @@ class FocusCsvWriter:
 
 
 def read_focus_csv(path: str | os.PathLike) -> dict[str, np.ndarray]:
-    """Read a ``focus.csv`` into columns: numeric columns float64 (NaN when empty), ``source`` str."""
+    """Read a ``focus.csv`` into columns: numeric columns float64 (NaN when empty); ``source``,
+    ``label`` and ``decision`` str. Files without ``label,decision`` (written before the hybrid
+    focus) are read too, with those two columns empty."""
     with open(path, newline="", encoding="utf-8") as fh:
         rows = list(csv.reader(fh))
-    if not rows or tuple(rows[0]) != FOCUS_CSV_HEADER:
+    header = tuple(rows[0]) if rows else ()
+    if header not in (FOCUS_CSV_HEADER, FOCUS_CSV_HEADER_V1):
         raise ValueError(f"{path} is not a focus.csv: expected header {','.join(FOCUS_CSV_HEADER)}")
-    body = rows[1:]
+    body = [r + [""] * (len(FOCUS_CSV_HEADER) - len(r)) for r in rows[1:]]
     out: dict[str, np.ndarray] = {}
     for j, name in enumerate(FOCUS_CSV_HEADER):
         col = [r[j] for r in body]
-        if name == "source":
+        if name in _TEXT_COLUMNS:
             out[name] = np.array(col, dtype=str)
         else:
             out[name] = np.array([float(v) if v != "" else np.nan for v in col], dtype=np.float64)

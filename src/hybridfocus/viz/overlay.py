@@ -15,6 +15,8 @@ from .._validation import check_image_bgr
 from ..types import FocusPoint, PerplexityMap
 
 __all__ = [
+    "draw_detections",
+    "draw_box",
     "draw_heatmap",
     "draw_cells",
     "draw_focus",
@@ -132,6 +134,46 @@ def draw_focus(scene: np.ndarray, focus: FocusPoint, radius: int = 14, inplace: 
     return out
 
 
+#: colours of the hybrid overlay, BGR
+DETECTION_COLOUR = (255, 160, 0)
+SUPPRESSED_COLOUR = (200, 200, 200)
+PREDICTION_COLOUR = (255, 255, 0)
+
+
+def draw_box(
+    scene: np.ndarray,
+    box_xyxy_px: Sequence[float],
+    colour: tuple[int, int, int] = PREDICTION_COLOUR,
+    thickness: int = 1,
+    label: str = "",
+    inplace: bool = False,
+) -> np.ndarray:
+    """Outline a box (x0, y0, x1, y1) in pixels, optionally with a label above it."""
+    cv2 = _cv2()
+    out = _target(scene, inplace)
+    x0, y0, x1, y1 = (int(round(float(v))) for v in box_xyxy_px)
+    cv2.rectangle(out, (x0, y0), (max(x0, x1 - 1), max(y0, y1 - 1)), colour, thickness, cv2.LINE_AA)
+    if label:
+        draw_text(out, [label], origin=(x0 + 2, max(12, y0 - 4)), scale=0.4, colour=colour, inplace=True)
+    return out
+
+
+def draw_detections(
+    scene: np.ndarray, detections: Any, colour: tuple[int, int, int] = DETECTION_COLOUR, inplace: bool = False
+) -> np.ndarray:
+    """Draw detector boxes with ``class confidence`` labels.
+
+    Parameters
+    ----------
+    detections : hybridfocus.types.Detections
+        Boxes in the scene's pixels.
+    """
+    out = _target(scene, inplace)
+    for box, label, conf in zip(detections.xyxy, detections.labels, detections.confidence):
+        draw_box(out, box, colour, 2, f"{label} {float(conf):.2f}", inplace=True)
+    return out
+
+
 def draw_text(
     scene: np.ndarray,
     lines: Sequence[str],
@@ -174,6 +216,11 @@ def annotate(scene: np.ndarray, x: Any, inplace: bool = False) -> np.ndarray:
 def render_step(scene: np.ndarray, step: Any, inplace: bool = False, text: bool = True) -> np.ndarray:
     """Draw one pipeline step: heat map of its perplexity map, accepted cells, focus, and a status line.
 
+    For a hybrid step (one with a ``hybrid`` :class:`~hybridfocus.focus.hybrid.HybridDecision`)
+    also the detections (orange when fresh, grey when carried over by the ego-motion), the
+    candidates suppressed as known objects, the predicted ROI of the previous target (cyan) and
+    the decision in the status line.
+
     Parameters
     ----------
     scene : ndarray, shape (H, W, 3), uint8
@@ -188,10 +235,28 @@ def render_step(scene: np.ndarray, step: Any, inplace: bool = False, text: bool 
         interp = step.interpretation
         if interp is not None and interp.accepted.size and interp.accepted.any():
             draw_cells(out, interp.accepted, pmap.cell_size_px, inplace=True)
+    hybrid = getattr(step, "hybrid", None)
+    if hybrid is not None:
+        _draw_hybrid(out, hybrid)
     draw_focus(out, step.focus, inplace=True)
     if text:
         t_s = step.stamp_ns * 1e-9
         state = "warm-up" if (step.interpretation is not None and step.interpretation.warming_up) else step.focus.source
+        if hybrid is not None:
+            state = f"{state}: {hybrid.decision}" + (f" ({step.focus.label})" if step.focus.label else "")
         total = step.timings_ms.get("total", float("nan"))
         draw_text(out, [f"frame {step.frame_index}  t={t_s:.2f}s  {state}  {total:.1f} ms"], inplace=True)
     return out
+
+
+def _draw_hybrid(out: np.ndarray, hybrid: Any) -> None:
+    """Detections (fresh or carried over), suppressed candidates and the predicted ROI of a HybridDecision."""
+    dets = hybrid.detections
+    if dets is not None and len(dets):
+        stale = hybrid.detections_age > 0
+        draw_detections(out, dets, SUPPRESSED_COLOUR if stale else DETECTION_COLOUR, inplace=True)
+    for g, sup in zip(hybrid.candidates, hybrid.suppressed):
+        if sup:
+            draw_box(out, g.box_xyxy_px, SUPPRESSED_COLOUR, 1, "known", inplace=True)
+    if hybrid.predicted_box_xyxy_px is not None and np.all(np.isfinite(hybrid.predicted_box_xyxy_px)):
+        draw_box(out, hybrid.predicted_box_xyxy_px, PREDICTION_COLOUR, 1, "predicted", inplace=True)
