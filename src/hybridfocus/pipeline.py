@@ -41,8 +41,9 @@ __all__ = [
 
 #: stage names in ``StepResult.timings_ms`` (plus ``total``)
 STAGES = ("words", "fit", "refine", "perplexity", "focus")
-#: focus modes of :func:`build_bottom_up_pipeline`'s callers (``hybrid`` arrives with issue 6)
-FOCUS_MODES = ("bottom-up",)
+#: focus modes of ``hybridfocus run``: this module's loop alone, or with the detector and the
+#: ego-motion in :class:`hybridfocus.hybrid_pipeline.HybridPipeline`
+FOCUS_MODES = ("bottom-up", "hybrid")
 
 
 @runtime_checkable

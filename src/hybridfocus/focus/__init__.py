@@ -1,12 +1,16 @@
-"""Focus of attention (L1): the perplexity interpreter (bottom-up focus) and selectors.
+"""Focus of attention (L1): the perplexity interpreter (bottom-up focus) and selectors, the
+top-down focus (detections -> objects of interest), and the hybrid focus (the most curious
+region that is not a known object, held steady with the ego-motion).
 
-``top_down`` (detections -> focus) is exported here too once it lands.
+The top-down functions live in :mod:`hybridfocus.focus.top_down`; ego-motion (camera models,
+trajectories, phase correlation) in :mod:`hybridfocus.focus.motion`.
 """
 
 from __future__ import annotations
 
 from .baselines import ColourRarity, RandomFocus, SpectralResidualSaliency, spectral_residual
 from .evaluation import auroc, focus_hit
+from .hybrid import DECISIONS, HybridDecision, HybridFocus, group_coverage, known_coverage
 from .interpreter import (
     GROUP_SCORINGS,
     ArgmaxSelector,
@@ -16,6 +20,18 @@ from .interpreter import (
     argmax_focus,
     cell_areas_px,
     label_4connected,
+)
+from .motion import (
+    DownwardCamera,
+    EgoMotionSource,
+    ForwardCamera,
+    ImageMotion,
+    NoMotion,
+    OdometryMotion,
+    PhaseCorrelationMotion,
+    PoseTrajectory,
+    ShiftTrajectory,
+    relative_pose,
 )
 
 __all__ = [
@@ -33,6 +49,21 @@ __all__ = [
     "argmax_focus",
     "cell_areas_px",
     "label_4connected",
+    "DECISIONS",
+    "HybridDecision",
+    "HybridFocus",
+    "group_coverage",
+    "known_coverage",
+    "DownwardCamera",
+    "EgoMotionSource",
+    "ForwardCamera",
+    "ImageMotion",
+    "NoMotion",
+    "OdometryMotion",
+    "PhaseCorrelationMotion",
+    "PoseTrajectory",
+    "ShiftTrajectory",
+    "relative_pose",
 ]
 
 # top-down focus (issue 5) exports go below this line.

@@ -152,7 +152,7 @@ def draw_box(
     cv2 = _cv2()
     out = _target(scene, inplace)
     x0, y0, x1, y1 = (int(round(float(v))) for v in box_xyxy_px)
-    cv2.rectangle(out, (x0, y0), (max(x0, x1 - 1), max(y0, y1 - 1)), colour, thickness, cv2.LINE_AA)
+    cv2.rectangle(out, (x0, y0), (max(x0, x1 - 1), max(y0, y1 - 1)), colour, thickness)
     if label:
         draw_text(out, [label], origin=(x0 + 2, max(12, y0 - 4)), scale=0.4, colour=colour, inplace=True)
     return out
