@@ -51,13 +51,6 @@ PGM_OCCUPIED = 0
 PGM_UNKNOWN = 205
 
 
-def _readable(tmp: Path) -> None:
-    """Give a temporary file the usual permissions (mkstemp makes it owner-only)."""
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)
-
-
 def grid_to_pgm_array(grid: OccupancyGrid) -> np.ndarray:
     """Trinary map image, shape (rows, cols), uint8, row 0 = the grid's top (largest y)."""
     st = grid.states()
@@ -89,7 +82,6 @@ def write_map_pgm_yaml(grid: OccupancyGrid, yaml_path: str | os.PathLike, *, pgm
     img = grid_to_pgm_array(grid)
     h, w = img.shape
     with atomic_path(pgm_path) as tmp:
-        _readable(tmp)
         tmp.write_bytes(f"P5\n# hybridfocus occupancy grid, {grid.resolution_m} m/cell\n{w} {h}\n255\n".encode() + img.tobytes())
     ox, oy = grid.origin_xy_m
     text = (
@@ -102,7 +94,6 @@ def write_map_pgm_yaml(grid: OccupancyGrid, yaml_path: str | os.PathLike, *, pgm
         "free_thresh: 0.196\n"
     )
     with atomic_path(yaml_path) as tmp:
-        _readable(tmp)
         tmp.write_text(text)
     return yaml_path, pgm_path
 
@@ -237,16 +228,13 @@ def write_map_png(
     if not ok:  # pragma: no cover - OpenCV failure
         raise OSError(f"could not encode {path}")
     with atomic_path(path) as tmp:
-        _readable(tmp)
         tmp.write_bytes(buf.tobytes())
     return path
 
 
 def write_landmarks_json(landmarks: Iterable[Landmark | dict], path: str | os.PathLike) -> Path:
     """Write ``[{class, x_m, y_m, n, ...}]`` (indented JSON)."""
-    path = write_json_atomic(path, landmark_records(landmarks))
-    _readable(path)
-    return path
+    return write_json_atomic(path, landmark_records(landmarks))
 
 
 def write_landmarks_geojson(
@@ -267,6 +255,5 @@ def write_landmarks_geojson(
     }
     path = Path(path)
     with atomic_path(path) as tmp:
-        _readable(tmp)
         tmp.write_text(json.dumps(doc, indent=2, allow_nan=False) + "\n")
     return path
