@@ -148,7 +148,7 @@ def test_bad_inputs():
 
 
 def test_real_stages_are_deterministic_with_a_fixed_amount_of_work():
-    pytest.importorskip("cv2")
+    import cv2  # noqa: F401  (a hard dependency: fail, never skip)
     from hybridfocus.pipeline import build_bottom_up_pipeline
     from hybridfocus.sim.underwater import make_survey
 

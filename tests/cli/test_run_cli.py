@@ -8,8 +8,7 @@ import math
 import numpy as np
 import pytest
 
-cv2 = pytest.importorskip("cv2")
-pytest.importorskip("hybridfocus.topics", reason="topic model not available")
+import cv2
 
 from hybridfocus.cli import main  # noqa: E402
 from hybridfocus.cli._run import execute_run  # noqa: E402
@@ -144,3 +143,13 @@ def test_demo_small(tmp_path):
     assert summary["frames"] == 16 and summary["demo"]["frames_with_object"] >= 1
     assert summary["parameters"]["k_hi"] is None or math.isinf(summary["parameters"]["k_hi"])
     assert probe_video(out / "survey.mp4")["codec"] == "h264"
+
+
+def test_run_shorter_than_warmup_warns(survey_video, tmp_path, caplog):
+    out = tmp_path / "out"
+    with caplog.at_level("WARNING"):
+        assert run_cli("run", survey_video, "--out", out, "--budget-ms", "1", "--topics", "4", "--warmup-s", "60",
+                       "--no-video", "--focus", "bottom-up") == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["frames_with_focus"] == 0 and summary["stream_s"] == pytest.approx(1.3, abs=0.01)
+    assert "less than the 60.0 s warm-up" in caplog.text

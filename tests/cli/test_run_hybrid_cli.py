@@ -7,9 +7,9 @@ import json
 import numpy as np
 import pytest
 
-cv2 = pytest.importorskip("cv2")
-pytest.importorskip("onnxruntime")
-pytest.importorskip("skimage")
+import cv2
+import onnxruntime  # noqa: F401  (a hard dependency: fail, never skip)
+import skimage  # noqa: F401  (a hard dependency: fail, never skip)
 
 from hybridfocus.cli import main  # noqa: E402
 from hybridfocus.focus.hybrid import DECISIONS  # noqa: E402

@@ -11,13 +11,13 @@ import pytest
 
 @pytest.fixture(scope="session")
 def coffee_bgr() -> np.ndarray:
-    skimage_data = pytest.importorskip("skimage.data")
+    import skimage.data as skimage_data
     return np.ascontiguousarray(skimage_data.coffee()[:, :, ::-1])
 
 
 @pytest.fixture(scope="session")
 def astronaut_bgr() -> np.ndarray:
-    skimage_data = pytest.importorskip("skimage.data")
+    import skimage.data as skimage_data
     return np.ascontiguousarray(skimage_data.astronaut()[:, :, ::-1])
 
 
@@ -37,7 +37,7 @@ def build_const_model(
     input_type: str = "float32",
 ) -> Path:
     """An ONNX graph whose single output is ``output`` (+ 0 * sum(input)), so it uses its input."""
-    onnx = pytest.importorskip("onnx")
+    import onnx
     from onnx import TensorProto, helper, numpy_helper
 
     elem = TensorProto.FLOAT16 if input_type == "float16" else TensorProto.FLOAT

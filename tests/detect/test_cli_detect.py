@@ -10,7 +10,7 @@ import pytest
 from hybridfocus.cli import main
 from hybridfocus.detect import NanoDetDetector
 
-cv2 = pytest.importorskip("cv2")
+import cv2
 
 HEADER = ["frame", "class", "confidence", "x0_px", "y0_px", "x1_px", "y1_px"]
 

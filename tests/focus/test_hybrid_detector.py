@@ -8,8 +8,8 @@ import pytest
 from hybridfocus.focus.hybrid import HybridFocus
 from hybridfocus.focus.interpreter import FocusGroup
 
-pytest.importorskip("onnxruntime")
-pytest.importorskip("skimage")
+import onnxruntime  # noqa: F401  (a hard dependency: fail, never skip)
+import skimage  # noqa: F401  (a hard dependency: fail, never skip)
 
 S = 32
 

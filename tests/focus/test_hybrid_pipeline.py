@@ -200,8 +200,8 @@ def test_bad_components_give_clear_errors():
 
 
 def test_real_stages_on_a_mixed_scene():
-    pytest.importorskip("skimage")
-    pytest.importorskip("onnxruntime")
+    import skimage  # noqa: F401  (a hard dependency: fail, never skip)
+    import onnxruntime  # noqa: F401  (a hard dependency: fail, never skip)
     from hybridfocus.detect import NanoDetDetector
     from hybridfocus.sim.mixed import MixedScene
 

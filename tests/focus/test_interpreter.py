@@ -50,7 +50,7 @@ def test_label_4connected_no_diagonals():
 @settings(max_examples=60, deadline=None)
 @given(arrays(bool, st.tuples(st.integers(1, 8), st.integers(1, 8))))
 def test_label_4connected_matches_scipy(m):
-    ndimage = pytest.importorskip("scipy.ndimage")
+    import scipy.ndimage as ndimage
     ours, n = label_4connected(m)
     ref, n_ref = ndimage.label(m)
     assert n == n_ref

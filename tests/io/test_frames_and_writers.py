@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-cv2 = pytest.importorskip("cv2")
+import cv2
 
 from hybridfocus.io import (  # noqa: E402
     FOCUS_CSV_HEADER,

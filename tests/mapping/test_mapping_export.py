@@ -46,7 +46,7 @@ def test_pgm_yaml_round_trip(tmp_path):
 
 
 def test_png_and_landmark_files(tmp_path):
-    cv2 = pytest.importorskip("cv2")
+    import cv2
     m = LandmarkMap()
     m.add("cup", (-0.9, 2.1), 0)
     m.add("cup", (-0.9, 2.1), 1)

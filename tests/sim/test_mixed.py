@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-pytest.importorskip("skimage")
+import skimage  # noqa: F401  (a hard dependency: fail, never skip)
 
 from hybridfocus.sim.mixed import MixedScene, MixedSceneConfig  # noqa: E402
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-pytest.importorskip("cv2")
-pytest.importorskip("skimage")
+import cv2  # noqa: F401  (a hard dependency: fail, never skip)
+import skimage  # noqa: F401  (a hard dependency: fail, never skip)
 
 from hybridfocus.sim.underwater import SEABED_TEXTURES, SURVEY_OBJECTS, SurveyConfig, UnderwaterSurvey, make_survey  # noqa: E402
 

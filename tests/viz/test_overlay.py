@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-pytest.importorskip("cv2")
+import cv2  # noqa: F401  (a hard dependency: fail, never skip)
 
 from hybridfocus.focus import PerplexityInterpreter  # noqa: E402
 from hybridfocus.types import FocusPoint, PerplexityMap  # noqa: E402

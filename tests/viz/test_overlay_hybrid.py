@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-pytest.importorskip("cv2")
+import cv2  # noqa: F401  (a hard dependency: fail, never skip)
 
 from hybridfocus.focus.hybrid import HybridFocus  # noqa: E402
 from hybridfocus.focus.interpreter import FocusGroup  # noqa: E402

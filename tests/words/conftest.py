@@ -7,14 +7,14 @@ import pytest
 
 
 def _bgr(name: str) -> np.ndarray:
-    skimage_data = pytest.importorskip("skimage.data")
+    import skimage.data as skimage_data
     return np.ascontiguousarray(getattr(skimage_data, name)()[:, :, ::-1])
 
 
 @pytest.fixture(scope="session")
 def frame_640() -> np.ndarray:
     """A textured 640 x 480 BGR frame (scikit-image astronaut, resized)."""
-    cv2 = pytest.importorskip("cv2")
+    import cv2
     return cv2.resize(_bgr("astronaut"), (640, 480), interpolation=cv2.INTER_AREA)
 
 

@@ -10,7 +10,7 @@ import pytest
 from hybridfocus.cli import main
 from hybridfocus.words import OrbWordExtractor, Vocabulary
 
-cv2 = pytest.importorskip("cv2")
+import cv2
 
 
 @pytest.fixture(scope="module")

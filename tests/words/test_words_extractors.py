@@ -22,7 +22,7 @@ from hybridfocus.words import (
     default_extractor,
 )
 
-cv2 = pytest.importorskip("cv2")
+import cv2
 
 
 @pytest.fixture(scope="module")

@@ -275,6 +275,13 @@ def _report(out: Path, summary: dict[str, Any]) -> None:
     )
     for name, path in summary["outputs"].items():
         log.info("%-10s %s", name, path)
+    warmup = summary.get("parameters", {}).get("warmup_s")
+    if summary["frames_with_focus"] == 0 and warmup is not None and summary.get("stream_s", 0.0) < warmup:
+        log.warning(
+            "no focus: the input covers %.1f s of stream time, less than the %.1f s warm-up of the interpreter; "
+            "use a shorter --warmup-s (or --fps to set the stream time of image folders)",
+            summary.get("stream_s", 0.0), warmup,
+        )
 
 
 def summarise_timings(timings: list[dict[str, float]], skip_first: int = 2) -> dict[str, dict[str, float | None]]:
@@ -349,11 +356,13 @@ def execute_run(
     grid: tuple[int, int] | None = None
     t_wall0 = time.perf_counter()
     prev_image = None
+    t_span = [math.inf, -math.inf]  # first and last stream time, s
     bar = tqdm(total=getattr(source, "frame_count", None), unit="frame", disable=(None if progress is None else not progress), leave=False)
     try:
         for frame in source:
             step = pipeline.step(frame.image, frame.stamp_ns)
             t_s = frame.stamp_ns * 1e-9
+            t_span = [min(t_span[0], t_s), max(t_span[1], t_s)]
             csv_w.write(frame.index, t_s, step.focus)
             if step.perplexity is not None:
                 grid = step.perplexity.shape
@@ -402,6 +411,7 @@ def execute_run(
             "image_wh": getattr(source, "image_wh", None),
             "frames": n,
             "frames_with_focus": n_focus,
+            "stream_s": (t_span[1] - t_span[0]) if n else 0.0,
             "wall_s": wall,
             "fps_wall": n / wall if n and wall > 0 else None,
             "fps_pipeline": (1e3 / summarise_timings(timings)["total"]["mean"]) if n else None,
