@@ -38,19 +38,24 @@ __all__ = ["register", "execute_run", "FOCUS_BUILDERS", "summarise_timings"]
 log = logging.getLogger("hybridfocus.run")
 
 
+def _curiosity_kwargs(args: argparse.Namespace) -> dict[str, Any]:
+    """Options of the bottom-up stages, shared by every focus mode."""
+    return {
+        "n_topics": args.topics,
+        "budget_ms": args.budget_ms,
+        "warmup_s": args.warmup_s,
+        "k_lo": args.k_lo,
+        "k_hi": args.k_hi,
+        "scoring": args.scoring,
+        "cell_size_px": args.cell_px,
+        "random_state": args.seed,
+    }
+
+
 def _build_bottom_up(args: argparse.Namespace) -> Any:
     from ..pipeline import build_bottom_up_pipeline
 
-    return build_bottom_up_pipeline(
-        n_topics=args.topics,
-        budget_ms=args.budget_ms,
-        warmup_s=args.warmup_s,
-        k_lo=args.k_lo,
-        k_hi=args.k_hi,
-        scoring=args.scoring,
-        cell_size_px=args.cell_px,
-        random_state=args.seed,
-    )
+    return build_bottom_up_pipeline(**_curiosity_kwargs(args))
 
 
 def _camera_factory(args: argparse.Namespace) -> Callable[[tuple[int, int]], Any]:
@@ -131,14 +136,7 @@ def _build_hybrid(args: argparse.Namespace) -> Any:
         detect_every=args.detect_every,
         motion=motion,
         hybrid_kwargs={"overlap": args.overlap, "confirm_frames": args.confirm_frames},
-        n_topics=args.topics,
-        budget_ms=args.budget_ms,
-        warmup_s=args.warmup_s,
-        k_lo=args.k_lo,
-        k_hi=args.k_hi,
-        scoring=args.scoring,
-        cell_size_px=args.cell_px,
-        random_state=args.seed,
+        **_curiosity_kwargs(args),
     )
 
 
