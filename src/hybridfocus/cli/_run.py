@@ -37,6 +37,9 @@ __all__ = ["register", "execute_run", "FOCUS_BUILDERS", "summarise_timings"]
 
 log = logging.getLogger("hybridfocus.run")
 
+#: ``--words`` default: ROST's word set
+DEFAULT_WORDS = "orb,hue,intensity"
+
 
 def _curiosity_kwargs(args: argparse.Namespace) -> dict[str, Any]:
     """Options of the bottom-up stages, shared by every focus mode."""
@@ -49,7 +52,24 @@ def _curiosity_kwargs(args: argparse.Namespace) -> dict[str, Any]:
         "scoring": args.scoring,
         "cell_size_px": args.cell_px,
         "random_state": args.seed,
+        **_words_kwargs(args),
     }
+
+
+def _words_kwargs(args: argparse.Namespace) -> dict[str, Any]:
+    """``extractor`` for ``--words`` when it differs from ROST's word set (else nothing)."""
+    spec = getattr(args, "words", None)
+    if spec is None:
+        return {}
+    from ..words import default_extractor, parse_word_types
+
+    try:
+        flags = parse_word_types(spec)
+    except ValueError as exc:
+        raise CLIError(f"--words: {exc}") from None
+    if flags == parse_word_types(DEFAULT_WORDS):
+        return {}
+    return {"extractor": default_extractor(**flags)}
 
 
 def _build_bottom_up(args: argparse.Namespace) -> Any:
@@ -178,6 +198,7 @@ def add_pipeline_arguments(
     g.add_argument("--scoring", choices=("mass", "area", "peak"), default="mass", help="how groups of cells are ranked (default mass)")
     g.add_argument("--cell-px", type=int, default=cell_px, help=f"cell size, pixels (default {cell_px})")
     g.add_argument("--seed", type=int, default=0, help="random seed of the topic model (default 0)")
+    g.add_argument("--words", default=DEFAULT_WORDS, help=f"visual word types, comma-separated from orb,hue,intensity,texture (default {DEFAULT_WORDS}, ROST's; texture: see docs/words.md)")
     g.add_argument("--no-video", action="store_true", help="do not write overlay.mp4")
     g.add_argument("--max-frames", type=int, default=None, help="stop after this many frames")
     h = p.add_argument_group("hybrid focus (--focus hybrid)")

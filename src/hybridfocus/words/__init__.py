@@ -6,8 +6,11 @@ Extractors share one protocol, ``extract(image_bgr, stamp_ns) -> WordObservation
   :class:`Vocabulary` by exact Hamming distance (:class:`HammingQuantizer`, numba popcount).
 - :class:`ColorWordExtractor` - hue (180) and intensity (256) words from a 32-column HSV
   thumbnail, as ROST's ColorBOW.
+- :class:`TextureWordExtractor` - gradient-energy, coherence and orientation words (256), one
+  per thumbnail pixel: texture that colour words miss (not part of ROST; optional).
 - :class:`CombinedWordExtractor` / :func:`default_extractor` - one global id space
-  ``[orb | hue | intensity]``; build the topic model with its ``vocabulary_size``.
+  ``[orb | hue | intensity]`` (``| texture`` with ``texture=True``); build the topic model with
+  its ``vocabulary_size``.
 
 Vocabularies are trained with :func:`train_vocabulary` (k-majority clustering) or the
 ``hybridfocus vocab train`` command; the package ships a default ORB vocabulary
@@ -18,11 +21,12 @@ from __future__ import annotations
 
 from .base import WordExtractor
 from .color import HUE_BINS, INTENSITY_BINS, ColorWordExtractor
-from .combined import CombinedWordExtractor, default_extractor
+from .combined import WORD_TYPES, CombinedWordExtractor, default_extractor, parse_word_types
 from .kmajority import train_kmajority, train_vocabulary
 from .orb import ORB_DESCRIPTOR_BYTES, OrbDetector, OrbWordExtractor
 from .preprocess import Preprocessor, as_bgr, as_gray
 from .quantize import HammingQuantizer, hamming_distances, pack_bits
+from .texture import TextureWordExtractor
 from .vocabulary import (
     FORMAT_VERSION,
     Vocabulary,
@@ -36,8 +40,11 @@ __all__ = [
     "OrbDetector",
     "OrbWordExtractor",
     "ColorWordExtractor",
+    "TextureWordExtractor",
     "CombinedWordExtractor",
     "default_extractor",
+    "parse_word_types",
+    "WORD_TYPES",
     "Preprocessor",
     "as_bgr",
     "as_gray",

@@ -17,9 +17,36 @@ from .base import WordExtractor, clip_xy_px
 from .color import ColorWordExtractor
 from .orb import OrbWordExtractor
 from .preprocess import Preprocessor, as_bgr
+from .texture import TextureWordExtractor
 from .vocabulary import Vocabulary
 
-__all__ = ["CombinedWordExtractor", "default_extractor"]
+__all__ = ["CombinedWordExtractor", "default_extractor", "WORD_TYPES", "parse_word_types"]
+
+#: word types :func:`default_extractor` can emit, in id order
+WORD_TYPES = ("orb", "hue", "intensity", "texture")
+
+
+def parse_word_types(spec: str | Sequence[str]) -> dict[str, bool]:
+    """Turn ``"orb,hue,intensity"`` (or a sequence of names) into :func:`default_extractor` flags.
+
+    Parameters
+    ----------
+    spec : str or sequence of str
+        Comma-separated names from :data:`WORD_TYPES`, in any order, at least one.
+
+    Returns
+    -------
+    dict of str to bool
+        ``{"orb": ..., "hue": ..., "intensity": ..., "texture": ...}``.
+    """
+    names = [n.strip().lower() for n in (spec.split(",") if isinstance(spec, str) else spec)]
+    names = [n for n in names if n]
+    bad = [n for n in names if n not in WORD_TYPES]
+    if bad or not names:
+        raise ValueError(
+            f"word types must be a comma-separated list of {', '.join(WORD_TYPES)} (at least one), got {spec!r}"
+        )
+    return {n: n in names for n in WORD_TYPES}
 
 
 class CombinedWordExtractor:
@@ -150,8 +177,13 @@ def default_extractor(
     intensity: bool = True,
     clahe: bool = False,
     max_width_px: int | None = None,
+    orb: bool = True,
+    texture: bool = False,
 ) -> CombinedWordExtractor:
     """The ROST word set: ORB words, then hue and intensity words of a 32-column thumbnail.
+
+    Optionally also (or instead) texture words of the same thumbnail
+    (:class:`~hybridfocus.words.TextureWordExtractor`), after the others.
 
     Parameters
     ----------
@@ -162,18 +194,32 @@ def default_extractor(
     thumbnail_width : int
         Thumbnail columns for the colour words.
     hue, intensity : bool
-        Which colour words to emit (at least one).
+        Which colour words to emit.
     clahe : bool
         CLAHE on the L channel first (underwater footage).
     max_width_px : int, optional
         Downscale wider frames before extraction.
+    orb : bool
+        Emit ORB words (default True).
+    texture : bool
+        Emit texture words (default False), one per thumbnail pixel.
+
+    At least one of ``orb``, ``hue``, ``intensity``, ``texture`` must be on.
 
     Returns
     -------
     CombinedWordExtractor
-        With ``vocabulary_size = V_orb + 180 * hue + 256 * intensity``.
+        Parts in the order ``[orb | hue | intensity | texture]`` (the enabled ones), with
+        ``vocabulary_size = V_orb * orb + 180 * hue + 256 * intensity + 256 * texture``.
     """
-    orb = OrbWordExtractor(vocabulary, n_keypoints=n_keypoints, n_levels=n_levels)
-    color = ColorWordExtractor(thumbnail_width, hue=hue, intensity=intensity)
+    if not (orb or hue or intensity or texture):
+        raise ValueError("default_extractor needs at least one of orb, hue, intensity, texture")
+    parts: list[WordExtractor] = []
+    if orb:
+        parts.append(OrbWordExtractor(vocabulary, n_keypoints=n_keypoints, n_levels=n_levels))
+    if hue or intensity:
+        parts.append(ColorWordExtractor(thumbnail_width, hue=hue, intensity=intensity))
+    if texture:
+        parts.append(TextureWordExtractor(thumbnail_width))
     pre = None if (not clahe and max_width_px is None) else Preprocessor(max_width_px, clahe=clahe)
-    return CombinedWordExtractor((orb, color), preprocessor=pre)
+    return CombinedWordExtractor(parts, preprocessor=pre)
