@@ -36,8 +36,9 @@ the first frame: salient but not new, the case where novelty and saliency part w
 ``--distractors 0`` gives bare textures, where saliency alone does well.
 
 Parameters: the defaults (64 px cells, K=8, band 2 sigma..inf, 1 s warm-up, 40 000 word
-resamples per frame) were chosen on ``--scene-set tune``; the default ``--scene-set test``
-holds scenes never used for choosing them.
+resamples per frame, ORB + hue + texture words) were chosen on ``--scene-set tune`` (the word types also on
+six more development scenes of other seeds); the default ``--scene-set test`` holds scenes never
+used for choosing them. ``--words orb,hue,intensity`` gives ROST's word set.
 
 Prints one JSON document (and writes it to ``--out`` when given).
 """
@@ -68,6 +69,7 @@ from hybridfocus.focus import (  # noqa: E402
 )
 from hybridfocus.pipeline import build_bottom_up_pipeline  # noqa: E402
 from hybridfocus.sim.underwater import make_survey  # noqa: E402
+from hybridfocus.words import default_extractor, parse_word_types  # noqa: E402
 
 DEFAULT_SCENES = (
     ("gravel", "cup", 0),
@@ -98,6 +100,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--scene-set", choices=("tune", "test"), default="test",
                    help="'tune': the scenes the defaults were chosen on; 'test': held-out scenes (default)")
     p.add_argument("--scenes", type=int, default=6, help="how many scenes of the set (default all 6)")
+    p.add_argument("--words", default="orb,hue,texture",
+                   help="word types, comma-separated from orb,hue,intensity,texture (default orb,hue,texture; ROST: orb,hue,intensity)")
     p.add_argument("--topics", type=int, default=8)
     p.add_argument("--cell-px", type=int, default=64, help="cell size of the topic model (default 64)")
     p.add_argument("--gamma", type=float, default=0.0, help="topic growth rate of the model")
@@ -119,6 +123,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 def _pipeline(args: argparse.Namespace):
     kw = {"refine_budget_s": args.budget_ms / 1e3} if args.budget_ms is not None else {"refine_samples": args.refine_samples}
     return build_bottom_up_pipeline(
+        extractor=default_extractor(**parse_word_types(args.words)),
         n_topics=args.topics,
         warmup_s=args.warmup_s,
         k_lo=args.k_lo,
