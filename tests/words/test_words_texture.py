@@ -16,7 +16,7 @@ from hybridfocus.words import (
     parse_word_types,
 )
 
-pytest.importorskip("cv2")
+import cv2  # noqa: F401  (a hard dependency: fail, never skip)
 
 
 def _word_parts(ext: TextureWordExtractor, word: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
