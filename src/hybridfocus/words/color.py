@@ -15,7 +15,7 @@ from ..types import WordObservations
 from .base import clip_xy_px
 from .preprocess import as_bgr
 
-__all__ = ["ColorWordExtractor", "HUE_BINS", "INTENSITY_BINS", "thumbnail_shape"]
+__all__ = ["ColorWordExtractor", "HUE_BINS", "INTENSITY_BINS", "thumbnail_shape", "thumbnail_centres_xy_px"]
 
 #: OpenCV 8-bit hue range 0..179.
 HUE_BINS = 180
@@ -32,6 +32,20 @@ def thumbnail_shape(width: int, height: int, thumbnail_width: int) -> tuple[int,
     cols = min(thumbnail_width, width)
     rows = int(round(height * cols / width))
     return cols, min(max(rows, 1), height)
+
+
+def thumbnail_centres_xy_px(width: int, height: int, cols: int, rows: int) -> np.ndarray:
+    """Full-resolution positions of the thumbnail pixel centres, row-major.
+
+    Returns
+    -------
+    ndarray, shape (rows * cols, 2), float32
+        ``((c + 0.5) width / cols, (r + 0.5) height / rows)``, clipped inside the frame.
+    """
+    grid = np.empty((rows, cols, 2), np.float32)
+    grid[:, :, 0] = ((np.arange(cols, dtype=np.float64) + 0.5) * (width / cols))[None, :]
+    grid[:, :, 1] = ((np.arange(rows, dtype=np.float64) + 0.5) * (height / rows))[:, None]
+    return clip_xy_px(grid.reshape(-1, 2), width, height)
 
 
 class ColorWordExtractor:
@@ -100,12 +114,7 @@ class ColorWordExtractor:
         hsv = self.thumbnail_hsv(image_bgr)
         h, w = image_bgr.shape[:2]
         rows, cols = hsv.shape[:2]
-        xs = (np.arange(cols, dtype=np.float64) + 0.5) * (w / cols)
-        ys = (np.arange(rows, dtype=np.float64) + 0.5) * (h / rows)
-        grid = np.empty((rows, cols, 2), np.float32)
-        grid[:, :, 0] = xs[None, :]
-        grid[:, :, 1] = ys[:, None]
-        xy_one = clip_xy_px(grid.reshape(-1, 2), w, h)
+        xy_one = thumbnail_centres_xy_px(w, h, cols, rows)
         ids = []
         offset = 0
         if self.hue:

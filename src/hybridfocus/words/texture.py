@@ -30,8 +30,7 @@ import numpy as np
 
 from .._validation import check_int, check_nonneg, check_positive
 from ..types import WordObservations
-from .base import clip_xy_px
-from .color import thumbnail_shape
+from .color import thumbnail_centres_xy_px, thumbnail_shape
 from .preprocess import as_bgr
 
 __all__ = ["TextureWordExtractor"]
@@ -169,8 +168,5 @@ class TextureWordExtractor:
         h, w = img.shape[:2]
         words = self.words_of_tensor(self.structure_tensor(img))
         rows, cols = words.shape
-        grid = np.empty((rows, cols, 2), np.float32)
-        grid[:, :, 0] = ((np.arange(cols, dtype=np.float64) + 0.5) * (w / cols))[None, :]
-        grid[:, :, 1] = ((np.arange(rows, dtype=np.float64) + 0.5) * (h / rows))[:, None]
-        xy = clip_xy_px(grid.reshape(-1, 2), w, h)
+        xy = thumbnail_centres_xy_px(w, h, cols, rows)
         return WordObservations(words.reshape(-1), xy, stamp_ns, self.vocabulary_size, (w, h))
