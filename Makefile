@@ -29,7 +29,7 @@ test: $(VENV)/.installed-test
 	$(PY) -m pytest -q -p no:cacheprovider tests
 
 bench: $(VENV)/.installed-test
-	@for b in bench/*.py; do echo "== $$b"; $(PY) $$b || exit 1; done
+	@for b in bench/[!_]*.py; do echo "== $$b"; $(PY) $$b || exit 1; done
 
 clean:
 	rm -rf $(VENV) .numba_cache demo_out

@@ -34,10 +34,8 @@ known-object focus rate <= 0.05. Prints one JSON document (and writes it to ``--
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
-import platform
 import sys
 import time
 from collections import Counter
@@ -46,6 +44,8 @@ os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
+
+from _report import emit, machine_info  # noqa: E402  (bench/ is on sys.path when a script runs)
 
 from hybridfocus.detect import load_detector  # noqa: E402
 from hybridfocus.focus import focus_hit  # noqa: E402
@@ -193,12 +193,7 @@ def main(argv: list[str] | None = None) -> dict:
         "known_object_detected_rate": float(np.mean(detected)) if detected else None,
         "detector_runs_per_frame": float(np.mean(ran)) if ran else None,
         "ego_motion_error_px": _stats(motion_err) | {"max": max(motion_err) if motion_err else None},
-        "machine": {
-            "python": platform.python_version(),
-            "cpus": os.cpu_count(),
-            "load_average": os.getloadavg() if hasattr(os, "getloadavg") else None,
-            "numba_threads": os.environ.get("NUMBA_NUM_THREADS"),
-        },
+        "machine": machine_info(),
         "wall_s": None,
     }
     for m in METHODS:
@@ -220,12 +215,7 @@ def main(argv: list[str] | None = None) -> dict:
         targets[f"hybrid_known_focus_rate_{v}_le_0.05"] = hy[f"known_focus_rate_{v}"] <= 0.05
     report["targets"] = targets
     report["wall_s"] = time.perf_counter() - t_start
-    text = json.dumps(report, indent=2)
-    print(text)
-    if args.out:
-        with open(args.out, "w") as fh:
-            fh.write(text + "\n")
-    return report
+    return emit(report, args.out)
 
 
 if __name__ == "__main__":

@@ -47,10 +47,8 @@ Prints one JSON document (and writes it to ``--out`` when given).
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
-import platform
 import sys
 import time
 
@@ -58,6 +56,8 @@ os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
+
+from _report import emit, machine_info  # noqa: E402  (bench/ is on sys.path when a script runs)
 
 from hybridfocus.focus import (  # noqa: E402
     ColourRarity,
@@ -221,12 +221,7 @@ def main(argv: list[str] | None = None) -> dict:
         "frames_per_sequence": n_frames,
         "post_onset_frames": args.n_post,
         "methods": {},
-        "machine": {
-            "python": platform.python_version(),
-            "cpus": os.cpu_count(),
-            "load_average": os.getloadavg() if hasattr(os, "getloadavg") else None,
-            "numba_threads": os.environ.get("NUMBA_NUM_THREADS"),
-        },
+        "machine": machine_info(),
         "wall_s": None,
     }
     for m in METHODS:
@@ -254,12 +249,7 @@ def main(argv: list[str] | None = None) -> dict:
         "ahead_of_every_baseline_camo": all(ours["camo"]["hit_rate"] > report["methods"][m]["camo"]["hit_rate"] for m in others),
     }
     report["wall_s"] = time.perf_counter() - t_start
-    text = json.dumps(report, indent=2)
-    print(text)
-    if args.out:
-        with open(args.out, "w") as fh:
-            fh.write(text + "\n")
-    return report
+    return emit(report, args.out)
 
 
 if __name__ == "__main__":

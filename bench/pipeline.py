@@ -20,9 +20,7 @@ Targets (issue 4): loop <= 3 x orb, and >= 30 frames/s. Prints one JSON document
 from __future__ import annotations
 
 import argparse
-import json
 import os
-import platform
 import sys
 import tempfile
 import time
@@ -32,6 +30,8 @@ os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
+
+from _report import emit, machine_info  # noqa: E402  (bench/ is on sys.path when a script runs)
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -128,19 +128,9 @@ def main(argv: list[str] | None = None) -> dict:
         "loop_fps": 1e3 / loop_med,
         "run_no_video_fps": summary["frames"] / run_s,
         "targets": {"loop_le_3x_orb": loop_med <= 3 * orb_med, "loop_ge_30_fps": 1e3 / loop_med >= 30},
-        "machine": {
-            "python": platform.python_version(),
-            "cpus": os.cpu_count(),
-            "pinned_cpu": cpu,
-            "load_average": os.getloadavg() if hasattr(os, "getloadavg") else None,
-            "opencv": cv2.__version__,
-        },
+        "machine": machine_info(pinned_cpu=cpu, opencv=cv2.__version__),
     }
-    text = json.dumps(report, indent=2)
-    print(text)
-    if args.out:
-        Path(args.out).write_text(text + "\n")
-    return report
+    return emit(report, args.out)
 
 
 if __name__ == "__main__":
