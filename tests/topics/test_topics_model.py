@@ -265,3 +265,27 @@ def test_saved_model_is_readable_by_others(tmp_path):
     path = tmp_path / "m.npz"
     m.save(path)
     assert path.stat().st_mode & 0o044  # not owner-only like a raw mkstemp file
+
+
+def test_perplexity_kinds_match_numpy_formulas():
+    frames, _ = planted_frames(4)
+    m = SpatioTemporalTopicModel(40, 4, alpha=0.2, beta=0.5, refine_window=4, random_state=3)
+    for f in frames:
+        m.partial_fit(f)
+    m.refine(n_sweeps=3)
+    counts = m.cell_topic_counts(-1)  # (rows, cols, K)
+    n = counts.sum(axis=2)
+    expected_topic = np.exp(-(counts @ np.log(m.topic_weights_)) / n)
+    np.testing.assert_allclose(m.perplexity_map(-1, "topic").values, expected_topic, rtol=1e-5)
+    # "cell": word perplexity under the cell's own mixture, from the labels and counts
+    s = m._slot_of_frame(-1)
+    phi = m.topic_word_  # (K, V)
+    rows, cols = m.grid_shape_
+    expected_cell = np.empty((rows, cols))
+    for c in range(rows * cols):
+        a, b = m._cell_start[s, c], m._cell_start[s, c + 1]
+        theta = (np.bincount(m._words_z[s, a:b], minlength=4) + 0.2) / (b - a + 4 * 0.2)
+        expected_cell.flat[c] = np.exp(-np.log(theta @ phi[:, m._words_w[s, a:b]]).mean())
+    np.testing.assert_allclose(m.perplexity_map(-1, "cell").values, expected_cell, rtol=1e-5)
+    for kind in ("local", "word"):
+        assert np.all(np.isfinite(m.perplexity_map(-1, kind).values))

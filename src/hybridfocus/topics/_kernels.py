@@ -421,10 +421,11 @@ def slot_cell_counts(slot, words_z, cell_start, out):
 
 @njit(cache=True)
 def slot_perplexities(slot, words_w, words_z, cell_start, slot_time, nwk, nk, offsets_txy, g_sigma, alpha, beta,
-                      beta_v, n_rows, n_cols, out_topic, out_local, out_cell, out_word, word_logp):
+                      beta_v, n_rows, n_cols, with_words, out_topic, out_local, out_cell, out_word, word_logp):
     """Per-cell perplexities of one slot (rostpy semantics, see DESIGN.md).
 
-    ``out_*`` float64 (R*C,) are filled, NaN for empty cells: ``topic`` exp(-(1/N_c) sum_i
+    ``out_*`` float64 (R*C,) are filled, NaN for empty cells (and the word kinds NaN unless
+    ``with_words``): ``topic`` exp(-(1/N_c) sum_i
     log p(z_i)) with p(k) = (n_k + α) / (sum n + Kα); ``local``/``cell``/``word`` the word
     perplexity exp(-(1/N_c) sum_w log sum_k phi_kw theta_k) with theta from the pooled
     neighbourhood, the cell's own counts, or the global weights. ``word_logp`` float64 (cap,)
@@ -457,7 +458,9 @@ def slot_perplexities(slot, words_w, words_z, cell_start, slot_time, nwk, nk, of
             out_word[c] = np.nan
             continue
         n = end - start
-        pooled_counts(slot, c, words_z, cell_start, slot_time, offsets_txy, g_sigma, n_rows, n_cols, own, pool)
+        # the topic perplexity needs only the cell's own counts; the pool only the word kinds
+        pooled_counts(slot, c, words_z, cell_start, slot_time, offsets_txy if with_words else offsets_txy[:0],
+                      g_sigma, n_rows, n_cols, own, pool)
         acc = 0.0
         sl = 0.0
         sc = 0.0
@@ -466,6 +469,11 @@ def slot_perplexities(slot, words_w, words_z, cell_start, slot_time, nwk, nk, of
             sl += pool[k] + alpha
             sc += own[k] + alpha
         out_topic[c] = math.exp(-acc / n)
+        if not with_words:
+            out_local[c] = np.nan
+            out_cell[c] = np.nan
+            out_word[c] = np.nan
+            continue
         for k in range(K):
             theta_l[k] = (pool[k] + alpha) / sl
             theta_c[k] = (own[k] + alpha) / sc

@@ -357,14 +357,14 @@ class SpatioTemporalTopicModel:
             )
         return s
 
-    def _slot_perplexities(self, s: int) -> tuple[np.ndarray, ...]:
+    def _slot_perplexities(self, s: int, with_words: bool = True) -> tuple[np.ndarray, ...]:
         n_cells = self._cell_start.shape[1] - 1
         outs = tuple(np.empty(n_cells) for _ in range(4))
         word_logp = np.zeros(self._cap)
         rows, cols = self.grid_shape_
         K_.slot_perplexities(s, self._words_w, self._words_z, self._cell_start, self._slot_time, self.nwk_,
                              self.nk_, self._offsets, float(self.g_sigma), float(self.alpha), float(self.beta),
-                             self._beta_v, rows, cols, *outs, word_logp)
+                             self._beta_v, rows, cols, with_words, *outs, word_logp)
         return outs + (word_logp[: self._slot_n[s]],)
 
     def perplexity_map(self, frame: int = -1, kind: str = "topic") -> PerplexityMap:
@@ -387,7 +387,7 @@ class SpatioTemporalTopicModel:
         """
         check_in("kind", kind, ("topic", "local", "cell", "word"))
         s = self._slot_of_frame(frame)
-        topic, local, cell, word, _ = self._slot_perplexities(s)
+        topic, local, cell, word, _ = self._slot_perplexities(s, with_words=kind != "topic")
         vals = {"topic": topic, "local": local, "cell": cell, "word": word}[kind]
         return PerplexityMap(
             values=vals.reshape(self.grid_shape_).astype(np.float32),
