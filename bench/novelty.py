@@ -36,10 +36,11 @@ the first frame: salient but not new, the case where novelty and saliency part w
 ``--distractors 0`` gives bare textures, where saliency alone does well.
 
 Parameters: the defaults (64 px cells, K=8, band 2 sigma..inf, 1 s warm-up, 40 000 word
-resamples per frame) were chosen on ``--scene-set tune``; the word types (texture words only) on
-24 development scenes of seeds 30-53, disjoint from both sets (docs/running.md); the default
-``--scene-set test`` holds scenes never used for choosing them. ``--words orb,hue,intensity``
-gives ROST's word set.
+resamples per frame) were chosen on ``--scene-set tune``; the word types and beta (ORB, hue and
+texture words, beta=0.2) on 24 development scenes of seeds 30-53, disjoint from both sets, as
+the setting that clears both hit-rate targets by the widest margin (docs/running.md); the
+default ``--scene-set test`` holds scenes never used for choosing them.
+``--words orb,hue,intensity --beta 1`` gives ROST's word set and prior.
 
 Prints one JSON document (and writes it to ``--out`` when given).
 """
@@ -101,13 +102,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--scene-set", choices=("tune", "test"), default="test",
                    help="'tune': the scenes the defaults were chosen on; 'test': held-out scenes (default)")
     p.add_argument("--scenes", type=int, default=6, help="how many scenes of the set (default all 6)")
-    p.add_argument("--words", default="texture",
-                   help="word types, comma-separated from orb,hue,intensity,texture (default texture; ROST: orb,hue,intensity)")
+    p.add_argument("--words", default="orb,hue,texture",
+                   help="word types, comma-separated from orb,hue,intensity,texture (default orb,hue,texture; ROST: orb,hue,intensity)")
     p.add_argument("--topics", type=int, default=8)
     p.add_argument("--cell-px", type=int, default=64, help="cell size of the topic model (default 64)")
     p.add_argument("--gamma", type=float, default=0.0, help="topic growth rate of the model")
     p.add_argument("--alpha", type=float, default=0.1)
-    p.add_argument("--beta", type=float, default=1.0)
+    p.add_argument("--beta", type=float, default=0.2, help="topic-word prior (default 0.2; ROST's 1.0)")
     p.add_argument("--refine-samples", type=int, default=40000, help="word resamples per frame (deterministic)")
     p.add_argument("--budget-ms", type=float, default=None, help="refine for this long per frame instead")
     p.add_argument("--warmup-s", type=float, default=1.0)

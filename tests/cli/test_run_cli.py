@@ -113,6 +113,19 @@ def test_focus_modes(survey_video, tmp_path, caplog):
     assert run_cli("run", survey_video, "--out", tmp_path / "o", "--topics", "1") == 2
 
 
+def test_topic_priors_reach_the_model(survey_video, tmp_path, caplog):
+    from hybridfocus.cli import build_parser
+    from hybridfocus.cli._run import FOCUS_BUILDERS
+
+    args = build_parser().parse_args(["run", str(survey_video), "--out", str(tmp_path), "--alpha", "0.5", "--beta", "0.3"])
+    model = FOCUS_BUILDERS["bottom-up"](args).model
+    assert (model.alpha, model.beta) == (0.5, 0.3)
+    for bad in (("--beta", "0"), ("--alpha", "nan"), ("--beta", "-1")):
+        caplog.clear()
+        assert run_cli("run", survey_video, "--out", tmp_path / "o", *bad) == 2
+        assert bad[0] in caplog.text and "> 0" in caplog.text
+
+
 def test_interrupt_keeps_outputs(survey_video, tmp_path):
     calls = []
 
@@ -142,6 +155,8 @@ def test_demo_small(tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     assert summary["frames"] == 16 and summary["demo"]["frames_with_object"] >= 1
     assert summary["parameters"]["k_hi"] is None or math.isinf(summary["parameters"]["k_hi"])
+    # the word set and prior bench/novelty.py chose
+    assert (summary["parameters"]["words"], summary["parameters"]["beta"]) == ("orb,hue,texture", 0.2)
     assert probe_video(out / "survey.mp4")["codec"] == "h264"
 
 

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from hybridfocus.mapping import CELL_FREE, CELL_OCCUPIED, CELL_UNKNOWN, OccupancyGrid, OccupancyMapper
@@ -102,20 +102,33 @@ def test_grid_container_validation_and_helpers():
 
 @settings(max_examples=40, deadline=None)
 @given(st.floats(-3, 3), st.floats(-3, 3), st.floats(0, 2 * math.pi), st.floats(0.3, 4.0))
+@example(-0.06925393012388259, 0.25, 5.608140514900464, 3.0)  # a ray that clips cell corners
 def test_ray_marks_every_crossed_cell(x, y, angle, rng):
-    """Amanatides-Woo traversal: every cell a dense sampling of the ray visits is free."""
+    """Amanatides-Woo traversal marks exactly the cells the ray crosses: free, the end occupied.
+
+    Oracle: the ray's parameters where it meets a grid line, sorted; the cell at the midpoint
+    of each piece between consecutive crossings is a crossed cell (sampling the ray densely
+    misses cells it only clips at a corner).
+    """
     x, y, angle = x + 0.01234, y - 0.00731, angle + 0.0317  # keep off exact cell boundaries
     rng = float(np.float32(rng)) + 1e-4
     scan = LaserScan2D(np.array([rng], np.float32), angle, 1.0, 0.0, 10.0)
     rng = float(scan.ranges_m[0])
     m = OccupancyMapper(0.1, initial_half_size_m=5.0, hit_depth_m=0.0)
     g = m.update(scan, Pose2D(x, y, 0.0)).grid
-    t = np.linspace(0, rng, 4000)
-    pts = np.stack([x + t * math.cos(angle), y + t * math.sin(angle)], 1)
-    rc = g.world_to_cell(pts)
-    end = tuple(g.world_to_cell(pts[-1]))
-    visited = {tuple(v) for v in rc} - {end}
+    res, (ox, oy) = g.resolution_m, g.origin_xy_m
+    d = np.array([math.cos(angle), math.sin(angle)])
+    cuts = [0.0, rng]
+    for p0, o, dk in ((x, ox, d[0]), (y, oy, d[1])):
+        if abs(dk) > 1e-12:
+            a, b = sorted(((p0 - o) / res, (p0 + rng * dk - o) / res))
+            lines = np.arange(math.ceil(a), math.floor(b) + 1) * res + o
+            cuts.extend((lines - p0) / dk)
+    t = np.unique(np.clip(cuts, 0.0, rng))
+    mid = (t[:-1] + t[1:]) / 2
+    crossed = {tuple(v) for v in g.world_to_cell(np.array([x, y]) + mid[:, None] * d)}
+    end = tuple(g.world_to_cell(np.array([x, y]) + rng * d))
     st_ = g.states()
     assert st_[end] == CELL_OCCUPIED
-    assert all(st_[c] == CELL_FREE for c in visited)
-    assert np.count_nonzero(st_ != CELL_UNKNOWN) <= len(visited) + 3  # no stray cells (ties at corners)
+    assert all(st_[c] == CELL_FREE for c in crossed - {end})
+    assert {tuple(c) for c in np.argwhere(st_ != CELL_UNKNOWN)} == crossed | {end}  # no stray cells

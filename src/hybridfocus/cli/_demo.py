@@ -26,7 +26,7 @@ log = logging.getLogger("hybridfocus.demo")
 
 #: pipeline settings the demo uses unless told otherwise: a short clip (short warm-up) and the
 #: settings bench/novelty.py found best on such surveys (64 px cells, K=8, band 2 sigma..inf)
-DEMO_DEFAULTS = {"warmup_s": 2.0, "topics": 8, "k_lo": 2.0, "k_hi": math.inf, "cell_px": 64}
+DEMO_DEFAULTS = {"warmup_s": 2.0, "topics": 8, "k_lo": 2.0, "k_hi": math.inf, "cell_px": 64, "words": "orb,hue,texture", "beta": 0.2}
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

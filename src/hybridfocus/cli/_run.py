@@ -52,6 +52,7 @@ def _curiosity_kwargs(args: argparse.Namespace) -> dict[str, Any]:
         "scoring": args.scoring,
         "cell_size_px": args.cell_px,
         "random_state": args.seed,
+        "model_kwargs": {"alpha": args.alpha, "beta": args.beta},
         **_words_kwargs(args),
     }
 
@@ -184,6 +185,8 @@ def add_pipeline_arguments(
     k_hi: float = 2.0,
     cell_px: int = 32,
     focus: str | None = None,
+    words: str = DEFAULT_WORDS,
+    beta: float = 1.0,
 ) -> None:
     """Options shared by ``run`` and ``demo`` (the keywords are their defaults; ``focus=None``:
     hybrid when a detector is available, else bottom-up)."""
@@ -198,7 +201,10 @@ def add_pipeline_arguments(
     g.add_argument("--scoring", choices=("mass", "area", "peak"), default="mass", help="how groups of cells are ranked (default mass)")
     g.add_argument("--cell-px", type=int, default=cell_px, help=f"cell size, pixels (default {cell_px})")
     g.add_argument("--seed", type=int, default=0, help="random seed of the topic model (default 0)")
-    g.add_argument("--words", default=DEFAULT_WORDS, help=f"visual word types, comma-separated from orb,hue,intensity,texture (default {DEFAULT_WORDS}, ROST's; texture: see docs/words.md)")
+    rost = " (ROST's)" if words == DEFAULT_WORDS else ""
+    g.add_argument("--words", default=words, help=f"visual word types, comma-separated from orb,hue,intensity,texture (default {words}{rost}; texture: see docs/words.md)")
+    g.add_argument("--alpha", type=float, default=0.1, help="topic model: Dirichlet prior of the cell topic mixtures (default 0.1, ROST's)")
+    g.add_argument("--beta", type=float, default=beta, help=f"topic model: Dirichlet prior of the topic word distributions (default {beta:g})")
     g.add_argument("--no-video", action="store_true", help="do not write overlay.mp4")
     g.add_argument("--max-frames", type=int, default=None, help="stop after this many frames")
     h = p.add_argument_group("hybrid focus (--focus hybrid)")
@@ -261,6 +267,10 @@ def _check_args(args: argparse.Namespace) -> None:
         raise CLIError(f"--topics must be >= 2, got {args.topics}")
     if not (args.warmup_s >= 0 and math.isfinite(args.warmup_s)):
         raise CLIError(f"--warmup-s must be >= 0, got {args.warmup_s}")
+    for name in ("alpha", "beta"):
+        v = getattr(args, name)
+        if not (v > 0 and math.isfinite(v)):
+            raise CLIError(f"--{name} must be a finite number > 0, got {v}")
     if args.max_frames is not None and args.max_frames < 1:
         raise CLIError(f"--max-frames must be >= 1, got {args.max_frames}")
     if getattr(args, "fps", None) is not None and not (args.fps > 0 and math.isfinite(args.fps)):
