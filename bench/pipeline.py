@@ -41,6 +41,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--budget-ms", type=float, default=4.0, help="refinement budget per frame (default 4, as hybridfocus run)")
     p.add_argument("--topics", type=int, default=32, help="topics K (default 32, as hybridfocus run)")
     p.add_argument("--cell-px", type=int, default=32, help="cell size (default 32, as hybridfocus run)")
+    p.add_argument("--words", default="orb,hue,intensity",
+                   help="word types (default orb,hue,intensity, as hybridfocus run; bench/novelty.py uses orb,hue,texture)")
+    p.add_argument("--beta", type=float, default=1.0, help="topic-word prior (default 1.0, as hybridfocus run)")
     p.add_argument("--cpu", type=int, default=None, help="CPU to pin to (default: the last one allowed)")
     p.add_argument("--out", default=None, help="also write the JSON here")
     return p.parse_args(argv)
@@ -70,12 +73,18 @@ def main(argv: list[str] | None = None) -> dict:
     from hybridfocus.io import open_source, write_video
     from hybridfocus.pipeline import build_bottom_up_pipeline
     from hybridfocus.sim.underwater import make_survey
+    from hybridfocus.words import default_extractor, parse_word_types
+
+    def build():
+        return build_bottom_up_pipeline(n_topics=args.topics, budget_ms=args.budget_ms, warmup_s=1.0, cell_size_px=args.cell_px,
+                                        extractor=default_extractor(**parse_word_types(args.words)),
+                                        model_kwargs={"beta": args.beta})
 
     survey = make_survey(n_frames=args.frames, onset=args.frames // 2, distractors=12.0, seed=3)
     frames = [f.image for f in survey]
     orb = cv2.ORB_create(nfeatures=1000)
     # warm-up: numba compilation / cache loading and OpenCV first-call costs stay out
-    warm = build_bottom_up_pipeline(n_topics=args.topics, budget_ms=args.budget_ms, warmup_s=1.0, cell_size_px=args.cell_px)
+    warm = build()
     for i, img in enumerate(frames[:3]):
         warm.step(img, i)
         orb.detectAndCompute(cv2.cvtColor(img, cv2.COLOR_BGR2GRAY), None)
@@ -91,7 +100,7 @@ def main(argv: list[str] | None = None) -> dict:
             kps, _desc = orb.detectAndCompute(cv2.cvtColor(img, cv2.COLOR_BGR2GRAY), None)
             orb_ms.append((time.perf_counter() - t0) * 1e3)
             n_kp.append(len(kps))
-        pipe = build_bottom_up_pipeline(n_topics=args.topics, budget_ms=args.budget_ms, warmup_s=1.0, cell_size_px=args.cell_px)
+        pipe = build()
         for i, img in enumerate(frames):
             t0 = time.perf_counter()
             step = pipe.step(img, int(i * 1e8))
@@ -103,7 +112,7 @@ def main(argv: list[str] | None = None) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         video = Path(tmp) / "survey.mp4"
         write_video(video, frames, fps=10, crf=18)
-        pipe = build_bottom_up_pipeline(n_topics=args.topics, budget_ms=args.budget_ms, warmup_s=1.0, cell_size_px=args.cell_px)
+        pipe = build()
         with open_source(video) as src:
             t0 = time.perf_counter()
             summary = execute_run(src, Path(tmp) / "out", pipe, video=False, progress=False)
@@ -119,6 +128,8 @@ def main(argv: list[str] | None = None) -> dict:
         "budget_ms": args.budget_ms,
         "topics": args.topics,
         "cell_px": args.cell_px,
+        "words": args.words,
+        "beta": args.beta,
         "orb_ms": _stats(orb_ms),
         "orb_keypoints_mean": float(np.mean(n_kp)),
         "loop_ms": _stats(loop_ms),

@@ -113,10 +113,12 @@ class TextureWordExtractor:
         # Sobel 3x3 / 8: a central difference per pixel, smoothed across
         gx = cv2.Sobel(gray, cv2.CV_32F, 1, 0, ksize=3, scale=0.125)
         gy = cv2.Sobel(gray, cv2.CV_32F, 0, 1, ksize=3, scale=0.125)
-        prod = np.stack([gx * gx, gy * gy, gx * gy], axis=-1)
+        pairs = ((gx, gx), (gy, gy), (gx, gy))
         if (cols, rows) == (w, h):
-            return prod
-        return cv2.resize(prod, (cols, rows), interpolation=cv2.INTER_AREA)
+            return np.stack([a * b for a, b in pairs], axis=-1)
+        # one product image at a time, averaged down at once: stacking three full-size
+        # products first costs more than the gradients themselves
+        return np.stack([cv2.resize(cv2.multiply(a, b), (cols, rows), interpolation=cv2.INTER_AREA) for a, b in pairs], axis=-1)
 
     def words_of_tensor(self, tensor: np.ndarray) -> np.ndarray:
         """Texture word of every block.
