@@ -21,7 +21,8 @@ def obs(ids, xy, t=0, V=6, wh=(64, 64)):
 
 
 def reference_conditional(model: SpatioTemporalTopicModel, slot: int, index: int) -> np.ndarray:
-    """p(k) ∝ (n_kw + β)/(n_k + βV) · (n_ck + g·Σ_neigh n_c'k + α), the word removed, from scratch."""
+    """p(k) ∝ (n_kw + β)/(n_k + βV) · (n_ck + g·Σ_neigh n_c'k + α), the word removed, from scratch;
+    with topic growth only the live topics, and the next unused one with weight αγ/V."""
     V, K = model.vocabulary_size, model.n_topics
     a, b, g = model.alpha, model.beta, model.g_sigma
     # recount everything from the labels (the window holds every frame in these tests)
@@ -55,15 +56,24 @@ def reference_conditional(model: SpatioTemporalTopicModel, slot: int, index: int
             continue
         pool += g * counts(s2, yy * cols + xx)
     p = (nwk[w] + b) / (nk + b * V) * (pool + a)
+    ka = model.n_active_topics_
+    p[ka:] = 0.0
+    if model.gamma > 0 and ka < K:
+        p[ka] = a * model.gamma / V
     return p / p.sum()
 
 
-@pytest.mark.parametrize("neighbourhood,g_sigma", [("cross", 0.5), ("box", 1.0)])
-def test_sampled_topic_follows_reference_conditional(neighbourhood, g_sigma):
+@pytest.mark.parametrize("neighbourhood,g_sigma,K,gamma", [
+    ("cross", 0.5, 4, 0.0),
+    ("box", 1.0, 4, 0.0),
+    ("cross", 0.5, 20, 0.0),  # two blocks of topics, the second padded
+    ("cross", 0.5, 24, 3.0),  # topic growth: live topics and the new-topic slot
+])
+def test_sampled_topic_follows_reference_conditional(neighbourhood, g_sigma, K, gamma):
     rng = np.random.default_rng(3)
-    V, K = 6, 4
+    V = 6
     model = SpatioTemporalTopicModel(V, K, alpha=0.3, beta=0.5, g_sigma=g_sigma, neighbourhood=neighbourhood,
-                                     random_state=1)
+                                     gamma=gamma, random_state=1)
     for t in range(3):
         n = 40
         model.partial_fit(obs(rng.integers(0, V, n), rng.uniform(0, 63.9, (n, 2)), t=t, V=V))
@@ -72,7 +82,10 @@ def test_sampled_topic_follows_reference_conditional(neighbourhood, g_sigma):
     model.partial_fit(obs([2], [[40.0, 10.0]], t=3, V=V))
     slot = int(model._window_slots()[-1])
     expected = reference_conditional(model, slot, 0)
-    assert expected.max() > 1.5 * expected.min()  # the test can tell a wrong conditional from uniform
+    support = expected > 0
+    if gamma > 0:
+        assert model.n_active_topics_ < K
+    assert expected.max() > 1.5 * expected[support].min()  # the test can tell a wrong conditional from uniform
     n_trials = 6000
     draws = np.empty(n_trials, dtype=np.int64)
     for i in range(n_trials):
@@ -81,12 +94,13 @@ def test_sampled_topic_follows_reference_conditional(neighbourhood, g_sigma):
         K_.refine(0, 1, np.array([slot]), *trial._kernel_args())
         draws[i] = trial._words_z[slot, 0]
     observed = np.bincount(draws, minlength=K)
-    _, pvalue = stats.chisquare(observed, expected * n_trials)
+    assert not observed[~support].any()
+    _, pvalue = stats.chisquare(observed[support], expected[support] * n_trials)
     assert pvalue > 1e-3, (observed / n_trials, expected)
 
 
 def assert_consistent(model: SpatioTemporalTopicModel) -> None:
-    """Counts, sparse lists and cached reciprocals agree with a recount from the labels."""
+    """Counts and cell histograms agree with a recount from the labels; padding stays zero."""
     V, K = model.vocabulary_size, model.n_topics
     nwk = np.zeros((V, K), dtype=np.int64)
     for s in model._window_slots():
@@ -96,17 +110,12 @@ def assert_consistent(model: SpatioTemporalTopicModel) -> None:
         assert np.all(np.diff(cells) >= 0)
         np.testing.assert_array_equal(np.bincount(cells, minlength=model._cell_start.shape[1] - 1),
                                       np.diff(model._cell_start[s]))
+        hist = np.zeros(model._hist.shape[1:])
+        np.add.at(hist, (cells, model._words_z[s, :n]), 1)
+        np.testing.assert_array_equal(model._hist[s], hist)
     np.testing.assert_array_equal(model.nwk_, nwk)
+    assert not model._nwk[:, K:].any()
     np.testing.assert_array_equal(model.nk_, nwk.sum(axis=0))
-    bv = model.beta * V
-    np.testing.assert_allclose(model._inv_denom, 1 / (model.nk_ + bv), rtol=1e-12)
-    live = model.nk_ >= 1
-    np.testing.assert_allclose(model._inv_minus[live], 1 / (model.nk_[live] - 1 + bv), rtol=1e-12)
-    for w in range(V):
-        listed = sorted(model._nz_topics[w, : model._nz_len[w]].tolist())
-        assert listed == np.flatnonzero(nwk[w]).tolist()
-        for j, k in enumerate(model._nz_topics[w, : model._nz_len[w]]):
-            assert model._nz_pos[w, k] == j
     for s in model._window_slots():
         assert np.all(model._words_z[s, : model._slot_n[s]] < model.n_active_topics_)
 

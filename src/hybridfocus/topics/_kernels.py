@@ -1,20 +1,18 @@
 """numba kernels of the spatiotemporal topic model.
 
-State layout (all arrays owned by :class:`~hybridfocus.topics.SpatioTemporalTopicModel`):
+State layout (all arrays owned by :class:`~hybridfocus.topics.SpatioTemporalTopicModel`),
+with Kp = K rounded up to whole blocks of ``BLOCK`` topics:
 
-- ``nwk`` int32 (V, K): topic-word counts; ``nz_topics`` int16 (V, K) / ``nz_len`` int32 (V,) list
-  each word's topics with a non-zero count, ``nz_pos`` int16 (V, K) is a topic's place in that
-  list (-1 when absent).
-- ``nk`` float64 (K,): topic totals (without prior); ``inv_denom`` float64 (K,) = 1 / (nk + βV)
-  and ``inv_minus`` = 1 / (nk - 1 + βV), cached so that redrawing a word's topic needs no division.
+- ``nwk`` int32 (V, Kp): topic-word counts, the padding columns zero.
+- ``nk`` float64 (K,): topic totals (without prior).
 - ``words_w`` / ``words_z`` int32 (S, cap): word ids / topic labels of each slot, grouped
   by cell; ``cell_start`` int32 (S, R*C + 1) delimits each cell's words.
+- ``hist`` float32 (S, R*C, Kp): topic counts of every cell, kept equal to its labels.
 - ``slot_time`` int64 (S,): temporal index held by each slot, -1 when empty.
 - ``nonempty`` int32 (S, R*C) / ``n_nonempty`` int32 (S,): cells of each slot that hold words.
 - ``rng`` uint64 (1,): xorshift64* state, advanced in place.
 
-The refine window is a ring of S temporal slots of R*C spatial cells each; cell topic
-counts are not stored but gathered from the labels when needed.
+The refine window is a ring of S temporal slots of R*C spatial cells each.
 """
 
 from __future__ import annotations
@@ -33,15 +31,14 @@ _S11 = np.uint64(11)
 _INV53 = 1.0 / 9007199254740992.0
 
 
+def padded_topics(n_topics: int) -> int:
+    """K rounded up to whole blocks of ``BLOCK`` topics."""
+    return (n_topics + BLOCK - 1) // BLOCK * BLOCK
+
+
 def new_scratch(n_topics: int) -> tuple[np.ndarray, ...]:
-    """Work arrays of the refine kernels: pool m, its topic list (one spare slot for the
-    branch-free insertion) and positions, word bucket."""
-    return (np.zeros(n_topics), np.zeros(n_topics + 1, np.int64), np.full(n_topics, -1, np.int64),
-            np.zeros(n_topics))
-
-
-def n_blocks(n_topics: int) -> int:
-    return (n_topics + BLOCK - 1) // BLOCK
+    """Work arrays of :func:`refine`: pool, conditional, 1/D and 1/(D - 1), float32 (Kp,) each."""
+    return tuple(np.zeros(padded_topics(n_topics), np.float32) for _ in range(4))
 
 
 @njit(cache=True, inline="always")
@@ -92,9 +89,9 @@ def pooled_counts(slot, cell, words_z, cell_start, slot_time, offsets_txy, g_sig
 
 
 @njit(cache=True, fastmath=True)
-def refine(mode, n_work, order_slots, words_w, words_z, cell_start, slot_time, nonempty, n_nonempty,
-           nwk, nz_topics, nz_len, nz_pos, nk, inv_denom, inv_minus, s_blocks, active_k, offsets_txy, g_sigma, alpha, beta,
-           beta_v, new_topic_weight, n_rows, n_cols, rng, m, mnz, mpos, qv):
+def refine(mode, n_work, order_slots, words_w, words_z, cell_start, slot_time, nonempty, n_nonempty, hist, nwk, nk,
+           active_k, offsets_txy, g_sigma, alpha, beta, beta_v, new_topic_weight, n_rows, n_cols, rng, ma, p, idf,
+           imf):
     """Collapsed Gibbs refinement: visit cells and resample every word of each visited cell.
 
     ``mode`` 0 (systematic): ``n_work`` sweeps over every non-empty cell of ``order_slots``, in
@@ -104,32 +101,35 @@ def refine(mode, n_work, order_slots, words_w, words_z, cell_start, slot_time, n
     (``order_slots[-1]``), else of a history slot drawn with a triangular bias toward recent
     ones (density ∝ rank in ``order_slots[:-1]``, oldest first).
 
-    Conditional (DESIGN.md): p(k) ∝ (n_kw + β) / (n_k + βV) · (n_{N(c),k} + α), split as in
-    SparseLDA into three buckets with D_k = n_k + βV and the pooled counts m_k:
+    Conditional (DESIGN.md): p(k) ∝ (n_kw + β) / (n_k + βV) · (n_{N(c),k} + α), computed densely
+    in float32 over all live topics (vectorised); the draw tests the word's current topic first
+    (in a converged model most words keep it), else searches block sums of ``BLOCK`` topics,
+    then inside the chosen block.
 
-    - word bucket ``n_kw (m_k + α) / D_k`` over the word's non-zero topics (``nz_topics``);
-    - neighbourhood bucket ``β m_k / D_k`` over the topics present in the neighbourhood;
-    - smoothing bucket ``αβ / D_k`` over all live topics, held in global block sums.
-
-    The pool m (own counts + g_sigma · neighbours') is gathered once per visit from the
-    neighbourhood's topic labels: while a cell is refined only its own counts change and the
-    pool follows them, so nothing is stale (exact sequential Gibbs). With topic growth only
-    ``active_k[0]`` topics are live and the next unused topic has weight ``new_topic_weight``.
-    Everything is inlined by hand: calls with array arguments cost reference counting.
+    The pool m (own counts + g_sigma · neighbours', from ``hist``) is gathered once per visit:
+    while a cell is refined only its own counts change and the pool follows them, so nothing is
+    stale (exact sequential Gibbs). With topic growth only ``active_k[0]`` topics are live and the
+    next unused topic has weight ``new_topic_weight``. Scratch ``ma`` (pool + α), ``p``, ``idf``
+    (1/D_k, zero for dead topics) and ``imf`` (1/(D_k - 1)) are float32 (Kp,). Everything is
+    inlined by hand: calls with array arguments cost reference counting.
 
     Returns the number of words resampled.
     """
     K = nk.shape[0]
+    KP = ma.shape[0]
     n_slots = slot_time.shape[0]
     ka = active_k[0]
-    nb = s_blocks.shape[0]
-    alpha_beta = alpha * beta
-    inv_beta = 1.0 / beta
-    for b in range(nb):
-        acc = 0.0
-        for k in range(b * BLOCK, min(b * BLOCK + BLOCK, ka)):
-            acc += alpha_beta * inv_denom[k]
-        s_blocks[b] = acc
+    a32 = np.float32(alpha)
+    b32 = np.float32(beta)
+    g32 = np.float32(g_sigma)
+    zero = np.float32(0.0)
+    one = np.float32(1.0)
+    idf[:] = 0.0
+    imf[:] = 0.0
+    for k in range(ka):
+        idf[k] = 1.0 / (nk[k] + beta_v)
+        imf[k] = 1.0 / (max(nk[k] - 1.0, 0.0) + beta_v)
+    n_live = (ka + BLOCK - 1) // BLOCK * BLOCK
     x = rng[0]
     done = 0
     n_order = order_slots.shape[0]
@@ -210,20 +210,12 @@ def refine(mode, n_work, order_slots, words_w, words_z, cell_start, slot_time, n
             cell = nonempty[slot, min(qi, ne - 1)]
         start = cell_start[slot, cell]
         end = cell_start[slot, cell + 1]
-        # ---- gather the pooled neighbourhood counts
+        # ---- the pool with its prior: own histogram + g_sigma * neighbours' + alpha
         t = slot_time[slot]
         y = cell // n_cols
         xc = cell - y * n_cols
-        n_m = 0
-        # branch-free list insertion: the gathered topics are unpredictable
-        for i in range(start, end):
-            zz = words_z[slot, i]
-            pz = mpos[zz]
-            isnew = pz < 0
-            mnz[n_m] = zz
-            mpos[zz] = n_m if isnew else pz
-            n_m += 1 if isnew else 0
-            m[zz] += 1.0
+        for k in range(KP):
+            ma[k] = hist[slot, cell, k] + a32
         for jn in range(offsets_txy.shape[0]):
             tt = t + offsets_txy[jn, 0]
             xx = xc + offsets_txy[jn, 1]
@@ -234,189 +226,100 @@ def refine(mode, n_work, order_slots, words_w, words_z, cell_start, slot_time, n
             if slot_time[s2] != tt:
                 continue
             c2 = yy * n_cols + xx
-            for i in range(cell_start[s2, c2], cell_start[s2, c2 + 1]):
-                zz = words_z[s2, i]
-                pz = mpos[zz]
-                isnew = pz < 0
-                mnz[n_m] = zz
-                mpos[zz] = n_m if isnew else pz
-                n_m += 1 if isnew else 0
-                m[zz] += g_sigma
-        # neighbourhood-bucket mass, kept up to date below as m and D change
-        r_run = 0.0
-        for jr in range(n_m):
-            k = mnz[jr]
-            r_run += m[k] * inv_denom[k]
-        r_run *= beta
+            for k in range(KP):
+                ma[k] += g32 * hist[s2, c2, k]
         # ---- resample each word of the cell
         for i in range(start, end):
             w = words_w[slot, i]
             z = words_z[slot, i]
-            # The word's removal is deferred: its effect on z's entries is applied in registers
-            # (m_rm, inv_rm, c_rm) and written only if the word moves to another topic, so the
-            # common case of a word keeping its topic stores nothing and the next word does not
-            # wait on store-to-load forwarding.
-            m_old = m[z]
-            m_rm = m_old - 1.0
-            inv_old = inv_denom[z]
-            inv_rm = inv_minus[z]
-            c_rm = nwk[w, z] - 1
-            bz = z // BLOCK
-            # word bucket over the word's topics
-            q = 0.0
-            nl = nz_len[w]
-            for jq in range(nl):
-                k = nz_topics[w, jq]
+            # the word's removal from z is applied in registers (selects) and stored only if
+            # the word moves, so the common case of a word keeping its topic stores nothing
+            c_rm = np.float32(nwk[w, z] - 1)
+            m_rm = ma[z] - one
+            inv_rm = imf[z]
+            pz = (c_rm + b32) * m_rm * inv_rm
+            tot = zero
+            for k in range(n_live):
                 isz = k == z
-                v = ((c_rm if isz else nwk[w, k]) * ((m_rm if isz else m[k]) + alpha)
-                     * (inv_rm if isz else inv_denom[k]))
-                qv[jq] = v
-                q += v
-            r = max(r_run + beta * (m_rm * inv_rm - m_old * inv_old), 0.0)
-            dz = alpha_beta * (inv_rm - inv_old)
-            sm = dz
-            for b in range(nb):
-                sm += s_blocks[b]
+                v = ((c_rm if isz else np.float32(nwk[w, k])) + b32) * (m_rm if isz else ma[k]) * (
+                    inv_rm if isz else idf[k])
+                p[k] = v
+                tot += v
             grow = new_topic_weight > 0.0 and ka < K
-            gw = new_topic_weight if grow else 0.0
             x ^= x >> _S12
             x ^= x << _S25
             x ^= x >> _S27
-            u = float((x * _MULT) >> _S11) * _INV53 * (q + r + sm + gw)
-            if u < q:
-                jq = 0
-                while jq < nl - 1 and u >= qv[jq]:
-                    u -= qv[jq]
-                    jq += 1
-                znew = np.int64(nz_topics[w, jq])
-            elif u < q + r and n_m > 0:
-                u = (u - q) * inv_beta
-                jr = 0
-                k = mnz[0]
-                while jr < n_m - 1:
-                    v = (m_rm * inv_rm) if k == z else (m[k] * inv_denom[k])
-                    if u < v:
-                        break
-                    u -= v
-                    jr += 1
-                    k = mnz[jr]
-                znew = k
-            elif u < q + r + sm or not grow:
-                u = max(u - q - r, 0.0)
-                b = 0
-                while b < nb - 1:
-                    bs = s_blocks[b] + (dz if b == bz else 0.0)
-                    if u < bs:
-                        break
+            u = float((x * _MULT) >> _S11) * _INV53 * (float(tot) + (new_topic_weight if grow else 0.0))
+            # intervals in the order: z, the other live topics, the new topic
+            if u < pz:
+                continue  # the state is exactly as before
+            u -= pz
+            if u < tot - pz or not grow:
+                p[z] = zero
+                znew = -1
+                b0 = 0
+                while b0 < n_live:
+                    bs = zero
+                    for j in range(BLOCK):
+                        bs += p[b0 + j]
+                    if u < bs or b0 + BLOCK >= n_live:
+                        for k in range(b0, b0 + BLOCK):
+                            if p[k] > zero:
+                                znew = k  # also the fallback when rounding runs past the end
+                                if u < p[k]:
+                                    break
+                                u -= p[k]
+                        if znew >= 0:
+                            break
                     u -= bs
-                    b += 1
-                znew = b * BLOCK
-                kend = min(znew + BLOCK, ka) - 1
-                while znew < kend:
-                    v = alpha_beta * (inv_rm if znew == z else inv_denom[znew])
-                    if u < v:
-                        break
-                    u -= v
-                    znew += 1
+                    b0 += BLOCK
+                if znew < 0:  # only topic z has mass
+                    continue
             else:
-                znew = np.int64(ka)
+                znew = ka
                 ka += 1
                 active_k[0] = ka
-                s_blocks[znew // BLOCK] += alpha_beta * inv_denom[znew]
-            if znew == z:
-                continue  # the state is exactly as before
-            # apply the removal from z
+                n_live = (ka + BLOCK - 1) // BLOCK * BLOCK
+                ma[znew] = a32  # an unused topic is in no cell
+                idf[znew] = 1.0 / (nk[znew] + beta_v)
+                imf[znew] = 1.0 / (max(nk[znew] - 1.0, 0.0) + beta_v)
             words_z[slot, i] = znew
-            m[z] = m_rm
-            if m_rm <= 1e-9:
-                m[z] = 0.0
-                jp = mpos[z]
-                n_m -= 1
-                kl = mnz[n_m]
-                mnz[jp] = kl
-                mpos[kl] = jp
-                mpos[z] = -1
+            hist[slot, cell, z] -= one
+            hist[slot, cell, znew] += one
+            ma[z] = m_rm
+            ma[znew] += one
+            nwk[w, z] -= 1
+            nwk[w, znew] += 1
             nk[z] -= 1.0
-            inv_denom[z] = inv_rm
-            inv_minus[z] = 1.0 / (max(nk[z] - 1.0, 0.0) + beta_v)
-            s_blocks[bz] += dz
-            nwk[w, z] = c_rm
-            if c_rm == 0:
-                jp = nz_pos[w, z]
-                last = nz_len[w] - 1
-                kl = nz_topics[w, last]
-                nz_topics[w, jp] = kl
-                nz_pos[w, kl] = jp
-                nz_pos[w, z] = -1
-                nz_len[w] = last
-            # add to znew
-            if mpos[znew] < 0:
-                mpos[znew] = n_m
-                mnz[n_m] = znew
-                n_m += 1
-            m_before = m[znew]
-            m[znew] = m_before + 1.0
             nk[znew] += 1.0
-            d_new = 1.0 / (nk[znew] + beta_v)
-            r_run = r + beta * ((m_before + 1.0) * d_new - m_before * inv_denom[znew])
-            s_blocks[znew // BLOCK] += alpha_beta * (d_new - inv_denom[znew])
-            inv_minus[znew] = inv_denom[znew]
-            inv_denom[znew] = d_new
-            c = nwk[w, znew]
-            if c == 0:
-                jp = nz_len[w]
-                nz_topics[w, jp] = znew
-                nz_pos[w, znew] = jp
-                nz_len[w] = jp + 1
-            nwk[w, znew] = c + 1
-            # keep the word's topic list roughly sorted by count (one bubble step), so that
-            # the word-bucket scan usually stops at its first entry
-            jp = nz_pos[w, znew]
-            if jp > 0:
-                kp = nz_topics[w, jp - 1]
-                if nwk[w, kp] < c + 1:
-                    nz_topics[w, jp - 1] = znew
-                    nz_topics[w, jp] = kp
-                    nz_pos[w, znew] = jp - 1
-                    nz_pos[w, kp] = jp
-        for jr in range(n_m):
-            k = mnz[jr]
-            m[k] = 0.0
-            mpos[k] = -1
+            idf[z] = inv_rm
+            imf[z] = 1.0 / (max(nk[z] - 1.0, 0.0) + beta_v)
+            imf[znew] = idf[znew]
+            idf[znew] = 1.0 / (nk[znew] + beta_v)
         done += end - start
     rng[0] = x
     return done
 
 
 @njit(cache=True)
-def add_words(slot, words_w, words_z, start, stop, nwk, nz_topics, nz_len, nz_pos, nk, inv_denom, inv_minus,
-              active_k, beta_v, rng):
+def add_words(slot, words_w, words_z, words_cell, start, stop, hist, nwk, nk, active_k, rng):
     """Give words ``start:stop`` of ``slot`` random topics among the active ones and count them."""
     ka = active_k[0]
     for i in range(start, stop):
         z = rand_below(rng, ka)
         words_z[slot, i] = z
-        w = words_w[slot, i]
-        c = nwk[w, z]
-        if c == 0:
-            j = nz_len[w]
-            nz_topics[w, j] = z
-            nz_pos[w, z] = j
-            nz_len[w] = j + 1
-        nwk[w, z] = c + 1
+        nwk[words_w[slot, i], z] += 1
         nk[z] += 1.0
-    for k in range(nk.shape[0]):
-        inv_denom[k] = 1.0 / (nk[k] + beta_v)
-        inv_minus[k] = 1.0 / (max(nk[k] - 1.0, 0.0) + beta_v)
+        hist[slot, words_cell[slot, i], z] += 1.0
 
 
 @njit(cache=True)
-def slot_cell_counts(slot, words_z, cell_start, out):
-    """Topic counts of every cell of a slot from its labels: out float64 (R*C, K)."""
-    out[:] = 0.0
+def slot_histograms(slot, words_z, cell_start, hist):
+    """Rebuild ``hist[slot]`` from the slot's labels."""
+    hist[slot] = 0.0
     for c in range(cell_start.shape[1] - 1):
         for i in range(cell_start[slot, c], cell_start[slot, c + 1]):
-            out[c, words_z[slot, i]] += 1.0
+            hist[slot, c, words_z[slot, i]] += 1.0
 
 
 @njit(cache=True)

@@ -11,14 +11,15 @@ from typing import Any
 import numpy as np
 
 from .._atomic import atomic_path
-from ._kernels import n_blocks, new_scratch
+from ._kernels import new_scratch, padded_topics, slot_histograms
 
 FORMAT = "hybridfocus.SpatioTemporalTopicModel"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
+# version 1 also held the sparse sampler's caches (word topic lists, reciprocals), ignored now
+READS_VERSIONS = (1, 2)
 
 _ARRAYS = (
-    "nwk_", "_nz_topics", "_nz_len", "_nz_pos", "nk_", "_inv_denom", "_inv_minus", "_words_w", "_words_z", "_words_cell", "_cell_start",
-    "_slot_n", "_slot_time", "_nonempty", "_n_nonempty", "_slot_stamp_ns", "_active_k", "_offsets", "_rng",
+    "nwk_", "nk_", "_words_w", "_words_z", "_words_cell", "_cell_start", "_slot_n", "_slot_time", "_nonempty", "_n_nonempty", "_slot_stamp_ns", "_active_k", "_offsets", "_rng",
 )
 _SCALARS = ("n_frames_", "n_words_seen_", "n_resampled_", "_cap", "_n_slots", "_beta_v")
 
@@ -38,7 +39,7 @@ def save_model(model: Any, path: Any) -> None:
         "grid_shape": list(model.grid_shape_),
         "scalars": {k: getattr(model, k) for k in _SCALARS},
     }
-    arrays = {k.strip("_"): getattr(model, k) for k in _ARRAYS}
+    arrays = {k.strip("_"): np.ascontiguousarray(getattr(model, k)) for k in _ARRAYS}
     with atomic_path(path) as tmp:
         np.savez_compressed(tmp, meta=np.array(json.dumps(meta)), **arrays)
 
@@ -57,10 +58,10 @@ def load_model(cls: type, path: Any, vocabulary_size: int | None = None) -> Any:
         ) from exc
     if meta.get("format") != FORMAT:
         raise ValueError(f"{str(path)!r} is not a hybridfocus topic model (format {meta.get('format')!r})")
-    if meta.get("format_version") != FORMAT_VERSION:
+    if meta.get("format_version") not in READS_VERSIONS:
         raise ValueError(
             f"{str(path)!r} has topic-model format version {meta.get('format_version')}, this hybridfocus "
-            f"reads version {FORMAT_VERSION}; re-create the model with this version"
+            f"reads versions {', '.join(map(str, READS_VERSIONS))}; re-create the model with this version"
         )
     params = meta["params"]
     params["neighbourhood_radius"] = tuple(params["neighbourhood_radius"])
@@ -75,12 +76,19 @@ def load_model(cls: type, path: Any, vocabulary_size: int | None = None) -> Any:
     if arrays["nwk_"].shape != (V, K):
         raise ValueError(f"{str(path)!r} is corrupt: topic-word counts have shape {arrays['nwk_'].shape}, "
                          f"expected ({V}, {K})")
+    nwk = arrays.pop("nwk_")
     for k, v in arrays.items():
         setattr(model, k, np.ascontiguousarray(v))
     for k, v in meta["scalars"].items():
         setattr(model, k, v)
     model.image_wh_ = tuple(meta["image_wh"])
     model.grid_shape_ = tuple(meta["grid_shape"])
+    kp = padded_topics(K)
+    model._nwk = np.zeros((V, kp), dtype=np.int32)
+    model._nwk[:, :K] = nwk
+    # the cell histograms are a function of the labels
+    model._hist = np.zeros((model._n_slots, model._cell_start.shape[1] - 1, kp), dtype=np.float32)
+    for s in np.flatnonzero(model._slot_time >= 0):
+        slot_histograms(int(s), model._words_z, model._cell_start, model._hist)
     model._scratch = new_scratch(K)
-    model._s_blocks = np.zeros(n_blocks(K))
     return model

@@ -145,13 +145,9 @@ class SpatioTemporalTopicModel:
         S = math.ceil(int(self.refine_window) / int(self.cell_time))
         self._n_slots = S
         self._beta_v = float(self.beta) * V
-        self.nwk_ = np.zeros((V, K), dtype=np.int32)
-        self._nz_topics = np.zeros((V, K), dtype=np.int16)
-        self._nz_len = np.zeros(V, dtype=np.int32)
-        self._nz_pos = np.full((V, K), -1, dtype=np.int16)
+        kp = K_.padded_topics(K)
+        self._nwk = np.zeros((V, kp), dtype=np.int32)
         self.nk_ = np.zeros(K, dtype=np.float64)
-        self._inv_denom = np.full(K, 1.0 / self._beta_v, dtype=np.float64)
-        self._inv_minus = np.full(K, 1.0 / self._beta_v, dtype=np.float64)
         self._cap = 64
         self._words_w = np.zeros((S, self._cap), dtype=np.int32)
         self._words_z = np.zeros((S, self._cap), dtype=np.int32)
@@ -159,6 +155,7 @@ class SpatioTemporalTopicModel:
         self._cell_start = np.zeros((S, n_cells + 1), dtype=np.int32)
         self._slot_n = np.zeros(S, dtype=np.int64)
         self._slot_time = np.full(S, -1, dtype=np.int64)
+        self._hist = np.zeros((S, n_cells, kp), dtype=np.float32)
         self._nonempty = np.zeros((S, n_cells), dtype=np.int32)
         self._n_nonempty = np.zeros(S, dtype=np.int32)
         self._slot_stamp_ns = np.zeros(S, dtype=np.int64)
@@ -166,13 +163,12 @@ class SpatioTemporalTopicModel:
         self._offsets = neighbourhood_offsets(self.neighbourhood, tuple(int(v) for v in self.neighbourhood_radius))
         self._rng = make_xorshift_state(check_random_state(self.random_state))
         self._scratch = K_.new_scratch(K)
-        self._s_blocks = np.zeros(K_.n_blocks(K))
         self.n_frames_ = 0
         self.n_words_seen_ = 0
         self.n_resampled_ = 0
 
     def _check_fitted(self) -> None:
-        if not hasattr(self, "nwk_"):
+        if not hasattr(self, "_nwk"):
             raise NotFittedError(
                 "this SpatioTemporalTopicModel has no frames yet; call partial_fit(words) first"
             )
@@ -194,6 +190,7 @@ class SpatioTemporalTopicModel:
     def _clear_slot(self, s: int) -> None:
         """Drop a slot's labels and cell counts; its words stay in the global counts."""
         self._cell_start[s] = 0
+        self._hist[s] = 0.0
         self._slot_n[s] = 0
         self._n_nonempty[s] = 0
         self._slot_time[s] = -1
@@ -213,7 +210,7 @@ class SpatioTemporalTopicModel:
         """
         if not isinstance(words, WordObservations):
             raise TypeError(f"words must be a WordObservations, got {type(words).__name__}")
-        if not hasattr(self, "nwk_"):
+        if not hasattr(self, "_nwk"):
             self._validate_params()
             if words.vocabulary_size != self.vocabulary_size:
                 raise ValueError(
@@ -248,9 +245,8 @@ class SpatioTemporalTopicModel:
             self._grow(n_old + n_new)
             self._words_w[s, n_old : n_old + n_new] = words.word_ids
             self._words_cell[s, n_old : n_old + n_new] = cell
-            K_.add_words(s, self._words_w, self._words_z, n_old, n_old + n_new, self.nwk_, self._nz_topics,
-                         self._nz_len, self._nz_pos, self.nk_, self._inv_denom, self._inv_minus,
-                         self._active_k, self._beta_v, self._rng)
+            K_.add_words(s, self._words_w, self._words_z, self._words_cell, n_old, n_old + n_new, self._hist,
+                         self._nwk, self.nk_, self._active_k, self._rng)
             n = n_old + n_new
             order = np.argsort(self._words_cell[s, :n], kind="stable")
             for name in ("_words_w", "_words_z", "_words_cell"):
@@ -268,14 +264,12 @@ class SpatioTemporalTopicModel:
         return self
 
     def _kernel_args(self) -> tuple:
-        m, mnz, mpos, qv = self._scratch
         new_w = float(self.alpha) * float(self.gamma) / int(self.vocabulary_size)
         rows, cols = self.grid_shape_
         return (
-            self._words_w, self._words_z, self._cell_start, self._slot_time, self._nonempty,
-            self._n_nonempty, self.nwk_, self._nz_topics, self._nz_len, self._nz_pos, self.nk_, self._inv_denom,
-            self._inv_minus, self._s_blocks, self._active_k, self._offsets, float(self.g_sigma), float(self.alpha), float(self.beta),
-            self._beta_v, new_w, rows, cols, self._rng, m, mnz, mpos, qv,
+            self._words_w, self._words_z, self._cell_start, self._slot_time, self._nonempty, self._n_nonempty,
+            self._hist, self._nwk, self.nk_, self._active_k, self._offsets, float(self.g_sigma), float(self.alpha),
+            float(self.beta), self._beta_v, new_w, rows, cols, self._rng, *self._scratch,
         )
 
     def _window_slots(self) -> np.ndarray:
@@ -362,7 +356,7 @@ class SpatioTemporalTopicModel:
         outs = tuple(np.empty(n_cells) for _ in range(4))
         word_logp = np.zeros(self._cap)
         rows, cols = self.grid_shape_
-        K_.slot_perplexities(s, self._words_w, self._words_z, self._cell_start, self._slot_time, self.nwk_,
+        K_.slot_perplexities(s, self._words_w, self._words_z, self._cell_start, self._slot_time, self._nwk,
                              self.nk_, self._offsets, float(self.g_sigma), float(self.alpha), float(self.beta),
                              self._beta_v, rows, cols, with_words, *outs, word_logp)
         return outs + (word_logp[: self._slot_n[s]],)
@@ -429,9 +423,13 @@ class SpatioTemporalTopicModel:
         return self._counts_of_slot(s).reshape(*self.grid_shape_, -1)
 
     def _counts_of_slot(self, s: int) -> np.ndarray:
-        out = np.zeros((self._cell_start.shape[1] - 1, int(self.n_topics)))
-        K_.slot_cell_counts(s, self._words_z, self._cell_start, out)
-        return out
+        return self._hist[s, :, : int(self.n_topics)].astype(np.float64)
+
+    @property
+    def nwk_(self) -> np.ndarray:
+        """Topic-word counts n_kw, int32 (V, K) (a view of the sampler's padded array)."""
+        self._check_fitted()
+        return self._nwk[:, : int(self.n_topics)]
 
     @property
     def topic_word_counts_(self) -> np.ndarray:
