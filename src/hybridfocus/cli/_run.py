@@ -1,4 +1,5 @@
-"""``hybridfocus run INPUT --out DIR``: the curiosity loop on a video, image folder or camera.
+"""``hybridfocus run INPUT --out DIR``: the curiosity loop on a video, image folder, robot log
+(ROS 1/2 bag, MCAP; ``--topic``) or camera.
 
 Outputs (written as the run goes, so an interrupted run keeps everything up to the last frame):
 
@@ -228,8 +229,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="find what is new in a video, image folder or camera",
         description="Run the curiosity loop (words -> topic model -> perplexity -> focus) on INPUT.",
     )
-    p.add_argument("input", metavar="INPUT", help="video file, folder of images (sorted by name), or camera index (e.g. 0)")
+    p.add_argument("input", metavar="INPUT", help="video file, folder of images (sorted by name), ROS 1 .bag, ROS 2 bag folder, .mcap, or camera index (e.g. 0)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (created)")
+    p.add_argument("--topic", default=None, help="image topic of a bag or MCAP input (default: its only image topic)")
     p.add_argument("--fps", type=float, default=None, help="frame rate for inputs without timestamps (required for image folders)")
     add_pipeline_arguments(p)
     p.set_defaults(func=_main)
@@ -281,7 +283,7 @@ def _main(args: argparse.Namespace) -> int:
     from ..io import open_source
 
     _check_args(args)
-    source = open_source(args.input, fps=args.fps, max_frames=args.max_frames)
+    source = open_source(args.input, fps=args.fps, max_frames=args.max_frames, topic=args.topic)
     with source:
         pipeline = FOCUS_BUILDERS[args.focus](args)
         summary = execute_run(source, Path(args.out), pipeline, video=not args.no_video, params=_params(args))

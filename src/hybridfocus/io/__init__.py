@@ -1,6 +1,6 @@
 """Input/output adapters (L3): frame sources, run-output writers, H.264 video.
 
-OpenCV and imageio-ffmpeg are imported lazily, when a source or writer is used.
+OpenCV, imageio-ffmpeg, rosbags and mcap are imported lazily, when a source or writer is used.
 """
 
 from __future__ import annotations
@@ -15,6 +15,7 @@ from .frames import (
     VideoFileSource,
     open_source,
 )
+from .bag import BagSource, is_bag
 from .video import H264Writer, probe_video, write_video
 from .motion_csv import MotionFileError, read_motion_csv, write_motion_csv
 from .writers import (
@@ -29,6 +30,8 @@ from .writers import (
 
 __all__ = [
     "IMAGE_SUFFIXES",
+    "BagSource",
+    "is_bag",
     "CameraSource",
     "Frame",
     "FrameSource",

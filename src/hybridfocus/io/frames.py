@@ -296,8 +296,10 @@ class CameraSource(FrameSource):
         self._cap.release()
 
 
-def open_source(spec: str | os.PathLike | int, fps: float | None = None, max_frames: int | None = None) -> FrameSource:
-    """Open a video file, an image folder, or a camera index (an integer or a string of digits).
+def open_source(spec: str | os.PathLike | int, fps: float | None = None, max_frames: int | None = None,
+                topic: str | None = None) -> FrameSource:
+    """Open a video file, an image folder, a camera index (an integer or a string of digits), or
+    a recorded robot log (ROS 1 ``.bag``, ROS 2 bag folder, ``.mcap``; see :mod:`hybridfocus.io.bag`).
 
     Parameters
     ----------
@@ -307,11 +309,19 @@ def open_source(spec: str | os.PathLike | int, fps: float | None = None, max_fra
         Frame rate for timestamps (required for image folders).
     max_frames : int, optional
         Stop after this many frames.
+    topic : str, optional
+        Image topic of a robot log (default: its only image topic); an error for other inputs.
 
     Returns
     -------
     FrameSource
     """
+    from .bag import BagSource, is_bag
+
+    if topic is not None and not (not isinstance(spec, (int, np.integer)) and is_bag(spec)):
+        raise ValueError(f"a topic ({topic!r}) only applies to ROS bags and MCAP files, not to {str(spec)!r}")
+    if not isinstance(spec, (int, np.integer)) and Path(spec).exists() and is_bag(spec):
+        return BagSource(spec, topic, fps, max_frames)
     if isinstance(spec, (int, np.integer)) or (isinstance(spec, str) and spec.isdigit() and not Path(spec).exists()):
         return CameraSource(int(spec), fps, max_frames)
     path = Path(spec)
@@ -320,5 +330,6 @@ def open_source(spec: str | os.PathLike | int, fps: float | None = None, max_fra
     if path.is_file():
         return VideoFileSource(path, fps, max_frames)
     raise FileNotFoundError(
-        f"input {str(spec)!r} does not exist; give a video file, a folder of images, or a camera index such as 0"
+        f"input {str(spec)!r} does not exist; give a video file, a folder of images, a ROS bag or MCAP file, "
+        "or a camera index such as 0"
     )
