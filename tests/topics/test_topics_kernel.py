@@ -110,9 +110,11 @@ def assert_consistent(model: SpatioTemporalTopicModel) -> None:
         assert np.all(np.diff(cells) >= 0)
         np.testing.assert_array_equal(np.bincount(cells, minlength=model._cell_start.shape[1] - 1),
                                       np.diff(model._cell_start[s]))
-        hist = np.zeros(model._hist.shape[1:])
+        nc = model._cell_start.shape[1] - 1
+        hist = np.zeros((nc, model._hist.shape[1]))
         np.add.at(hist, (cells, model._words_z[s, :n]), 1)
-        np.testing.assert_array_equal(model._hist[s], hist)
+        np.testing.assert_array_equal(model._hist[s * nc : (s + 1) * nc], hist)
+    assert not model._hist[-1].any()  # the zero row of missing neighbours
     np.testing.assert_array_equal(model.nwk_, nwk)
     assert not model._nwk[:, K:].any()
     np.testing.assert_array_equal(model.nk_, nwk.sum(axis=0))

@@ -7,7 +7,8 @@ with Kp = K rounded up to whole blocks of ``BLOCK`` topics:
 - ``nk`` float64 (K,): topic totals (without prior).
 - ``words_w`` / ``words_z`` int32 (S, cap): word ids / topic labels of each slot, grouped
   by cell; ``cell_start`` int32 (S, R*C + 1) delimits each cell's words.
-- ``hist`` float32 (S, R*C, Kp): topic counts of every cell, kept equal to its labels.
+- ``hist`` float32 (S*R*C + 1, Kp): topic counts of every cell (row ``slot * R*C + cell``), kept
+  equal to its labels; the last row stays zero (stands for missing neighbours).
 - ``slot_time`` int64 (S,): temporal index held by each slot, -1 when empty.
 - ``nonempty`` int32 (S, R*C) / ``n_nonempty`` int32 (S,): cells of each slot that hold words.
 - ``rng`` uint64 (1,): xorshift64* state, advanced in place.
@@ -106,7 +107,7 @@ def refine(mode, n_work, order_slots, words_w, words_z, cell_start, slot_time, n
     (in a converged model most words keep it), else searches block sums of ``BLOCK`` topics,
     then inside the chosen block.
 
-    The pool m (own counts + g_sigma · neighbours', from ``hist``) is gathered once per visit:
+    The pool m (own counts + g_sigma · neighbours', rows of ``hist``) is gathered once per visit:
     while a cell is refined only its own counts change and the pool follows them, so nothing is
     stale (exact sequential Gibbs). With topic growth only ``active_k[0]`` topics are live and the
     next unused topic has weight ``new_topic_weight``. Scratch ``ma`` (pool + α), ``p``, ``idf``
@@ -130,6 +131,10 @@ def refine(mode, n_work, order_slots, words_w, words_z, cell_start, slot_time, n
         idf[k] = 1.0 / (nk[k] + beta_v)
         imf[k] = 1.0 / (max(nk[k] - 1.0, 0.0) + beta_v)
     n_live = (ka + BLOCK - 1) // BLOCK * BLOCK
+    nbr = np.zeros(6, np.int64)
+    n_cells = cell_start.shape[1] - 1
+    zero_row = hist.shape[0] - 1
+    n_off = offsets_txy.shape[0]
     x = rng[0]
     done = 0
     n_order = order_slots.shape[0]
@@ -214,25 +219,43 @@ def refine(mode, n_work, order_slots, words_w, words_z, cell_start, slot_time, n
         t = slot_time[slot]
         y = cell // n_cols
         xc = cell - y * n_cols
-        for k in range(KP):
-            ma[k] = hist[slot, cell, k] + a32
-        for jn in range(offsets_txy.shape[0]):
-            tt = t + offsets_txy[jn, 0]
-            xx = xc + offsets_txy[jn, 1]
-            yy = y + offsets_txy[jn, 2]
-            if xx < 0 or yy < 0 or xx >= n_cols or yy >= n_rows or tt < 0:
-                continue
-            s2 = tt % n_slots
-            if slot_time[s2] != tt:
-                continue
-            c2 = yy * n_cols + xx
-            for k in range(KP):
-                ma[k] += g32 * hist[s2, c2, k]
+        # neighbour rows six at a time, missing ones the zero row, summed in one vector pass
+        own = slot * n_cells + cell
+        jn = 0
+        first = True
+        while first or jn < n_off:
+            for q in range(6):
+                row = zero_row
+                if jn < n_off:
+                    tt = t + offsets_txy[jn, 0]
+                    xx = xc + offsets_txy[jn, 1]
+                    yy = y + offsets_txy[jn, 2]
+                    jn += 1
+                    if xx >= 0 and yy >= 0 and xx < n_cols and yy < n_rows and tt >= 0:
+                        s2 = tt % n_slots
+                        if slot_time[s2] == tt:
+                            row = s2 * n_cells + yy * n_cols + xx
+                nbr[q] = row
+            r0 = nbr[0]
+            r1 = nbr[1]
+            r2 = nbr[2]
+            r3 = nbr[3]
+            r4 = nbr[4]
+            r5 = nbr[5]
+            if first:
+                for k in range(KP):
+                    ma[k] = hist[own, k] + a32 + g32 * (
+                        (hist[r0, k] + hist[r1, k]) + (hist[r2, k] + hist[r3, k]) + (hist[r4, k] + hist[r5, k]))
+            else:
+                for k in range(KP):
+                    ma[k] += g32 * (
+                        (hist[r0, k] + hist[r1, k]) + (hist[r2, k] + hist[r3, k]) + (hist[r4, k] + hist[r5, k]))
+            first = False
         # ---- resample each word of the cell
         for i in range(start, end):
             w = words_w[slot, i]
             z = words_z[slot, i]
-            # the word's removal from z is applied in registers (selects) and stored only if
+            # the word's removal from z is applied to p[z] and the total only, and stored only if
             # the word moves, so the common case of a word keeping its topic stores nothing
             c_rm = np.float32(nwk[w, z] - 1)
             m_rm = ma[z] - one
@@ -240,11 +263,11 @@ def refine(mode, n_work, order_slots, words_w, words_z, cell_start, slot_time, n
             pz = (c_rm + b32) * m_rm * inv_rm
             tot = zero
             for k in range(n_live):
-                isz = k == z
-                v = ((c_rm if isz else np.float32(nwk[w, k])) + b32) * (m_rm if isz else ma[k]) * (
-                    inv_rm if isz else idf[k])
+                v = (np.float32(nwk[w, k]) + b32) * ma[k] * idf[k]
                 p[k] = v
                 tot += v
+            tot += pz - p[z]  # float32 cancellation here: below 1e-5 relative, far below MC noise
+            p[z] = pz
             grow = new_topic_weight > 0.0 and ka < K
             x ^= x >> _S12
             x ^= x << _S25
@@ -263,13 +286,17 @@ def refine(mode, n_work, order_slots, words_w, words_z, cell_start, slot_time, n
                     for j in range(BLOCK):
                         bs += p[b0 + j]
                     if u < bs or b0 + BLOCK >= n_live:
-                        for k in range(b0, b0 + BLOCK):
-                            if p[k] > zero:
-                                znew = k  # also the fallback when rounding runs past the end
-                                if u < p[k]:
-                                    break
-                                u -= p[k]
-                        if znew >= 0:
+                        # branch-free inside the block: count the running sums below u
+                        acc = zero
+                        cnt = 0
+                        for j in range(BLOCK):
+                            acc += p[b0 + j]
+                            cnt += 1 if acc <= u else 0
+                        k = b0 + min(cnt, BLOCK - 1)
+                        while k > b0 and p[k] == zero:  # rounding past the end: a topic with mass
+                            k -= 1
+                        if p[k] > zero:
+                            znew = k
                             break
                     u -= bs
                     b0 += BLOCK
@@ -284,8 +311,8 @@ def refine(mode, n_work, order_slots, words_w, words_z, cell_start, slot_time, n
                 idf[znew] = 1.0 / (nk[znew] + beta_v)
                 imf[znew] = 1.0 / (max(nk[znew] - 1.0, 0.0) + beta_v)
             words_z[slot, i] = znew
-            hist[slot, cell, z] -= one
-            hist[slot, cell, znew] += one
+            hist[slot * n_cells + cell, z] -= one
+            hist[slot * n_cells + cell, znew] += one
             ma[z] = m_rm
             ma[znew] += one
             nwk[w, z] -= 1
@@ -302,7 +329,7 @@ def refine(mode, n_work, order_slots, words_w, words_z, cell_start, slot_time, n
 
 
 @njit(cache=True)
-def add_words(slot, words_w, words_z, words_cell, start, stop, hist, nwk, nk, active_k, rng):
+def add_words(slot, words_w, words_z, words_cell, start, stop, n_cells, hist, nwk, nk, active_k, rng):
     """Give words ``start:stop`` of ``slot`` random topics among the active ones and count them."""
     ka = active_k[0]
     for i in range(start, stop):
@@ -310,16 +337,18 @@ def add_words(slot, words_w, words_z, words_cell, start, stop, hist, nwk, nk, ac
         words_z[slot, i] = z
         nwk[words_w[slot, i], z] += 1
         nk[z] += 1.0
-        hist[slot, words_cell[slot, i], z] += 1.0
+        hist[slot * n_cells + words_cell[slot, i], z] += 1.0
 
 
 @njit(cache=True)
 def slot_histograms(slot, words_z, cell_start, hist):
-    """Rebuild ``hist[slot]`` from the slot's labels."""
-    hist[slot] = 0.0
-    for c in range(cell_start.shape[1] - 1):
+    """Rebuild the histogram rows of ``slot`` from its labels."""
+    n_cells = cell_start.shape[1] - 1
+    for c in range(n_cells):
+        row = slot * n_cells + c
+        hist[row] = 0.0
         for i in range(cell_start[slot, c], cell_start[slot, c + 1]):
-            hist[slot, c, words_z[slot, i]] += 1.0
+            hist[row, words_z[slot, i]] += 1.0
 
 
 @njit(cache=True)

@@ -19,7 +19,8 @@ FORMAT_VERSION = 2
 READS_VERSIONS = (1, 2)
 
 _ARRAYS = (
-    "nwk_", "nk_", "_words_w", "_words_z", "_words_cell", "_cell_start", "_slot_n", "_slot_time", "_nonempty", "_n_nonempty", "_slot_stamp_ns", "_active_k", "_offsets", "_rng",
+    "nwk_", "nk_", "_words_w", "_words_z", "_words_cell", "_cell_start", "_slot_n", "_slot_time", "_nonempty",
+    "_n_nonempty", "_slot_stamp_ns", "_active_k", "_offsets", "_rng",
 )
 _SCALARS = ("n_frames_", "n_words_seen_", "n_resampled_", "_cap", "_n_slots", "_beta_v")
 
@@ -87,7 +88,7 @@ def load_model(cls: type, path: Any, vocabulary_size: int | None = None) -> Any:
     model._nwk = np.zeros((V, kp), dtype=np.int32)
     model._nwk[:, :K] = nwk
     # the cell histograms are a function of the labels
-    model._hist = np.zeros((model._n_slots, model._cell_start.shape[1] - 1, kp), dtype=np.float32)
+    model._hist = np.zeros((model._n_slots * (model._cell_start.shape[1] - 1) + 1, kp), dtype=np.float32)
     for s in np.flatnonzero(model._slot_time >= 0):
         slot_histograms(int(s), model._words_z, model._cell_start, model._hist)
     model._scratch = new_scratch(K)

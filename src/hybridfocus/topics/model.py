@@ -155,7 +155,7 @@ class SpatioTemporalTopicModel:
         self._cell_start = np.zeros((S, n_cells + 1), dtype=np.int32)
         self._slot_n = np.zeros(S, dtype=np.int64)
         self._slot_time = np.full(S, -1, dtype=np.int64)
-        self._hist = np.zeros((S, n_cells, kp), dtype=np.float32)
+        self._hist = np.zeros((S * n_cells + 1, kp), dtype=np.float32)
         self._nonempty = np.zeros((S, n_cells), dtype=np.int32)
         self._n_nonempty = np.zeros(S, dtype=np.int32)
         self._slot_stamp_ns = np.zeros(S, dtype=np.int64)
@@ -190,7 +190,8 @@ class SpatioTemporalTopicModel:
     def _clear_slot(self, s: int) -> None:
         """Drop a slot's labels and cell counts; its words stay in the global counts."""
         self._cell_start[s] = 0
-        self._hist[s] = 0.0
+        nc = self._cell_start.shape[1] - 1
+        self._hist[s * nc : (s + 1) * nc] = 0.0
         self._slot_n[s] = 0
         self._n_nonempty[s] = 0
         self._slot_time[s] = -1
@@ -245,8 +246,8 @@ class SpatioTemporalTopicModel:
             self._grow(n_old + n_new)
             self._words_w[s, n_old : n_old + n_new] = words.word_ids
             self._words_cell[s, n_old : n_old + n_new] = cell
-            K_.add_words(s, self._words_w, self._words_z, self._words_cell, n_old, n_old + n_new, self._hist,
-                         self._nwk, self.nk_, self._active_k, self._rng)
+            K_.add_words(s, self._words_w, self._words_z, self._words_cell, n_old, n_old + n_new, rows * cols,
+                         self._hist, self._nwk, self.nk_, self._active_k, self._rng)
             n = n_old + n_new
             order = np.argsort(self._words_cell[s, :n], kind="stable")
             for name in ("_words_w", "_words_z", "_words_cell"):
@@ -423,7 +424,8 @@ class SpatioTemporalTopicModel:
         return self._counts_of_slot(s).reshape(*self.grid_shape_, -1)
 
     def _counts_of_slot(self, s: int) -> np.ndarray:
-        return self._hist[s, :, : int(self.n_topics)].astype(np.float64)
+        nc = self._cell_start.shape[1] - 1
+        return self._hist[s * nc : (s + 1) * nc, : int(self.n_topics)].astype(np.float64)
 
     @property
     def nwk_(self) -> np.ndarray:
