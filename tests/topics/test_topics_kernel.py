@@ -66,7 +66,7 @@ def reference_conditional(model: SpatioTemporalTopicModel, slot: int, index: int
 @pytest.mark.parametrize("neighbourhood,g_sigma,K,gamma", [
     ("cross", 0.5, 4, 0.0),
     ("box", 1.0, 4, 0.0),
-    ("cross", 0.5, 20, 0.0),  # two blocks of topics, the second padded
+    ("cross", 0.5, 20, 0.0),  # three blocks of topics, the last padded
     ("cross", 0.5, 24, 3.0),  # topic growth: live topics and the new-topic slot
 ])
 def test_sampled_topic_follows_reference_conditional(neighbourhood, g_sigma, K, gamma):

@@ -23,7 +23,7 @@ import math
 import numpy as np
 from numba import njit
 
-BLOCK = 16
+BLOCK = 8
 _MULT = np.uint64(0x2545F4914F6CDD1D)
 _S12 = np.uint64(12)
 _S25 = np.uint64(25)
