@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 PIP    := $(VENV)/bin/pip
 export NUMBA_CACHE_DIR ?= $(CURDIR)/.numba_cache
 
-.PHONY: demo test install install-test bench clean
+.PHONY: demo test install install-test system-deps bench clean
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -22,10 +22,14 @@ $(VENV)/.installed-test: pyproject.toml | $(PY)
 install: $(VENV)/.installed
 install-test: $(VENV)/.installed-test
 
+# ROS 1 master and rospy for the ROS node tests (apt, when root or passwordless sudo)
+system-deps:
+	@bash tools/install_ros1.sh
+
 demo: $(VENV)/.installed
 	$(VENV)/bin/hybridfocus demo --out demo_out
 
-test: $(VENV)/.installed-test
+test: $(VENV)/.installed-test system-deps
 	$(PY) -m pytest -q -p no:cacheprovider tests
 
 bench: $(VENV)/.installed-test

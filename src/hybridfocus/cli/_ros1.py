@@ -1,0 +1,72 @@
+"""``hybridfocus ros1 --image TOPIC``: the curiosity loop as a live ROS 1 node.
+
+Publishes ``~focus`` (geometry_msgs/PointStamped: pixel x, y and score z), ``~perplexity``
+(sensor_msgs/Image 32FC1, one pixel a cell) and, with the hybrid focus, ``~decision``
+(std_msgs/String); see :mod:`hybridfocus.ros.ros1`. The master comes from ``ROS_MASTER_URI``
+as for every ROS 1 node; ROS remapping arguments (``name:=value``) are passed through.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+import time
+
+from . import CLIError
+from ._run import FOCUS_BUILDERS, _check_args, add_pipeline_arguments
+
+__all__ = ["register"]
+
+log = logging.getLogger("hybridfocus.ros1")
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "ros1",
+        help="run the curiosity loop as a ROS 1 node on a live image topic",
+        description="Subscribe to an image topic, publish the focus (~focus), the perplexity map (~perplexity) "
+        "and the hybrid decision (~decision).",
+    )
+    p.add_argument("--image", required=True, metavar="TOPIC", help="image topic, e.g. /camera/image_raw")
+    p.add_argument("--compressed", action="store_true", help="the topic carries sensor_msgs/CompressedImage")
+    p.add_argument("--node-name", default="hybridfocus", help="ROS node name (default hybridfocus)")
+    add_pipeline_arguments(p)
+    p.set_defaults(func=_main)
+
+
+def _main(args: argparse.Namespace) -> int:
+    from ..ros.ros1 import CuriosityNode, import_rospy
+
+    _check_args(args)
+    rospy = import_rospy()
+    import rosgraph
+
+    uri = rosgraph.get_master_uri()
+    if not rosgraph.Master(f"/{args.node_name}", master_uri=uri).is_online():
+        raise CLIError(f"no ROS master at {uri} (ROS_MASTER_URI); start roscore or point ROS_MASTER_URI at the robot's")
+    pipeline = FOCUS_BUILDERS[args.focus](args)
+    handlers = list(logging.getLogger().handlers)
+    rospy.init_node(args.node_name, argv=[a for a in sys.argv if ":=" in a])
+    # rospy's logging setup (fileConfig) disables the loggers that existed before it and
+    # replaces the root handlers: give hybridfocus's logs their terminal back
+    for name, lg in logging.root.manager.loggerDict.items():
+        if name.startswith("hybridfocus") and isinstance(lg, logging.Logger):
+            lg.disabled = False
+    top = logging.getLogger("hybridfocus")
+    for h in handlers:
+        if h not in logging.getLogger().handlers and h not in top.handlers:
+            top.addHandler(h)
+    top.propagate = not top.handlers
+    node = CuriosityNode(pipeline, args.image, compressed=args.compressed, rospy=rospy)
+    log.info("listening on %s (%s focus); publishing %s, %s", args.image, args.focus,
+             node.pub_focus.resolved_name, node.pub_perplexity.resolved_name)
+    t0 = time.monotonic()
+    while not rospy.is_shutdown():
+        if args.max_frames is not None and node.n_frames >= args.max_frames:
+            rospy.signal_shutdown(f"{args.max_frames} frames done")
+            break
+        time.sleep(0.01)
+    dt = time.monotonic() - t0
+    log.info("%d frames (%d skipped) in %.1f s", node.n_frames, node.n_skipped, dt)
+    return 0

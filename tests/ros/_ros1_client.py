@@ -1,0 +1,75 @@
+"""Test client (run as a subprocess): publish a synthetic survey on an image topic, record
+what the hybridfocus node publishes, write it as JSON.
+
+argv: out.json image_topic node_name n_frames compressed(0|1) bad_frame(-1: none)
+"""
+
+import json
+import sys
+import time
+
+import numpy as np
+
+from hybridfocus.ros.ros1 import import_rospy
+
+rospy = import_rospy()
+import cv2  # noqa: E402
+from geometry_msgs.msg import PointStamped  # noqa: E402
+from sensor_msgs.msg import CompressedImage, Image  # noqa: E402
+from std_msgs.msg import String  # noqa: E402
+
+from hybridfocus.ros.convert import image_to_msg, perplexity_from_msg, set_stamp, stamp_ns_of  # noqa: E402
+from hybridfocus.sim.underwater import make_survey  # noqa: E402
+
+out_path, topic, node, n_frames, compressed, bad = sys.argv[1], sys.argv[2], sys.argv[3], int(sys.argv[4]), sys.argv[5] == "1", int(sys.argv[6])
+T0 = 1_700_000_000_000_000_000
+survey = list(make_survey(image_wh=(256, 192), n_frames=n_frames, onset=n_frames // 3, object_size_px=56,
+                          drift_px=(2.0, 1.0), seed=2, distractors=0))
+rospy.init_node("hybridfocus_test_client", anonymous=True, disable_signals=True)
+got = {"focus": [], "perplexity": [], "decision": []}
+rospy.Subscriber(f"/{node}/focus", PointStamped,
+                 lambda m: got["focus"].append([stamp_ns_of(m.header), m.point.x, m.point.y, m.point.z, m.header.frame_id]))
+rospy.Subscriber(f"/{node}/perplexity", Image,
+                 lambda m: got["perplexity"].append([stamp_ns_of(m.header), list(perplexity_from_msg(m, 32).values.shape), m.encoding]))
+rospy.Subscriber(f"/{node}/decision", String, lambda m: got["decision"].append(m.data))
+pub = rospy.Publisher(topic, CompressedImage if compressed else Image, queue_size=50)
+deadline = time.monotonic() + 90
+while pub.get_num_connections() == 0 and time.monotonic() < deadline:
+    time.sleep(0.05)
+time.sleep(1.0)  # the node's publishers connect to our subscribers
+sent = []
+n_used = 0
+wait_s = 10.0
+for i, f in enumerate(survey):
+    ns = T0 + f.stamp_ns
+    if compressed:
+        msg = CompressedImage()
+        set_stamp(msg.header, ns, "camera")
+        msg.format = "png"
+        msg.data = cv2.imencode(".png", f.image)[1].tobytes()
+    else:
+        msg = image_to_msg(f.image, ns, "camera", Image)
+        if i == bad:
+            msg.encoding = "32FC1"  # a frame the node cannot use
+    pub.publish(msg)
+    sent.append(ns)
+    n_used += i != bad
+    # lock-step: wait for the node's answer to this frame (the map of the previous one), so
+    # that no frame is dropped by the node's one-frame queue
+    deadline = time.monotonic() + wait_s
+    while len(got["perplexity"]) < n_used - 1 and time.monotonic() < deadline:
+        time.sleep(0.005)
+    if len(got["perplexity"]) < n_used - 1:
+        wait_s = 0.0  # the node stopped answering (e.g. --max-frames): just send the rest
+    time.sleep(0.02)
+time.sleep(1.0)
+masks = {T0 + f.stamp_ns: f.mask for f in survey}
+ok = []
+for ns, x, y, _z, _fid in got["focus"]:
+    m = masks.get(ns)
+    if m is not None and ns >= T0 + survey[n_frames // 3].stamp_ns:
+        yy, xx = np.nonzero(m)
+        ok.append(bool(((xx - x) ** 2 + (yy - y) ** 2).min() <= 16.0 ** 2))
+got.update(sent=sent, post_onset_hits=ok, connected=pub.get_num_connections())
+with open(out_path, "w") as fh:
+    json.dump(got, fh)

@@ -1,0 +1,155 @@
+"""The ROS 1 node against a real ROS master (roscore on 127.0.0.1): a client publishes a
+survey, the node answers on ~focus / ~perplexity; plus converter round trips."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from hybridfocus.ros.convert import (
+    CONVERTERS,
+    focus_from_msg,
+    focus_to_msg,
+    image_to_msg,
+    perplexity_from_msg,
+    perplexity_to_msg,
+)
+from hybridfocus.types import FocusPoint, PerplexityMap
+
+HERE = Path(__file__).parent
+
+
+# ---- converters (no ROS needed): plain objects with the messages' fields
+def _header():
+    return SimpleNamespace(stamp=SimpleNamespace(secs=0, nsecs=0), frame_id="")
+
+
+def _image():
+    return SimpleNamespace(header=_header(), height=0, width=0, encoding="", is_bigendian=0, step=0, data=b"")
+
+
+def _point():
+    return SimpleNamespace(header=_header(), point=SimpleNamespace(x=0.0, y=0.0, z=0.0))
+
+
+def test_converters_round_trip():
+    rng = np.random.default_rng(0)
+    img = rng.integers(0, 256, (7, 9, 3), dtype=np.uint8)
+    to, back = CONVERTERS[("sensor_msgs/Image", "image")]
+    m = to(img, 1_700_000_000_123_456_789, "cam", _image)
+    assert (m.header.stamp.secs, m.header.stamp.nsecs, m.encoding) == (1_700_000_000, 123_456_789, "bgr8")
+    np.testing.assert_array_equal(back(m, "m"), img)
+    vals = rng.random((3, 4)).astype(np.float32)
+    vals[1, 2] = np.nan
+    p = PerplexityMap(vals, 32, 5_000_000_001)
+    q = perplexity_from_msg(perplexity_to_msg(p, "cam", _image), 32)
+    np.testing.assert_array_equal(q.values, vals)
+    assert (q.stamp_ns, q.cell_size_px) == (5_000_000_001, 32)
+    f = FocusPoint(np.array([12.5, 40.25]), 3.5, "bottom_up", 42)
+    g = focus_from_msg(focus_to_msg(f, "cam", _point))
+    np.testing.assert_array_equal(g.xy_px, f.xy_px)
+    assert (g.score, g.stamp_ns) == (3.5, 42)
+    with pytest.raises(ValueError, match="no focus"):
+        focus_to_msg(FocusPoint(None, 0.0, "none", 1), "cam", _point)
+    with pytest.raises(ValueError, match="H x W x 3 uint8"):
+        image_to_msg(img[:, :, 0], 1, "cam", _image)
+
+
+# ---- against a real master
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def ros_env(tmp_path_factory):
+    roscore = shutil.which("roscore")
+    assert roscore, "roscore is not installed: apt install ros-core python3-rospy (make test does it where it can)"
+    home = tmp_path_factory.mktemp("ros_home")
+    port = _free_port()
+    env = dict(os.environ, ROS_MASTER_URI=f"http://127.0.0.1:{port}", ROS_IP="127.0.0.1", ROS_HOME=str(home),
+               ROS_LOG_DIR=str(home / "log"), PYTHONUNBUFFERED="1")
+    env.pop("ROS_HOSTNAME", None)
+    err = open(home / "roscore.err", "w+")
+    proc = subprocess.Popen([roscore, "-p", str(port)], env=env, stdout=subprocess.DEVNULL, stderr=err)
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            try:
+                with socket.create_connection(("127.0.0.1", port), timeout=0.5):
+                    break
+            except OSError:
+                assert proc.poll() is None, f"roscore exited: {(home / 'roscore.err').read_text()[-2000:]}"
+                time.sleep(0.2)
+        time.sleep(1.0)  # rosout and the parameter server come up after the port opens
+        yield env
+    finally:
+        proc.terminate()
+        proc.wait(timeout=20)
+        err.close()
+
+
+def _run_node_and_client(env, tmp_path, node, n_frames, *, compressed=False, bad=-1, extra=()):
+    args = [sys.executable, "-m", "hybridfocus", "ros1", "--image", "/camera/image_raw", "--node-name", node,
+            "--focus", "bottom-up", "--budget-ms", "2", "--topics", "4", "--warmup-s", "0.5", "--k-lo", "2",
+            "--k-hi", "inf", *extra]
+    if compressed:
+        args.append("--compressed")
+    node_proc = subprocess.Popen(args, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    out = tmp_path / f"{node}.json"
+    client = subprocess.run([sys.executable, str(HERE / "_ros1_client.py"), str(out), "/camera/image_raw", node,
+                             str(n_frames), "1" if compressed else "0", str(bad)], env=env, capture_output=True,
+                            text=True, timeout=240)
+    try:
+        if "--max-frames" not in extra:
+            node_proc.send_signal(signal.SIGINT)  # as Ctrl-C: rospy shuts down, the command returns 0
+        node_out, _ = node_proc.communicate(timeout=60)
+    finally:
+        node_proc.kill()
+        node_proc.wait()
+    assert client.returncode == 0, client.stderr[-3000:]
+    assert node_proc.returncode == 0, node_out[-3000:]
+    return json.loads(out.read_text()), node_out
+
+
+def test_node_publishes_focus_and_perplexity(ros_env, tmp_path):
+    n = 30
+    got, log = _run_node_and_client(ros_env, tmp_path, "curious", n, bad=5)
+    sent = got["sent"]
+    used = [s for i, s in enumerate(sent) if i != 5]  # frame 5 has an encoding the node skips
+    assert "skipping /camera/image_raw" in log and "32FC1" in log
+    ppx_stamps = [p[0] for p in got["perplexity"]]
+    # step t publishes frame t-1's map: every used frame but the last, in order
+    assert ppx_stamps == used[:-1]
+    assert all(p[1] == [6, 8] and p[2] == "32FC1" for p in got["perplexity"])
+    focus = got["focus"]
+    assert focus and all(0 <= x < 256 and 0 <= y < 192 and z > 0 and fid == "camera" for _, x, y, z, fid in focus)
+    assert {f[0] for f in focus} <= set(used[:-1])
+    hits = got["post_onset_hits"]
+    assert len(hits) >= 10 and np.mean(hits) >= 0.6, hits
+
+
+def test_node_on_compressed_images_stops_after_max_frames(ros_env, tmp_path):
+    got, log = _run_node_and_client(ros_env, tmp_path, "curious_png", 8, compressed=True, extra=("--max-frames", "4"))
+    # the node quits after 4 frames by itself: 3 maps (frames 0-2), nothing after
+    assert [p[0] for p in got["perplexity"]] == got["sent"][:3]
+    assert "4 frames (0 skipped)" in log
+
+
+def test_node_without_master_fails_clearly(tmp_path):
+    env = dict(os.environ, ROS_MASTER_URI=f"http://127.0.0.1:{_free_port()}", ROS_HOME=str(tmp_path))
+    r = subprocess.run([sys.executable, "-m", "hybridfocus", "ros1", "--image", "/x"], env=env, capture_output=True,
+                       text=True, timeout=60)
+    assert r.returncode == 2 and "no ROS master at http://127.0.0.1:" in r.stderr
