@@ -155,7 +155,7 @@ def main(argv=None) -> int:
     ap.add_argument("--sweeps", type=int, default=20)
     ap.add_argument("--corpus", nargs="+", default=["planted", "uniform"])
     ap.add_argument("--seed", type=int, default=0)
-    # one run's training perplexity varies by about 3% (sd) between seeds, for both engines alike:
+    # one run's training perplexity varies by about 4% (sd) between seeds, for both engines alike:
     # with 3 seeds the pooled excess still moved by about 2%, too much for a 5% criterion
     ap.add_argument("--repeats", type=int, default=10, help="corpora (seeds) per setting; rates and perplexities pooled")
     ap.add_argument("--stream-frames", type=int, default=60)
