@@ -1,7 +1,9 @@
 """Test client (run as a subprocess): publish a synthetic survey on an image topic, record
 what the hybridfocus node publishes, write it as JSON.
 
-argv: out.json image_topic node_name n_frames compressed(0|1) bad_frame(-1: none)
+argv: out.json image_topic node_name n_frames compressed(0|1) bad_frame(-1: none) [goals(0|1)]
+With goals: also odometry (robot at the origin, frame "odom") on /odom and a 360-beam scan
+with every range 2 m (a round room) on /scan before every frame.
 """
 
 import json
@@ -18,23 +20,42 @@ from geometry_msgs.msg import PointStamped  # noqa: E402
 from sensor_msgs.msg import CompressedImage, Image  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
 
-from hybridfocus.ros.convert import image_to_msg, perplexity_from_msg, set_stamp, stamp_ns_of  # noqa: E402
+from nav_msgs.msg import Odometry  # noqa: E402
+from geometry_msgs.msg import PoseStamped  # noqa: E402
+from sensor_msgs.msg import LaserScan  # noqa: E402
+
+from hybridfocus.ros.convert import (  # noqa: E402
+    image_to_msg,
+    odom_to_msg,
+    perplexity_from_msg,
+    pose_from_pose_stamped,
+    scan_to_msg,
+    set_stamp,
+    stamp_ns_of,
+)
+from hybridfocus.types import LaserScan2D, Pose2D  # noqa: E402
 from hybridfocus.sim.underwater import make_survey  # noqa: E402
 
 out_path, topic, node, n_frames, compressed, bad = sys.argv[1], sys.argv[2], sys.argv[3], int(sys.argv[4]), sys.argv[5] == "1", int(sys.argv[6])
+goals = len(sys.argv) > 7 and sys.argv[7] == "1"
 T0 = 1_700_000_000_000_000_000
 survey = list(make_survey(image_wh=(256, 192), n_frames=n_frames, onset=n_frames // 3, object_size_px=56,
                           drift_px=(2.0, 1.0), seed=2, distractors=0))
 rospy.init_node("hybridfocus_test_client", anonymous=True, disable_signals=True)
-got = {"focus": [], "perplexity": [], "decision": []}
+got = {"focus": [], "perplexity": [], "decision": [], "goal": []}
 rospy.Subscriber(f"/{node}/focus", PointStamped,
                  lambda m: got["focus"].append([stamp_ns_of(m.header), m.point.x, m.point.y, m.point.z, m.header.frame_id]))
 rospy.Subscriber(f"/{node}/perplexity", Image,
                  lambda m: got["perplexity"].append([stamp_ns_of(m.header), list(perplexity_from_msg(m, 32).values.shape), m.encoding]))
 rospy.Subscriber(f"/{node}/decision", String, lambda m: got["decision"].append(m.data))
+rospy.Subscriber(f"/{node}/goal", PoseStamped, lambda m: got["goal"].append(
+    [stamp_ns_of(m.header), *(lambda p: (p.x_m, p.y_m, p.yaw_rad))(pose_from_pose_stamped(m)), m.header.frame_id]))
 pub = rospy.Publisher(topic, CompressedImage if compressed else Image, queue_size=50)
+if goals:
+    pub_odom = rospy.Publisher("/odom", Odometry, queue_size=5, latch=True)
+    pub_scan = rospy.Publisher("/scan", LaserScan, queue_size=5)
 deadline = time.monotonic() + 90
-while pub.get_num_connections() == 0 and time.monotonic() < deadline:
+while (pub.get_num_connections() == 0 or (goals and pub_scan.get_num_connections() == 0)) and time.monotonic() < deadline:
     time.sleep(0.05)
 time.sleep(1.0)  # the node's publishers connect to our subscribers
 sent = []
@@ -42,6 +63,11 @@ n_used = 0
 wait_s = 10.0
 for i, f in enumerate(survey):
     ns = T0 + f.stamp_ns
+    if goals:
+        pub_odom.publish(odom_to_msg(Pose2D(0.0, 0.0, 0.0), ns, "odom", Odometry))
+        scan = LaserScan2D(np.full(360, 2.0, np.float32), -np.pi, np.pi / 180, 0.1, 8.0, ns)
+        pub_scan.publish(scan_to_msg(scan, "base_scan", LaserScan))
+        time.sleep(0.01)
     if compressed:
         msg = CompressedImage()
         set_stamp(msg.header, ns, "camera")

@@ -101,7 +101,7 @@ def ros_env(tmp_path_factory):
         err.close()
 
 
-def _run_node_and_client(env, tmp_path, node, n_frames, *, compressed=False, bad=-1, extra=()):
+def _run_node_and_client(env, tmp_path, node, n_frames, *, compressed=False, bad=-1, extra=(), goals=False):
     args = [sys.executable, "-m", "hybridfocus", "ros1", "--image", "/camera/image_raw", "--node-name", node,
             "--focus", "bottom-up", "--budget-ms", "2", "--topics", "4", "--warmup-s", "0.5", "--k-lo", "2",
             "--k-hi", "inf", *extra]
@@ -110,7 +110,8 @@ def _run_node_and_client(env, tmp_path, node, n_frames, *, compressed=False, bad
     node_proc = subprocess.Popen(args, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     out = tmp_path / f"{node}.json"
     client = subprocess.run([sys.executable, str(HERE / "_ros1_client.py"), str(out), "/camera/image_raw", node,
-                             str(n_frames), "1" if compressed else "0", str(bad)], env=env, capture_output=True,
+                             str(n_frames), "1" if compressed else "0", str(bad), "1" if goals else "0"], env=env,
+                            capture_output=True,
                             text=True, timeout=240)
     try:
         if "--max-frames" not in extra:
@@ -148,8 +149,52 @@ def test_node_on_compressed_images_stops_after_max_frames(ros_env, tmp_path):
     assert "4 frames (0 skipped)" in log
 
 
+def test_node_publishes_goals_toward_the_new_object(ros_env, tmp_path):
+    hfov = 60.0
+    got, log = _run_node_and_client(ros_env, tmp_path, "seeker", 24, goals=True,
+                                    extra=("--scan", "/scan", "--odom", "/odom", "--hfov-deg", str(hfov), "--standoff-m", "0.5"))
+    goals = got["goal"]
+    assert goals, log[-3000:]
+    f_px = 128 / np.tan(np.radians(hfov / 2))
+    focus_at = {f[0]: f[1] for f in got["focus"]}
+    for stamp, gx, gy, yaw, frame in goals:
+        assert frame == "odom"
+        # the room's wall is 2 m away everywhere: the goal is 0.5 m short of it, facing it
+        assert np.hypot(gx, gy) == pytest.approx(1.5, abs=0.08)
+        assert abs(np.remainder(yaw - np.arctan2(gy, gx) + np.pi, 2 * np.pi) - np.pi) < 0.05
+        # in the direction the focus pixel looks (pinhole bearing, CCW from the optical axis)
+        bearing = np.arctan2(128 - focus_at[stamp], f_px)
+        assert abs(np.arctan2(gy, gx) - bearing) < np.radians(10)
+    assert "goals" in log
+
+
 def test_node_without_master_fails_clearly(tmp_path):
     env = dict(os.environ, ROS_MASTER_URI=f"http://127.0.0.1:{_free_port()}", ROS_HOME=str(tmp_path))
     r = subprocess.run([sys.executable, "-m", "hybridfocus", "ros1", "--image", "/x"], env=env, capture_output=True,
                        text=True, timeout=60)
     assert r.returncode == 2 and "no ROS master at http://127.0.0.1:" in r.stderr
+
+
+def test_scan_odom_goal_converters_round_trip():
+    from hybridfocus.ros.convert import goal_to_msg, odom_to_msg, pose_from_odom, pose_from_pose_stamped, scan_from_msg, scan_to_msg
+    from hybridfocus.types import LaserScan2D, Pose2D
+
+    def vec():
+        return SimpleNamespace(x=0.0, y=0.0, z=0.0)
+
+    def quat():
+        return SimpleNamespace(x=0.0, y=0.0, z=0.0, w=1.0)
+
+    scan_cls = lambda: SimpleNamespace(header=_header(), angle_min=0.0, angle_max=0.0, angle_increment=0.0,  # noqa: E731
+                                       range_min=0.0, range_max=0.0, ranges=[])
+    odom_cls = lambda: SimpleNamespace(header=_header(), pose=SimpleNamespace(pose=SimpleNamespace(position=vec(), orientation=quat())))  # noqa: E731
+    pose_cls = lambda: SimpleNamespace(header=_header(), pose=SimpleNamespace(position=vec(), orientation=quat()))  # noqa: E731
+    s = LaserScan2D(np.array([1.0, np.inf, 2.5], np.float32), -0.5, 0.25, 0.1, 8.0, 77)
+    t = scan_from_msg(scan_to_msg(s, "laser", scan_cls))
+    np.testing.assert_array_equal(t.ranges_m, s.ranges_m)
+    assert (t.angle_min_rad, t.angle_increment_rad, t.stamp_ns) == (-0.5, 0.25, 77)
+    for yaw in (0.0, 1.0, -2.5, 3.1):
+        p = Pose2D(1.5, -2.0, yaw)
+        for q in (pose_from_odom(odom_to_msg(p, 5, "odom", odom_cls)), pose_from_pose_stamped(goal_to_msg(p, 5, "map", pose_cls))):
+            assert (q.x_m, q.y_m) == (1.5, -2.0) and q.yaw_rad == pytest.approx(yaw)
+    assert set(CONVERTERS) >= {("sensor_msgs/LaserScan", "scan"), ("nav_msgs/Odometry", "pose"), ("geometry_msgs/PoseStamped", "goal")}

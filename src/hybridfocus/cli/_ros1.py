@@ -2,7 +2,8 @@
 
 Publishes ``~focus`` (geometry_msgs/PointStamped: pixel x, y and score z), ``~perplexity``
 (sensor_msgs/Image 32FC1, one pixel a cell) and, with the hybrid focus, ``~decision``
-(std_msgs/String); see :mod:`hybridfocus.ros.ros1`. The master comes from ``ROS_MASTER_URI``
+(std_msgs/String), and with ``--scan``/``--odom``/``--hfov-deg`` navigation goals toward new
+targets (``~goal``, geometry_msgs/PoseStamped); see :mod:`hybridfocus.ros.ros1`. The master comes from ``ROS_MASTER_URI``
 as for every ROS 1 node; ROS remapping arguments (``name:=value``) are passed through.
 """
 
@@ -31,6 +32,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--image", required=True, metavar="TOPIC", help="image topic, e.g. /camera/image_raw")
     p.add_argument("--compressed", action="store_true", help="the topic carries sensor_msgs/CompressedImage")
     p.add_argument("--node-name", default="hybridfocus", help="ROS node name (default hybridfocus)")
+    g = p.add_argument_group("navigation goals (~goal, geometry_msgs/PoseStamped)")
+    g.add_argument("--scan", default=None, metavar="TOPIC", help="sensor_msgs/LaserScan topic; with --odom and --hfov-deg: publish goals toward new targets")
+    g.add_argument("--odom", default=None, metavar="TOPIC", help="nav_msgs/Odometry topic (goals are in its frame)")
+    g.add_argument("--standoff-m", type=float, default=0.5, help="goal distance short of the target, metres (default 0.5)")
     add_pipeline_arguments(p)
     p.set_defaults(func=_main)
 
@@ -39,6 +44,12 @@ def _main(args: argparse.Namespace) -> int:
     from ..ros.ros1 import CuriosityNode, import_rospy
 
     _check_args(args)
+    if (args.scan is None) != (args.odom is None):
+        raise CLIError("goals need both --scan and --odom")
+    if args.scan is not None and args.hfov_deg is None:
+        raise CLIError("goals need the camera's horizontal field of view: --hfov-deg")
+    if not args.standoff_m > 0:
+        raise CLIError(f"--standoff-m must be > 0, got {args.standoff_m}")
     rospy = import_rospy()
     import rosgraph
 
@@ -58,7 +69,11 @@ def _main(args: argparse.Namespace) -> int:
         if h not in logging.getLogger().handlers and h not in top.handlers:
             top.addHandler(h)
     top.propagate = not top.handlers
-    node = CuriosityNode(pipeline, args.image, compressed=args.compressed, rospy=rospy)
+    from ..navigate import CuriosityGoals
+
+    node = CuriosityNode(pipeline, args.image, compressed=args.compressed, rospy=rospy, scan_topic=args.scan,
+                         odom_topic=args.odom, hfov_deg=args.hfov_deg,
+                         goals=CuriosityGoals(standoff_m=args.standoff_m, max_standoff_m=max(1.5, 3 * args.standoff_m)))
     log.info("listening on %s (%s focus); publishing %s, %s", args.image, args.focus,
              node.pub_focus.resolved_name, node.pub_perplexity.resolved_name)
     t0 = time.monotonic()
@@ -68,5 +83,6 @@ def _main(args: argparse.Namespace) -> int:
             break
         time.sleep(0.01)
     dt = time.monotonic() - t0
-    log.info("%d frames (%d skipped) in %.1f s", node.n_frames, node.n_skipped, dt)
+    log.info("%d frames (%d skipped) in %.1f s%s", node.n_frames, node.n_skipped, dt,
+             f", {node.n_goals} goals" if node.goals is not None else "")
     return 0

@@ -12,19 +12,24 @@ message                     to ROS                           from ROS
 ``sensor_msgs/Image``       :func:`perplexity_to_msg`        :func:`perplexity_from_msg`
 (32FC1, one pixel a cell)
 ``geometry_msgs/PointStamped``  :func:`focus_to_msg`         :func:`focus_from_msg`
+``sensor_msgs/LaserScan``   :func:`scan_to_msg`              :func:`scan_from_msg`
+``nav_msgs/Odometry``       :func:`odom_to_msg`              :func:`pose_from_odom`
+``geometry_msgs/PoseStamped``   :func:`goal_to_msg`          :func:`pose_from_pose_stamped`
 ==========================  ===============================  ==================================
 """
 
 from __future__ import annotations
 
+import math
 from typing import Any, Callable
 
 import numpy as np
 
 from ..io.bag import image_from_msg
-from ..types import FocusPoint, PerplexityMap
+from ..types import FocusPoint, LaserScan2D, PerplexityMap, Pose2D
 
 __all__ = ["CONVERTERS", "image_to_msg", "perplexity_to_msg", "perplexity_from_msg", "focus_to_msg", "focus_from_msg",
+           "scan_to_msg", "scan_from_msg", "odom_to_msg", "pose_from_odom", "goal_to_msg", "pose_from_pose_stamped",
            "set_stamp", "stamp_ns_of"]
 
 
@@ -98,10 +103,69 @@ def focus_from_msg(msg: Any, source: str = "bottom_up") -> FocusPoint:
     return FocusPoint(np.array([msg.point.x, msg.point.y], np.float64), float(msg.point.z), source, stamp_ns_of(msg.header))
 
 
+def scan_to_msg(scan: LaserScan2D, frame_id: str, scan_cls: Callable[[], Any]) -> Any:
+    """A ``sensor_msgs/LaserScan`` of a :class:`LaserScan2D` (non-finite ranges stay as they are)."""
+    msg = scan_cls()
+    set_stamp(msg.header, scan.stamp_ns, frame_id)
+    n = scan.ranges_m.size
+    msg.angle_min = float(scan.angle_min_rad)
+    msg.angle_increment = float(scan.angle_increment_rad)
+    msg.angle_max = float(scan.angle_min_rad + (n - 1) * scan.angle_increment_rad)
+    msg.range_min, msg.range_max = float(scan.range_min_m), float(scan.range_max_m)
+    msg.ranges = [float(r) for r in scan.ranges_m]
+    return msg
+
+
+def scan_from_msg(msg: Any) -> LaserScan2D:
+    """A :class:`LaserScan2D` of a ``sensor_msgs/LaserScan`` (its validation applies)."""
+    return LaserScan2D(np.asarray(msg.ranges, dtype=np.float32), float(msg.angle_min), float(msg.angle_increment),
+                       float(msg.range_min), float(msg.range_max), stamp_ns_of(msg.header))
+
+
+def _yaw_of(q: Any) -> float:
+    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+def _set_yaw(q: Any, yaw_rad: float) -> None:
+    q.x, q.y, q.z, q.w = 0.0, 0.0, math.sin(yaw_rad / 2.0), math.cos(yaw_rad / 2.0)
+
+
+def odom_to_msg(pose: Pose2D, stamp_ns: int, frame_id: str, odom_cls: Callable[[], Any]) -> Any:
+    """A ``nav_msgs/Odometry`` holding a planar pose (twist left zero)."""
+    msg = odom_cls()
+    set_stamp(msg.header, stamp_ns, frame_id)
+    msg.pose.pose.position.x, msg.pose.pose.position.y = pose.x_m, pose.y_m
+    _set_yaw(msg.pose.pose.orientation, pose.yaw_rad)
+    return msg
+
+
+def pose_from_odom(msg: Any) -> Pose2D:
+    """The planar pose (x, y, yaw about z) of a ``nav_msgs/Odometry``, in its header frame."""
+    p = msg.pose.pose
+    return Pose2D(float(p.position.x), float(p.position.y), _yaw_of(p.orientation))
+
+
+def goal_to_msg(goal: Pose2D, stamp_ns: int, frame_id: str, pose_cls: Callable[[], Any]) -> Any:
+    """A ``geometry_msgs/PoseStamped`` goal (what ``move_base_simple/goal`` takes)."""
+    msg = pose_cls()
+    set_stamp(msg.header, stamp_ns, frame_id)
+    msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = goal.x_m, goal.y_m, 0.0
+    _set_yaw(msg.pose.orientation, goal.yaw_rad)
+    return msg
+
+
+def pose_from_pose_stamped(msg: Any) -> Pose2D:
+    """Inverse of :func:`goal_to_msg`."""
+    return Pose2D(float(msg.pose.position.x), float(msg.pose.position.y), _yaw_of(msg.pose.orientation))
+
+
 #: (ROS type, what) -> (to ROS, from ROS)
 CONVERTERS: dict[tuple[str, str], tuple[Callable[..., Any], Callable[..., Any]]] = {
     ("sensor_msgs/Image", "image"): (image_to_msg, image_from_msg),
     ("sensor_msgs/Image", "perplexity"): (perplexity_to_msg, perplexity_from_msg),
     ("geometry_msgs/PointStamped", "focus"): (focus_to_msg, focus_from_msg),
+    ("sensor_msgs/LaserScan", "scan"): (scan_to_msg, scan_from_msg),
+    ("nav_msgs/Odometry", "pose"): (odom_to_msg, pose_from_odom),
+    ("geometry_msgs/PoseStamped", "goal"): (goal_to_msg, pose_from_pose_stamped),
 }
 
