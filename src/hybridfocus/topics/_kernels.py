@@ -252,9 +252,13 @@ def refine(mode, n_work, order_slots, words_w, words_z, cell_start, slot_time, n
                         (hist[r0, k] + hist[r1, k]) + (hist[r2, k] + hist[r3, k]) + (hist[r4, k] + hist[r5, k]))
             first = False
         # ---- resample each word of the cell
-        for i in range(start, end):
-            w = words_w[slot, i]
-            z = words_z[slot, i]
+        # unsigned indices: numba skips the negative-index wraparound (about 5% of the word loop)
+        su = np.uint64(slot)
+        own_u = np.uint64(slot * n_cells + cell)
+        for i_ in range(start, end):
+            i = np.uint64(i_)
+            w = np.uint32(words_w[su, i])
+            z = np.uint32(words_z[su, i])
             # the word's removal from z is applied to p[z] and the total only, and stored only if
             # the word moves, so the common case of a word keeping its topic stores nothing
             c_rm = np.float32(nwk[w, z] - 1)
@@ -310,19 +314,20 @@ def refine(mode, n_work, order_slots, words_w, words_z, cell_start, slot_time, n
                 ma[znew] = a32  # an unused topic is in no cell
                 idf[znew] = 1.0 / (nk[znew] + beta_v)
                 imf[znew] = 1.0 / (max(nk[znew] - 1.0, 0.0) + beta_v)
-            words_z[slot, i] = znew
-            hist[slot * n_cells + cell, z] -= one
-            hist[slot * n_cells + cell, znew] += one
+            words_z[su, i] = znew
+            zn = np.uint64(znew)
+            hist[own_u, z] -= one
+            hist[own_u, zn] += one
             ma[z] = m_rm
-            ma[znew] += one
+            ma[zn] += one
             nwk[w, z] -= 1
-            nwk[w, znew] += 1
+            nwk[w, zn] += 1
             nk[z] -= 1.0
-            nk[znew] += 1.0
+            nk[zn] += 1.0
             idf[z] = inv_rm
             imf[z] = 1.0 / (max(nk[z] - 1.0, 0.0) + beta_v)
-            imf[znew] = idf[znew]
-            idf[znew] = 1.0 / (nk[znew] + beta_v)
+            imf[zn] = idf[zn]
+            idf[zn] = 1.0 / (nk[zn] + beta_v)
         done += end - start
     rng[0] = x
     return done
