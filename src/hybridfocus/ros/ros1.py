@@ -29,15 +29,12 @@ from __future__ import annotations
 
 import logging
 import sys
-import threading
 from pathlib import Path
 from typing import Any
 
 from ..io.bag import image_from_compressed, image_from_msg
-from ..io.frames import FrameSourceError, _to_bgr
-from ..mapping import CameraIntrinsics, OccupancyMapper
-from ..mapping.semantic import locate_focus
 from ..navigate import CuriosityGoals
+from ._core import CuriosityCore
 from .convert import focus_to_msg, goal_to_msg, perplexity_to_msg, pose_from_odom, scan_from_msg, stamp_ns_of
 
 __all__ = ["CuriosityNode", "import_rospy", "SYSTEM_DIST_PACKAGES"]
@@ -71,7 +68,7 @@ def import_rospy() -> Any:
 
 
 class CuriosityNode:
-    """Image topic in, focus / perplexity / decision out (see the module docstring).
+    """Image topic in, focus / perplexity / decision / goal out (see the module docstring).
 
     Parameters
     ----------
@@ -94,111 +91,88 @@ class CuriosityNode:
         Cell size of the occupancy grid built for the goals.
     """
 
-    #: hybrid decisions worth driving to
-    GOAL_DECISIONS = ("novel_target", "object_of_interest")
-
     def __init__(self, pipeline: Any, image_topic: str, *, compressed: bool = False, rospy: Any = None,
                  scan_topic: str | None = None, odom_topic: str | None = None, hfov_deg: float | None = None,
                  goals: CuriosityGoals | None = None, map_resolution_m: float = 0.05) -> None:
-        self.rospy = import_rospy() if rospy is None else rospy
+        self.rospy = r = import_rospy() if rospy is None else rospy
         from geometry_msgs.msg import PointStamped
         from sensor_msgs.msg import CompressedImage, Image
         from std_msgs.msg import String
 
-        self.pipeline = pipeline
+        if (scan_topic is None) != (odom_topic is None):
+            raise ValueError("goals need both a scan topic and an odometry topic")
+        if scan_topic is not None and hfov_deg is None:
+            raise ValueError("goals need the camera's horizontal field of view (hfov_deg)")
+        self.core = CuriosityCore(pipeline, hfov_deg=hfov_deg if scan_topic else None, goals=goals,
+                                  map_resolution_m=map_resolution_m)
         self.image_topic = image_topic
         self._Image, self._PointStamped, self._String = Image, PointStamped, String
-        self._lock = threading.Lock()
-        self._frame_ids: dict[int, str] = {}
-        self.n_frames = 0
-        self.n_skipped = 0
-        r = self.rospy
         self.pub_focus = r.Publisher("~focus", PointStamped, queue_size=10)
         self.pub_perplexity = r.Publisher("~perplexity", Image, queue_size=2)
         self.pub_decision = r.Publisher("~decision", String, queue_size=10)
         self.sub = r.Subscriber(image_topic, CompressedImage if compressed else Image, self.on_image, queue_size=1,
                                 buff_size=1 << 26)
-        self.goals: CuriosityGoals | None = None
-        if (scan_topic is None) != (odom_topic is None):
-            raise ValueError("goals need both a scan topic and an odometry topic")
         if scan_topic is not None:
-            if hfov_deg is None:
-                raise ValueError("goals need the camera's horizontal field of view (hfov_deg)")
             from geometry_msgs.msg import PoseStamped
             from nav_msgs.msg import Odometry
             from sensor_msgs.msg import LaserScan
 
-            self.goals = CuriosityGoals() if goals is None else goals
-            self.hfov_deg = float(hfov_deg)
-            self.mapper = OccupancyMapper(map_resolution_m)
             self._PoseStamped = PoseStamped
-            self._scan = self._pose = None
-            self._odom_frame = "odom"
-            self.n_goals = 0
             self.pub_goal = r.Publisher("~goal", PoseStamped, queue_size=2, latch=True)
             r.Subscriber(odom_topic, Odometry, self.on_odom, queue_size=5)
             r.Subscriber(scan_topic, LaserScan, self.on_scan, queue_size=2)
 
+    @property
+    def n_frames(self) -> int:
+        return self.core.n_frames
+
+    @property
+    def n_skipped(self) -> int:
+        return self.core.n_skipped
+
+    @property
+    def n_goals(self) -> int:
+        return self.core.n_goals
+
+    @property
+    def goals(self) -> CuriosityGoals | None:
+        return self.core.goals
+
     def on_odom(self, msg: Any) -> None:
         """Odometry callback: the latest robot pose (in the odometry frame)."""
-        self._pose = pose_from_odom(msg)
-        self._odom_frame = msg.header.frame_id or self._odom_frame
+        self.core.on_pose(pose_from_odom(msg), msg.header.frame_id)
 
     def on_scan(self, msg: Any) -> None:
-        """Scan callback: the latest scan, integrated into the occupancy grid at the latest pose."""
+        """Scan callback: the latest scan, integrated into the occupancy grid."""
         try:
-            scan = scan_from_msg(msg)
+            self.core.on_scan(scan_from_msg(msg))
         except ValueError as exc:
             self.rospy.logerr("hybridfocus: skipping a scan: %s", exc)
-            return
-        with self._lock:
-            self._scan = scan
-            if self._pose is not None:
-                self.mapper.update(scan, self._pose)
-
-    def _seek(self, step: Any, image_wh: tuple[int, int]) -> None:
-        """Place a worthwhile focus on the map and publish a goal when the goal changes."""
-        if self._scan is None or self._pose is None:
-            return
-        decision = getattr(step, "decision", None)
-        target = None
-        if step.focus.has_focus and (not isinstance(decision, str) or decision in self.GOAL_DECISIONS):
-            cam = CameraIntrinsics.from_hfov(self.hfov_deg, *image_wh)
-            located = locate_focus(step.focus, self._scan, self._pose, cam)
-            target = None if located.sighting is None else located.sighting.xy_m
-        with self._lock:
-            d = self.goals.update(target, self._pose, self.mapper.grid)
-        if d.status == "new":
-            self.n_goals += 1
-            self.pub_goal.publish(goal_to_msg(d.goal, step.focus.stamp_ns, self._odom_frame, self._PoseStamped))
-            self.rospy.loginfo("hybridfocus: goal (%.2f, %.2f) toward a target at (%.2f, %.2f)",
-                               d.goal.x_m, d.goal.y_m, d.target_xy_m[0], d.target_xy_m[1])
 
     def on_image(self, msg: Any) -> None:
-        """Subscriber callback: decode, step the pipeline, publish."""
+        """Image callback: decode, step the pipeline, publish."""
         what = f"{self.image_topic}, frame {self.n_frames + self.n_skipped}"
         try:
             raw = image_from_compressed(msg, what) if hasattr(msg, "format") else image_from_msg(msg, what)
-            image = _to_bgr(raw, what)
-            stamp_ns = stamp_ns_of(msg.header) or self.rospy.Time.now().to_nsec()
-            with self._lock:
-                step = self.pipeline.step(image, stamp_ns)
-        except (FrameSourceError, ValueError) as exc:
-            self.n_skipped += 1
+        except ValueError as exc:
+            self.core.n_skipped += 1
             self.rospy.logerr("hybridfocus: skipping %s: %s", what, exc)
             return
-        frame_id = msg.header.frame_id
-        self._frame_ids[step.frame_index] = frame_id
-        self.n_frames += 1
-        described = self._frame_ids.pop(step.perplexity_frame, frame_id) if step.perplexity_frame is not None else frame_id
-        for k in [k for k in self._frame_ids if k < step.frame_index]:
-            del self._frame_ids[k]
+        try:
+            stamp_ns = stamp_ns_of(msg.header) or self.rospy.Time.now().to_nsec()
+            out = self.core.on_image(raw, stamp_ns, msg.header.frame_id, what)
+        except ValueError as exc:  # counted by the core
+            self.rospy.logerr("hybridfocus: skipping %s: %s", what, exc)
+            return
+        step = out.step
         if step.perplexity is not None:
-            self.pub_perplexity.publish(perplexity_to_msg(step.perplexity, described, self._Image))
+            self.pub_perplexity.publish(perplexity_to_msg(step.perplexity, out.frame_id, self._Image))
         if step.focus.has_focus:
-            self.pub_focus.publish(focus_to_msg(step.focus, described, self._PointStamped))
-        decision = getattr(step, "decision", None)
-        if isinstance(decision, str) and step.perplexity is not None:
-            self.pub_decision.publish(self._String(data=decision))
-        if self.goals is not None:
-            self._seek(step, image.shape[1::-1])
+            self.pub_focus.publish(focus_to_msg(step.focus, out.frame_id, self._PointStamped))
+        if out.decision is not None and step.perplexity is not None:
+            self.pub_decision.publish(self._String(data=out.decision))
+        d = out.goal
+        if d is not None and d.status == "new":
+            self.pub_goal.publish(goal_to_msg(d.goal, step.focus.stamp_ns, self.core.odom_frame, self._PoseStamped))
+            self.rospy.loginfo("hybridfocus: goal (%.2f, %.2f) toward a target at (%.2f, %.2f)",
+                               d.goal.x_m, d.goal.y_m, d.target_xy_m[0], d.target_xy_m[1])
