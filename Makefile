@@ -1,6 +1,9 @@
 # Two entry points: `make demo` and `make test`. Both create .venv when missing.
 PYTHON ?= python3
 VENV   := .venv
+# the ROS 2 node's tests run in an environment of their own: ROS 1 (Debian) and ROS 2 (PyPI
+# wheels) message packages share Python names
+VENV2  := .venv-ros2
 PY     := $(VENV)/bin/python
 PIP    := $(VENV)/bin/pip
 export NUMBA_CACHE_DIR ?= $(CURDIR)/.numba_cache
@@ -19,6 +22,12 @@ $(VENV)/.installed-test: pyproject.toml | $(PY)
 	$(PIP) install -e ".[test,bench]"
 	touch $@ $(VENV)/.installed
 
+$(VENV2)/.installed: pyproject.toml
+	$(PYTHON) -m venv $(VENV2)
+	$(VENV2)/bin/pip install --upgrade pip
+	$(VENV2)/bin/pip install -e ".[ros2]"
+	touch $@
+
 install: $(VENV)/.installed
 install-test: $(VENV)/.installed-test
 
@@ -29,11 +38,11 @@ system-deps:
 demo: $(VENV)/.installed
 	$(VENV)/bin/hybridfocus demo --out demo_out
 
-test: $(VENV)/.installed-test system-deps
+test: $(VENV)/.installed-test $(VENV2)/.installed system-deps
 	$(PY) -m pytest -q -p no:cacheprovider tests
 
 bench: $(VENV)/.installed-test
 	@for b in bench/[!_]*.py; do echo "== $$b"; $(PY) $$b || exit 1; done
 
 clean:
-	rm -rf $(VENV) .numba_cache demo_out
+	rm -rf $(VENV) $(VENV2) .numba_cache demo_out

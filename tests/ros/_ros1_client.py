@@ -60,7 +60,7 @@ while (pub.get_num_connections() == 0 or (goals and pub_scan.get_num_connections
 time.sleep(1.0)  # the node's publishers connect to our subscribers
 sent = []
 n_used = 0
-wait_s = 10.0
+wait_s = 60.0  # the first frames may wait for numba to compile (cold cache)
 for i, f in enumerate(survey):
     ns = T0 + f.stamp_ns
     if goals:
@@ -87,6 +87,8 @@ for i, f in enumerate(survey):
         time.sleep(0.005)
     if len(got["perplexity"]) < n_used - 1:
         wait_s = 0.0  # the node stopped answering (e.g. --max-frames): just send the rest
+    elif got["perplexity"] and wait_s:
+        wait_s = 10.0  # compiled: answers come in milliseconds now
     time.sleep(0.02)
 time.sleep(1.0)
 masks = {T0 + f.stamp_ns: f.mask for f in survey}

@@ -12,7 +12,7 @@ from typing import Sequence
 __all__ = ["main", "build_parser"]
 
 # Subcommand modules, in help order. Each defines register(subparsers).
-_COMMANDS = ("_run", "_demo", "_vocab", "_detect", "_sim", "_ros1")
+_COMMANDS = ("_run", "_demo", "_vocab", "_detect", "_sim", "_ros1", "_ros2")
 
 
 class CLIError(Exception):

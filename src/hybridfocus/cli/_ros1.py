@@ -17,7 +17,7 @@ import time
 from . import CLIError
 from ._run import FOCUS_BUILDERS, _check_args, add_pipeline_arguments
 
-__all__ = ["register"]
+__all__ = ["register", "add_node_arguments", "check_node_args", "node_goals", "warm_up"]
 
 log = logging.getLogger("hybridfocus.ros1")
 
@@ -29,6 +29,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description="Subscribe to an image topic, publish the focus (~focus), the perplexity map (~perplexity) "
         "and the hybrid decision (~decision).",
     )
+    add_node_arguments(p)
+    p.set_defaults(func=_main)
+
+
+def add_node_arguments(p: argparse.ArgumentParser) -> None:
+    """Options of the ROS 1 and ROS 2 nodes."""
     p.add_argument("--image", required=True, metavar="TOPIC", help="image topic, e.g. /camera/image_raw")
     p.add_argument("--compressed", action="store_true", help="the topic carries sensor_msgs/CompressedImage")
     p.add_argument("--node-name", default="hybridfocus", help="ROS node name (default hybridfocus)")
@@ -37,12 +43,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     g.add_argument("--odom", default=None, metavar="TOPIC", help="nav_msgs/Odometry topic (goals are in its frame)")
     g.add_argument("--standoff-m", type=float, default=0.5, help="goal distance short of the target, metres (default 0.5)")
     add_pipeline_arguments(p)
-    p.set_defaults(func=_main)
 
 
-def _main(args: argparse.Namespace) -> int:
-    from ..ros.ros1 import CuriosityNode, import_rospy
-
+def check_node_args(args: argparse.Namespace) -> None:
     _check_args(args)
     if (args.scan is None) != (args.odom is None):
         raise CLIError("goals need both --scan and --odom")
@@ -50,12 +53,38 @@ def _main(args: argparse.Namespace) -> int:
         raise CLIError("goals need the camera's horizontal field of view: --hfov-deg")
     if not args.standoff_m > 0:
         raise CLIError(f"--standoff-m must be > 0, got {args.standoff_m}")
+
+
+def warm_up(args: argparse.Namespace) -> float:
+    """Compile (or load from numba's cache) the pipeline's kernels on a throwaway pipeline and a
+    few noise frames, so that the first camera frames do not wait for it. Returns seconds."""
+    import numpy as np
+
+    t0 = time.monotonic()
+    pipe = FOCUS_BUILDERS[args.focus](args)
+    rng = np.random.default_rng(0)
+    for i in range(3):
+        pipe.step(rng.integers(0, 256, (240, 320, 3), dtype=np.uint8), i * 100_000_000)
+    return time.monotonic() - t0
+
+
+def node_goals(args: argparse.Namespace):
+    from ..navigate import CuriosityGoals
+
+    return CuriosityGoals(standoff_m=args.standoff_m, max_standoff_m=max(1.5, 3 * args.standoff_m))
+
+
+def _main(args: argparse.Namespace) -> int:
+    from ..ros.ros1 import CuriosityNode, import_rospy
+
+    check_node_args(args)
     rospy = import_rospy()
     import rosgraph
 
     uri = rosgraph.get_master_uri()
     if not rosgraph.Master(f"/{args.node_name}", master_uri=uri).is_online():
         raise CLIError(f"no ROS master at {uri} (ROS_MASTER_URI); start roscore or point ROS_MASTER_URI at the robot's")
+    log.info("pipeline ready (kernels compiled or loaded in %.1f s)", warm_up(args))
     pipeline = FOCUS_BUILDERS[args.focus](args)
     handlers = list(logging.getLogger().handlers)
     rospy.init_node(args.node_name, argv=[a for a in sys.argv if ":=" in a])
@@ -69,11 +98,8 @@ def _main(args: argparse.Namespace) -> int:
         if h not in logging.getLogger().handlers and h not in top.handlers:
             top.addHandler(h)
     top.propagate = not top.handlers
-    from ..navigate import CuriosityGoals
-
     node = CuriosityNode(pipeline, args.image, compressed=args.compressed, rospy=rospy, scan_topic=args.scan,
-                         odom_topic=args.odom, hfov_deg=args.hfov_deg,
-                         goals=CuriosityGoals(standoff_m=args.standoff_m, max_standoff_m=max(1.5, 3 * args.standoff_m)))
+                         odom_topic=args.odom, hfov_deg=args.hfov_deg, goals=node_goals(args))
     log.info("listening on %s (%s focus); publishing %s, %s", args.image, args.focus,
              node.pub_focus.resolved_name, node.pub_perplexity.resolved_name)
     t0 = time.monotonic()

@@ -2,8 +2,10 @@
 
 Each converter fills an instance of the message class it is given (``rospy``'s generated
 classes, or any object with the same fields), so the conversions are tested by round trips
-without a ROS installation. Stamps are integer nanoseconds; a ROS 1 header stamp has
-``secs`` / ``nsecs``.
+without a ROS installation. They serve ROS 1 (``rospy``) and ROS 2 (``rclpy``) messages alike:
+stamps are integer nanoseconds, a ROS 1 header stamp has ``secs`` / ``nsecs``, a ROS 2 one
+``sec`` / ``nanosec``; ROS 2 byte and float arrays are filled as ``array.array`` (what rclpy
+stores without a per-element check).
 
 ==========================  ===============================  ==================================
 message                     to ROS                           from ROS
@@ -20,6 +22,7 @@ message                     to ROS                           from ROS
 
 from __future__ import annotations
 
+import array
 import math
 from typing import Any, Callable
 
@@ -33,17 +36,32 @@ __all__ = ["CONVERTERS", "image_to_msg", "perplexity_to_msg", "perplexity_from_m
            "set_stamp", "stamp_ns_of"]
 
 
+def _is_ros2(header: Any) -> bool:
+    return hasattr(header.stamp, "nanosec")
+
+
 def set_stamp(header: Any, stamp_ns: int, frame_id: str) -> None:
-    """Fill a ROS 1 ``std_msgs/Header`` (``stamp.secs``, ``stamp.nsecs``, ``frame_id``)."""
+    """Fill a ``std_msgs/Header``: stamp (ROS 1 ``secs``/``nsecs`` or ROS 2 ``sec``/``nanosec``), frame id."""
     if stamp_ns < 0:
         raise ValueError(f"stamp_ns must be >= 0 for a ROS time, got {stamp_ns}")
-    header.stamp.secs, header.stamp.nsecs = divmod(int(stamp_ns), 1_000_000_000)
+    sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
+    if _is_ros2(header):
+        header.stamp.sec, header.stamp.nanosec = sec, nsec
+    else:
+        header.stamp.secs, header.stamp.nsecs = sec, nsec
     header.frame_id = frame_id
 
 
 def stamp_ns_of(header: Any) -> int:
-    """Integer nanoseconds of a ROS 1 header stamp."""
-    return int(header.stamp.secs) * 1_000_000_000 + int(header.stamp.nsecs)
+    """Integer nanoseconds of a ROS 1 or ROS 2 header stamp."""
+    st = header.stamp
+    if _is_ros2(header):
+        return int(st.sec) * 1_000_000_000 + int(st.nanosec)
+    return int(st.secs) * 1_000_000_000 + int(st.nsecs)
+
+
+def _bytes_field(header: Any, data: bytes) -> Any:
+    return array.array("B", data) if _is_ros2(header) else data
 
 
 def image_to_msg(image_bgr: np.ndarray, stamp_ns: int, frame_id: str, image_cls: Callable[[], Any]) -> Any:
@@ -57,7 +75,7 @@ def image_to_msg(image_bgr: np.ndarray, stamp_ns: int, frame_id: str, image_cls:
     msg.encoding = "bgr8"
     msg.is_bigendian = 0
     msg.step = img.shape[1] * 3
-    msg.data = img.tobytes()
+    msg.data = _bytes_field(msg.header, img.tobytes())
     return msg
 
 
@@ -70,7 +88,7 @@ def perplexity_to_msg(pmap: PerplexityMap, frame_id: str, image_cls: Callable[[]
     msg.encoding = "32FC1"
     msg.is_bigendian = 0
     msg.step = v.shape[1] * 4
-    msg.data = v.tobytes()
+    msg.data = _bytes_field(msg.header, v.tobytes())
     return msg
 
 
@@ -112,7 +130,8 @@ def scan_to_msg(scan: LaserScan2D, frame_id: str, scan_cls: Callable[[], Any]) -
     msg.angle_increment = float(scan.angle_increment_rad)
     msg.angle_max = float(scan.angle_min_rad + (n - 1) * scan.angle_increment_rad)
     msg.range_min, msg.range_max = float(scan.range_min_m), float(scan.range_max_m)
-    msg.ranges = [float(r) for r in scan.ranges_m]
+    r = np.asarray(scan.ranges_m, dtype=np.float32)
+    msg.ranges = array.array("f", r.tobytes()) if _is_ros2(msg.header) else [float(v) for v in r]
     return msg
 
 

@@ -1,0 +1,65 @@
+"""``hybridfocus ros2 --image TOPIC``: the curiosity loop as a live ROS 2 node (rclpy).
+
+The same options, topics and behaviour as ``hybridfocus ros1`` (docs/ros.md); ROS arguments
+(``--ros-args -r __node:=name ...``) are passed to ``rclpy.init``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+import time
+
+from ._run import FOCUS_BUILDERS
+from ._ros1 import add_node_arguments, check_node_args, node_goals, warm_up
+
+__all__ = ["register"]
+
+log = logging.getLogger("hybridfocus.ros2")
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "ros2",
+        help="run the curiosity loop as a ROS 2 node on a live image topic",
+        description="Subscribe to an image topic, publish the focus (~/focus), the perplexity map (~/perplexity), "
+        "the hybrid decision (~/decision) and, with a scan and odometry, navigation goals (~/goal).",
+    )
+    add_node_arguments(p)
+    p.add_argument("--reliable", action="store_true",
+                   help="reliable QoS for the images (lossless; the default best effort also matches reliable publishers)")
+    p.set_defaults(func=_main)
+
+
+def _main(args: argparse.Namespace) -> int:
+    from ..ros.ros2 import CuriosityNode2, import_rclpy
+
+    check_node_args(args)
+    rclpy = import_rclpy()
+    from rclpy.executors import ExternalShutdownException
+
+    log.info("pipeline ready (kernels compiled or loaded in %.1f s)", warm_up(args))
+    pipeline = FOCUS_BUILDERS[args.focus](args)
+    ros_args = sys.argv[sys.argv.index("--ros-args"):] if "--ros-args" in sys.argv else []
+    rclpy.init(args=["hybridfocus", *ros_args])
+    node = rclpy.create_node(args.node_name)
+    t0 = time.monotonic()
+    try:
+        shell = CuriosityNode2(node, pipeline, args.image, compressed=args.compressed, reliable=args.reliable, scan_topic=args.scan,
+                               odom_topic=args.odom, hfov_deg=args.hfov_deg, goals=node_goals(args))
+        log.info("listening on %s (%s focus); publishing %s, %s", args.image, args.focus,
+                 shell.pub_focus.topic_name, shell.pub_perplexity.topic_name)
+        while rclpy.ok():
+            rclpy.spin_once(node, timeout_sec=0.05)
+            if args.max_frames is not None and shell.n_frames >= args.max_frames:
+                break
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    log.info("%d frames (%d skipped) in %.1f s%s", shell.n_frames, shell.n_skipped, time.monotonic() - t0,
+             f", {shell.n_goals} goals" if shell.goals is not None else "")
+    return 0

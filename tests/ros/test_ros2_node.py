@@ -1,0 +1,82 @@
+"""The ROS 2 node (rclpy wheels, in the ROS 2 environment .venv-ros2 that make test builds):
+a client publishes a survey on loopback only, the node answers on ~/focus, ~/perplexity and
+~/goal."""
+
+from __future__ import annotations
+
+import json
+import os
+import random
+import signal
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+HERE = Path(__file__).parent
+ROOT = HERE.parents[1]
+
+
+@pytest.fixture(scope="module")
+def ros2_env():
+    py = Path(os.environ.get("HYBRIDFOCUS_ROS2_PYTHON", ROOT / ".venv-ros2" / "bin" / "python"))
+    assert py.exists(), (f"no ROS 2 environment at {py}: `make test` builds it (python -m venv .venv-ros2 && "
+                         ".venv-ros2/bin/pip install -e '.[ros2]'), or set HYBRIDFOCUS_ROS2_PYTHON")
+    # loopback only, a domain of its own so that parallel runs do not hear each other
+    env = dict(os.environ, ROS_LOCALHOST_ONLY="1", ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+               ROS_DOMAIN_ID=str(random.Random(os.getpid()).randrange(1, 100)), PYTHONUNBUFFERED="1")
+    for k in ("ROS_MASTER_URI", "ROS_STATIC_PEERS"):
+        env.pop(k, None)
+    return py, env
+
+
+def _run(py, env, tmp_path, node, n_frames, *, goals=False, extra=()):
+    args = [str(py), "-m", "hybridfocus", "ros2", "--image", "/camera/image_raw", "--node-name", node, "--focus",
+            "bottom-up", "--budget-ms", "2", "--topics", "4", "--warmup-s", "0.5", "--k-lo", "2", "--k-hi", "inf", "--reliable", *extra]
+    node_proc = subprocess.Popen(args, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    out = tmp_path / f"{node}.json"
+    try:
+        client = subprocess.run([str(py), str(HERE / "_ros2_client.py"), str(out), "/camera/image_raw", node,
+                                 str(n_frames), "1" if goals else "0"], env=env, capture_output=True, text=True, timeout=240)
+        if "--max-frames" not in extra:
+            node_proc.send_signal(signal.SIGINT)
+        node_out, _ = node_proc.communicate(timeout=60)
+    finally:
+        node_proc.kill()
+        node_proc.wait()
+    assert client.returncode == 0, client.stderr[-3000:]
+    assert node_proc.returncode == 0, node_out[-3000:]
+    return json.loads(out.read_text()), node_out
+
+
+def test_ros2_node_publishes_focus_perplexity_and_goals(ros2_env, tmp_path):
+    py, env = ros2_env
+    hfov = 60.0
+    got, log = _run(py, env, tmp_path, "curious2", 20, goals=True,
+                    extra=("--scan", "/scan", "--odom", "/odom", "--hfov-deg", str(hfov)))
+    sent = got["sent"]
+    pp = [p[0] for p in got["perplexity"]]
+    # a frame sent while discovery completes may be lost; after that (reliable QoS, lock-step)
+    # every frame is answered with the previous frame's map, in order
+    k = sent.index(pp[0])
+    assert k <= 2 and pp == sent[k:-1], log[-2000:]
+    assert all(p[1] == [6, 8] and p[2] == "32FC1" for p in got["perplexity"])
+    assert got["focus"] and {f[0] for f in got["focus"]} <= set(sent[:-1])
+    assert all(0 <= f[1] < 256 and 0 <= f[2] < 192 and f[4] == "camera" for f in got["focus"])
+    assert got["goal"], log[-2000:]
+    f_px = 128 / np.tan(np.radians(hfov / 2))
+    focus_at = {f[0]: f[1] for f in got["focus"]}
+    for stamp, gx, gy, _yaw, frame in got["goal"]:
+        assert frame == "odom" and np.hypot(gx, gy) == pytest.approx(1.5, abs=0.08)
+        assert abs(np.arctan2(gy, gx) - np.arctan2(128 - focus_at[stamp], f_px)) < np.radians(10)
+    assert f"{len(pp) + 1} frames (0 skipped)" in log
+
+
+def test_ros2_node_stops_after_max_frames(ros2_env, tmp_path):
+    py, env = ros2_env
+    got, log = _run(py, env, tmp_path, "curious2_max", 8, extra=("--max-frames", "4"))
+    pp, sent = [p[0] for p in got["perplexity"]], got["sent"]
+    k = sent.index(pp[0])
+    assert k <= 2 and pp == sent[k : k + 3]  # 4 frames taken: 3 maps, then the node is gone
+    assert "4 frames (0 skipped)" in log
