@@ -1,7 +1,8 @@
-"""What the ROS 1 and ROS 2 nodes share: the pipeline, the goal seeking and their state.
+"""What the ROS 1 and ROS 2 nodes share: the pipeline, the goal seeking and their state
+(:class:`CuriosityCore`), and the message callbacks (:class:`NodeShell`).
 
-No ROS import here: the nodes decode messages, call :class:`CuriosityCore` and publish what
-it returns.
+No ROS import here: the nodes create the subscriptions and publishers and say how to log and
+tell the time.
 """
 
 from __future__ import annotations
@@ -12,13 +13,15 @@ from typing import Any
 
 import numpy as np
 
+from ..io.bag import image_from_compressed, image_from_msg
 from ..io.frames import _to_bgr
 from ..mapping import CameraIntrinsics, OccupancyMapper
 from ..mapping.semantic import locate_focus
 from ..navigate import CuriosityGoals, GoalDecision
 from ..types import LaserScan2D, Pose2D
+from .convert import focus_to_msg, goal_to_msg, perplexity_to_msg, pose_from_odom, scan_from_msg, stamp_ns_of
 
-__all__ = ["CuriosityCore", "CoreOutput", "GOAL_DECISIONS"]
+__all__ = ["CuriosityCore", "CoreOutput", "NodeShell", "GOAL_DECISIONS"]
 
 #: hybrid decisions worth driving to
 GOAL_DECISIONS = ("novel_target", "object_of_interest")
@@ -119,3 +122,79 @@ class CuriosityCore:
             d = self.goals.update(target, self.pose, self.mapper.grid)
         self.n_goals += d.status == "new"
         return d
+
+
+class NodeShell:
+    """The callbacks both nodes share: decode a message, run the core, publish the results.
+
+    A subclass sets ``core``, ``image_topic``, the message classes ``_Image``,
+    ``_PointStamped``, ``_String`` (and ``_PoseStamped`` with goals), the publishers
+    ``pub_focus``, ``pub_perplexity``, ``pub_decision`` (and ``pub_goal``), and implements
+    :meth:`_log_error`, :meth:`_log_info` and :meth:`_now_ns`.
+    """
+
+    core: CuriosityCore
+    image_topic: str
+
+    def _log_error(self, text: str) -> None:  # pragma: no cover - implemented by the nodes
+        raise NotImplementedError
+
+    def _log_info(self, text: str) -> None:  # pragma: no cover - implemented by the nodes
+        raise NotImplementedError
+
+    def _now_ns(self) -> int:  # pragma: no cover - implemented by the nodes
+        raise NotImplementedError
+
+    @property
+    def n_frames(self) -> int:
+        return self.core.n_frames
+
+    @property
+    def n_skipped(self) -> int:
+        return self.core.n_skipped
+
+    @property
+    def n_goals(self) -> int:
+        return self.core.n_goals
+
+    @property
+    def goals(self) -> CuriosityGoals | None:
+        return self.core.goals
+
+    def on_odom(self, msg: Any) -> None:
+        """Odometry callback: the latest robot pose (in the odometry frame)."""
+        self.core.on_pose(pose_from_odom(msg), msg.header.frame_id)
+
+    def on_scan(self, msg: Any) -> None:
+        """Scan callback: the latest scan, integrated into the occupancy grid."""
+        try:
+            self.core.on_scan(scan_from_msg(msg))
+        except ValueError as exc:
+            self._log_error(f"hybridfocus: skipping a scan: {exc}")
+
+    def on_image(self, msg: Any) -> None:
+        """Image callback: decode, step the pipeline, publish."""
+        what = f"{self.image_topic}, frame {self.n_frames + self.n_skipped}"
+        try:
+            raw = image_from_compressed(msg, what) if hasattr(msg, "format") else image_from_msg(msg, what)
+        except ValueError as exc:
+            self.core.n_skipped += 1
+            self._log_error(f"hybridfocus: skipping {what}: {exc}")
+            return
+        try:
+            out = self.core.on_image(raw, stamp_ns_of(msg.header) or self._now_ns(), msg.header.frame_id, what)
+        except ValueError as exc:  # counted by the core
+            self._log_error(f"hybridfocus: skipping {what}: {exc}")
+            return
+        step = out.step
+        if step.perplexity is not None:
+            self.pub_perplexity.publish(perplexity_to_msg(step.perplexity, out.frame_id, self._Image))
+        if step.focus.has_focus:
+            self.pub_focus.publish(focus_to_msg(step.focus, out.frame_id, self._PointStamped))
+        if out.decision is not None and step.perplexity is not None:
+            self.pub_decision.publish(self._String(data=out.decision))
+        d = out.goal
+        if d is not None and d.status == "new":
+            self.pub_goal.publish(goal_to_msg(d.goal, step.focus.stamp_ns, self.core.odom_frame, self._PoseStamped))
+            self._log_info(f"hybridfocus: goal ({d.goal.x_m:.2f}, {d.goal.y_m:.2f}) toward a target at "
+                           f"({d.target_xy_m[0]:.2f}, {d.target_xy_m[1]:.2f})")

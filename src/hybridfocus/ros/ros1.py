@@ -32,10 +32,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ..io.bag import image_from_compressed, image_from_msg
 from ..navigate import CuriosityGoals
-from ._core import CuriosityCore
-from .convert import focus_to_msg, goal_to_msg, perplexity_to_msg, pose_from_odom, scan_from_msg, stamp_ns_of
+from ._core import CuriosityCore, NodeShell
 
 __all__ = ["CuriosityNode", "import_rospy", "SYSTEM_DIST_PACKAGES"]
 
@@ -67,7 +65,7 @@ def import_rospy() -> Any:
     return rospy
 
 
-class CuriosityNode:
+class CuriosityNode(NodeShell):
     """Image topic in, focus / perplexity / decision / goal out (see the module docstring).
 
     Parameters
@@ -122,57 +120,11 @@ class CuriosityNode:
             r.Subscriber(odom_topic, Odometry, self.on_odom, queue_size=5)
             r.Subscriber(scan_topic, LaserScan, self.on_scan, queue_size=2)
 
-    @property
-    def n_frames(self) -> int:
-        return self.core.n_frames
+    def _log_error(self, text: str) -> None:
+        self.rospy.logerr(text)
 
-    @property
-    def n_skipped(self) -> int:
-        return self.core.n_skipped
+    def _log_info(self, text: str) -> None:
+        self.rospy.loginfo(text)
 
-    @property
-    def n_goals(self) -> int:
-        return self.core.n_goals
-
-    @property
-    def goals(self) -> CuriosityGoals | None:
-        return self.core.goals
-
-    def on_odom(self, msg: Any) -> None:
-        """Odometry callback: the latest robot pose (in the odometry frame)."""
-        self.core.on_pose(pose_from_odom(msg), msg.header.frame_id)
-
-    def on_scan(self, msg: Any) -> None:
-        """Scan callback: the latest scan, integrated into the occupancy grid."""
-        try:
-            self.core.on_scan(scan_from_msg(msg))
-        except ValueError as exc:
-            self.rospy.logerr("hybridfocus: skipping a scan: %s", exc)
-
-    def on_image(self, msg: Any) -> None:
-        """Image callback: decode, step the pipeline, publish."""
-        what = f"{self.image_topic}, frame {self.n_frames + self.n_skipped}"
-        try:
-            raw = image_from_compressed(msg, what) if hasattr(msg, "format") else image_from_msg(msg, what)
-        except ValueError as exc:
-            self.core.n_skipped += 1
-            self.rospy.logerr("hybridfocus: skipping %s: %s", what, exc)
-            return
-        try:
-            stamp_ns = stamp_ns_of(msg.header) or self.rospy.Time.now().to_nsec()
-            out = self.core.on_image(raw, stamp_ns, msg.header.frame_id, what)
-        except ValueError as exc:  # counted by the core
-            self.rospy.logerr("hybridfocus: skipping %s: %s", what, exc)
-            return
-        step = out.step
-        if step.perplexity is not None:
-            self.pub_perplexity.publish(perplexity_to_msg(step.perplexity, out.frame_id, self._Image))
-        if step.focus.has_focus:
-            self.pub_focus.publish(focus_to_msg(step.focus, out.frame_id, self._PointStamped))
-        if out.decision is not None and step.perplexity is not None:
-            self.pub_decision.publish(self._String(data=out.decision))
-        d = out.goal
-        if d is not None and d.status == "new":
-            self.pub_goal.publish(goal_to_msg(d.goal, step.focus.stamp_ns, self.core.odom_frame, self._PoseStamped))
-            self.rospy.loginfo("hybridfocus: goal (%.2f, %.2f) toward a target at (%.2f, %.2f)",
-                               d.goal.x_m, d.goal.y_m, d.target_xy_m[0], d.target_xy_m[1])
+    def _now_ns(self) -> int:
+        return self.rospy.Time.now().to_nsec()

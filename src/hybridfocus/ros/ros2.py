@@ -19,10 +19,8 @@ from __future__ import annotations
 
 from typing import Any
 
-from ..io.bag import image_from_compressed, image_from_msg
 from ..navigate import CuriosityGoals
-from ._core import CuriosityCore
-from .convert import focus_to_msg, goal_to_msg, perplexity_to_msg, pose_from_odom, scan_from_msg, stamp_ns_of
+from ._core import CuriosityCore, NodeShell
 
 __all__ = ["CuriosityNode2", "import_rclpy"]
 
@@ -38,7 +36,7 @@ def import_rclpy() -> Any:
     return rclpy
 
 
-class CuriosityNode2:
+class CuriosityNode2(NodeShell):
     """Image topic in, focus / perplexity / decision / goal out, on an ``rclpy`` node.
 
     Parameters
@@ -84,56 +82,11 @@ class CuriosityNode2:
             node.create_subscription(Odometry, odom_topic, self.on_odom, 5)
             node.create_subscription(LaserScan, scan_topic, self.on_scan, qos_profile_sensor_data)
 
-    @property
-    def n_frames(self) -> int:
-        return self.core.n_frames
+    def _log_error(self, text: str) -> None:
+        self.node.get_logger().error(text)
 
-    @property
-    def n_skipped(self) -> int:
-        return self.core.n_skipped
+    def _log_info(self, text: str) -> None:
+        self.node.get_logger().info(text)
 
-    @property
-    def n_goals(self) -> int:
-        return self.core.n_goals
-
-    @property
-    def goals(self) -> CuriosityGoals | None:
-        return self.core.goals
-
-    def on_odom(self, msg: Any) -> None:
-        self.core.on_pose(pose_from_odom(msg), msg.header.frame_id)
-
-    def on_scan(self, msg: Any) -> None:
-        try:
-            self.core.on_scan(scan_from_msg(msg))
-        except ValueError as exc:
-            self.node.get_logger().error(f"hybridfocus: skipping a scan: {exc}")
-
-    def on_image(self, msg: Any) -> None:
-        """Image callback: decode, step the pipeline, publish."""
-        what = f"{self.image_topic}, frame {self.n_frames + self.n_skipped}"
-        log = self.node.get_logger()
-        try:
-            raw = image_from_compressed(msg, what) if hasattr(msg, "format") else image_from_msg(msg, what)
-        except ValueError as exc:
-            self.core.n_skipped += 1
-            log.error(f"hybridfocus: skipping {what}: {exc}")
-            return
-        try:
-            stamp_ns = stamp_ns_of(msg.header) or self.node.get_clock().now().nanoseconds
-            out = self.core.on_image(raw, stamp_ns, msg.header.frame_id, what)
-        except ValueError as exc:  # counted by the core
-            log.error(f"hybridfocus: skipping {what}: {exc}")
-            return
-        step = out.step
-        if step.perplexity is not None:
-            self.pub_perplexity.publish(perplexity_to_msg(step.perplexity, out.frame_id, self._Image))
-        if step.focus.has_focus:
-            self.pub_focus.publish(focus_to_msg(step.focus, out.frame_id, self._PointStamped))
-        if out.decision is not None and step.perplexity is not None:
-            self.pub_decision.publish(self._String(data=out.decision))
-        d = out.goal
-        if d is not None and d.status == "new":
-            self.pub_goal.publish(goal_to_msg(d.goal, step.focus.stamp_ns, self.core.odom_frame, self._PoseStamped))
-            log.info(f"hybridfocus: goal ({d.goal.x_m:.2f}, {d.goal.y_m:.2f}) toward a target at "
-                     f"({d.target_xy_m[0]:.2f}, {d.target_xy_m[1]:.2f})")
+    def _now_ns(self) -> int:
+        return self.node.get_clock().now().nanoseconds
