@@ -26,7 +26,7 @@ import numpy as np
 
 from .frames import FrameSource, FrameSourceError, _cv2
 
-__all__ = ["BagSource", "is_bag", "IMAGE_MSGTYPES", "image_from_msg", "image_from_compressed"]
+__all__ = ["BagSource", "is_bag", "IMAGE_MSGTYPES", "image_from_msg", "image_from_compressed", "message_pixels", "stamp_ns_of"]
 
 #: ROS 2 spelling of the image message types (ROS 1 names are normalised to it)
 IMAGE_MSGTYPES = ("sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage")
@@ -52,6 +52,36 @@ def is_bag(path: str | os.PathLike) -> bool:
     if p.is_dir():
         return (p / "metadata.yaml").is_file()
     return p.suffix.lower() in (".bag", ".mcap")
+
+
+def stamp_ns_of(header: Any) -> int:
+    """Integer nanoseconds of a header stamp: ROS 2 (and rosbags) ``sec``/``nanosec``, ROS 1
+    (rospy) ``secs``/``nsecs``."""
+    st = header.stamp
+    if hasattr(st, "nanosec"):
+        return int(st.sec) * 1_000_000_000 + int(st.nanosec)
+    return int(st.secs) * 1_000_000_000 + int(st.nsecs)
+
+
+def _buffer(data: Any) -> np.ndarray:
+    """A message's ``uint8[]`` field (bytes, array.array, ndarray or list) as a uint8 array, without copying a buffer."""
+    try:
+        return np.frombuffer(data, np.uint8)
+    except TypeError:
+        return np.asarray(data, dtype=np.uint8)
+
+
+def message_pixels(msg: Any, channels: int, dtype: Any, what: str) -> np.ndarray:
+    """The (H, W, channels) pixels of an image message, its row stride and byte order honoured."""
+    h, w, step = int(msg.height), int(msg.width), int(msg.step)
+    row_bytes = w * channels * np.dtype(dtype).itemsize
+    data = _buffer(msg.data)
+    if h < 1 or w < 1 or step < row_bytes or data.size < h * step:
+        raise FrameSourceError(f"{what}: {w}x{h} {msg.encoding} image with step {step} needs {h * max(step, row_bytes)} "
+                               f"bytes but the message holds {data.size}; the recording is damaged")
+    rows = data[: h * step].reshape(h, step)[:, :row_bytes]
+    pix = np.ascontiguousarray(rows).view(np.dtype(dtype).newbyteorder(">" if msg.is_bigendian else "<"))
+    return pix.astype(dtype, copy=False).reshape(h, w, channels)
 
 
 def _normalise_type(msgtype: str) -> str:
@@ -80,16 +110,7 @@ def image_from_msg(msg: Any, what: str) -> np.ndarray:
         raise FrameSourceError(f"{what}: image encoding {enc!r} is not supported; "
                                f"record one of {', '.join(sorted(_RAW))}, or a CompressedImage")
     ch, dtype, conv = _RAW[enc]
-    h, w, step = int(msg.height), int(msg.width), int(msg.step)
-    itemsize = np.dtype(dtype).itemsize
-    row_bytes = w * ch * itemsize
-    data = np.frombuffer(bytes(msg.data) if not isinstance(msg.data, np.ndarray) else msg.data, np.uint8)
-    if h < 1 or w < 1 or step < row_bytes or data.size < h * step:
-        raise FrameSourceError(f"{what}: {w}x{h} {enc} image with step {step} needs {h * max(step, row_bytes)} "
-                               f"bytes but the message holds {data.size}; the recording is damaged")
-    rows = data[: h * step].reshape(h, step)[:, :row_bytes]
-    pix = np.ascontiguousarray(rows).view(np.dtype(dtype).newbyteorder(">" if msg.is_bigendian else "<"))
-    pix = pix.astype(dtype, copy=False).reshape(h, w, ch)
+    pix = message_pixels(msg, ch, dtype, what)
     if ch == 1:
         pix = pix[:, :, 0]
     if conv is None:
@@ -104,7 +125,7 @@ def image_from_compressed(msg: Any, what: str) -> np.ndarray:
     fmt = str(getattr(msg, "format", ""))
     if "compressedDepth" in fmt:
         raise FrameSourceError(f"{what}: compressedDepth images are depth maps, not camera frames; pick the colour topic")
-    buf = np.frombuffer(bytes(msg.data) if not isinstance(msg.data, np.ndarray) else msg.data, np.uint8)
+    buf = _buffer(msg.data)
     img = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED) if buf.size else None
     if img is None:
         raise FrameSourceError(f"{what}: the compressed image (format {fmt!r}, {buf.size} bytes) cannot be decoded; "
@@ -207,8 +228,7 @@ class BagSource(FrameSource):
 
     @staticmethod
     def _stamp(msg: Any, log_ns: int) -> int:
-        st = msg.header.stamp
-        ns = int(st.sec) * 1_000_000_000 + int(st.nanosec)
+        ns = stamp_ns_of(msg.header)
         return ns if ns > 0 else int(log_ns)
 
     def _messages(self) -> Iterator[tuple[Any, int]]:

@@ -318,9 +318,10 @@ def open_source(spec: str | os.PathLike | int, fps: float | None = None, max_fra
     """
     from .bag import BagSource, is_bag
 
-    if topic is not None and not (not isinstance(spec, (int, np.integer)) and is_bag(spec)):
+    bag = not isinstance(spec, (int, np.integer)) and is_bag(spec)
+    if topic is not None and not bag:
         raise ValueError(f"a topic ({topic!r}) only applies to ROS bags and MCAP files, not to {str(spec)!r}")
-    if not isinstance(spec, (int, np.integer)) and Path(spec).exists() and is_bag(spec):
+    if bag and Path(spec).exists():
         return BagSource(spec, topic, fps, max_frames)
     if isinstance(spec, (int, np.integer)) or (isinstance(spec, str) and spec.isdigit() and not Path(spec).exists()):
         return CameraSource(int(spec), fps, max_frames)

@@ -28,7 +28,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from ..io.bag import image_from_msg
+from ..io.bag import image_from_msg, message_pixels, stamp_ns_of
 from ..types import FocusPoint, LaserScan2D, PerplexityMap, Pose2D
 
 __all__ = ["CONVERTERS", "image_to_msg", "perplexity_to_msg", "perplexity_from_msg", "focus_to_msg", "focus_from_msg",
@@ -50,14 +50,6 @@ def set_stamp(header: Any, stamp_ns: int, frame_id: str) -> None:
     else:
         header.stamp.secs, header.stamp.nsecs = sec, nsec
     header.frame_id = frame_id
-
-
-def stamp_ns_of(header: Any) -> int:
-    """Integer nanoseconds of a ROS 1 or ROS 2 header stamp."""
-    st = header.stamp
-    if _is_ros2(header):
-        return int(st.sec) * 1_000_000_000 + int(st.nanosec)
-    return int(st.secs) * 1_000_000_000 + int(st.nsecs)
 
 
 def _bytes_field(header: Any, data: bytes) -> Any:
@@ -96,9 +88,7 @@ def perplexity_from_msg(msg: Any, cell_size_px: int, kind: str = "topic") -> Per
     """Inverse of :func:`perplexity_to_msg` (the cell size is not in the message)."""
     if msg.encoding != "32FC1":
         raise ValueError(f"a perplexity image is 32FC1, got {msg.encoding!r}")
-    order = ">" if msg.is_bigendian else "<"
-    rows = np.frombuffer(bytes(msg.data), np.uint8).reshape(msg.height, msg.step)[:, : msg.width * 4]
-    values = np.ascontiguousarray(rows).view(order + "f4").astype(np.float32).reshape(msg.height, msg.width)
+    values = message_pixels(msg, 1, np.float32, "perplexity image")[:, :, 0]
     return PerplexityMap(values, int(cell_size_px), stamp_ns_of(msg.header), kind)
 
 
