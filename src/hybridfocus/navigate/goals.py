@@ -29,18 +29,20 @@ from ..types import Pose2D
 __all__ = ["GoalDecision", "CuriosityGoals", "standoff_goal", "is_clear"]
 
 
-def is_clear(grid: OccupancyGrid, xy_m: np.ndarray, clearance_m: float) -> bool:
-    """True when the cell at ``xy_m`` is free and no cell within ``clearance_m`` is occupied."""
-    xy = np.asarray(xy_m, dtype=np.float64)
-    if int(grid.state_at(xy)) != CELL_FREE:
+def is_clear(grid: OccupancyGrid, xy_m: np.ndarray, clearance_m: float, states: np.ndarray | None = None) -> bool:
+    """True when the cell at ``xy_m`` is free and no cell within ``clearance_m`` is occupied.
+
+    ``states`` : ``grid.states()``, when the caller tests many points of one grid.
+    """
+    st = grid.states() if states is None else states
+    rc = grid.world_to_cell(np.asarray(xy_m, dtype=np.float64))
+    if not grid.contains(rc) or st[rc[0], rc[1]] != CELL_FREE:
         return False
     r = int(math.ceil(clearance_m / grid.resolution_m))
-    rc = grid.world_to_cell(xy)
     dr, dc = np.mgrid[-r : r + 1, -r : r + 1]
     near = (dr * dr + dc * dc) * grid.resolution_m**2 <= clearance_m**2 + 1e-12
     cells = np.stack([rc[0] + dr[near], rc[1] + dc[near]], axis=-1)
     inside = grid.contains(cells)
-    st = grid.states()
     return not bool((st[cells[inside][:, 0], cells[inside][:, 1]] == CELL_OCCUPIED).any())
 
 
@@ -83,12 +85,13 @@ def standoff_goal(
     steps = np.arange(n_angles)
     # 0, +d, -d, +2d, -2d, ...: nearest to the robot's side first
     offsets = ((steps + 1) // 2) * np.where(steps % 2 == 1, 1.0, -1.0) * (2 * math.pi / n_angles)
+    states = grid.states()
     ring = standoff_m
     while ring <= max_standoff_m + 1e-9:
         for off in offsets:
             a = away + off
             p = t + ring * np.array([math.cos(a), math.sin(a)])
-            if is_clear(grid, p, clearance_m):
+            if is_clear(grid, p, clearance_m, states):
                 return Pose2D(float(p[0]), float(p[1]), math.atan2(t[1] - p[1], t[0] - p[0]))
         ring += grid.resolution_m
     return None
