@@ -79,6 +79,17 @@ class CuriosityCore:
         self._frame_ids: dict[int, str] = {}
         self._lock = threading.Lock()
 
+    @classmethod
+    def for_topics(cls, pipeline: Any, scan_topic: str | None, odom_topic: str | None, hfov_deg: float | None,
+                   **kwargs: Any) -> "CuriosityCore":
+        """The core of a node: goal seeking when it has both a scan and an odometry topic (and
+        then the camera's ``hfov_deg``), none without either."""
+        if (scan_topic is None) != (odom_topic is None):
+            raise ValueError("goals need both a scan topic and an odometry topic")
+        if scan_topic is not None and hfov_deg is None:
+            raise ValueError("goals need the camera's horizontal field of view (hfov_deg)")
+        return cls(pipeline, hfov_deg=hfov_deg if scan_topic else None, **kwargs)
+
     def on_pose(self, pose: Pose2D, frame_id: str) -> None:
         """The latest robot pose, in the odometry frame ``frame_id``."""
         self.pose = pose

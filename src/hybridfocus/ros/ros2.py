@@ -57,13 +57,9 @@ class CuriosityNode2(NodeShell):
         from sensor_msgs.msg import CompressedImage, Image
         from std_msgs.msg import String
 
-        if (scan_topic is None) != (odom_topic is None):
-            raise ValueError("goals need both a scan topic and an odometry topic")
-        if scan_topic is not None and hfov_deg is None:
-            raise ValueError("goals need the camera's horizontal field of view (hfov_deg)")
         self.node = node
-        self.core = CuriosityCore(pipeline, hfov_deg=hfov_deg if scan_topic else None, goals=goals,
-                                  map_resolution_m=map_resolution_m)
+        self.core = CuriosityCore.for_topics(pipeline, scan_topic, odom_topic, hfov_deg, goals=goals,
+                                             map_resolution_m=map_resolution_m)
         self.image_topic = image_topic
         self._Image, self._PointStamped, self._String = Image, PointStamped, String
         self.pub_focus = node.create_publisher(PointStamped, "~/focus", 10)
