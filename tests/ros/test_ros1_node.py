@@ -198,3 +198,16 @@ def test_scan_odom_goal_converters_round_trip():
         for q in (pose_from_odom(odom_to_msg(p, 5, "odom", odom_cls)), pose_from_pose_stamped(goal_to_msg(p, 5, "map", pose_cls))):
             assert (q.x_m, q.y_m) == (1.5, -2.0) and q.yaw_rad == pytest.approx(yaw)
     assert set(CONVERTERS) >= {("sensor_msgs/LaserScan", "scan"), ("nav_msgs/Odometry", "pose"), ("geometry_msgs/PoseStamped", "goal")}
+
+
+def test_both_node_commands_default_to_the_same_focus_mode():
+    from hybridfocus.cli import build_parser
+    from hybridfocus.cli._run import _check_args, detector_available
+
+    modes = set()
+    for command in ("run", "ros1", "ros2"):
+        argv = [command, "in.mp4", "--out", "o"] if command == "run" else [command, "--image", "/x"]
+        args = build_parser().parse_args(argv)
+        _check_args(args)
+        modes.add(args.focus)
+    assert modes == {"hybrid" if detector_available() else "bottom-up"}

@@ -239,8 +239,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def _check_args(args: argparse.Namespace) -> None:
     if args.focus is None:
-        # `run` defaults to the hybrid focus when it can; `demo` shows the bottom-up loop
-        auto = getattr(args, "command", "run") in ("run", "ros1")
+        # `run` and the ROS nodes default to the hybrid focus when they can; `demo` shows the bottom-up loop
+        auto = getattr(args, "command", "run") in ("run", "ros1", "ros2")
         args.focus = "hybrid" if auto and detector_available() else "bottom-up"
         if auto and args.focus == "bottom-up":
             log.info("no detector available (onnxruntime missing): bottom-up focus")
