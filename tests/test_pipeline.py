@@ -88,7 +88,7 @@ def test_step_wiring_previous_frame_and_timings():
     # six clock reads per step, one ms apart
     assert set(STAGES) | {"total"} == set(r0.timings_ms)
     assert all(r0.timings_ms[s] == pytest.approx(1.0) for s in STAGES)
-    assert r0.timings_ms["total"] == pytest.approx(5.0)
+    assert r0.timings_ms["total"] == pytest.approx(6.0)
     assert pipe.n_frames_ == 5 and pipe.image_wh_ == (W, H)
     assert pipe.interpreter.image_wh == (W, H)
 
@@ -156,7 +156,7 @@ def test_real_stages_are_deterministic_with_a_fixed_amount_of_work():
     frames = list(survey)
 
     def run():
-        pipe = build_bottom_up_pipeline(n_topics=4, warmup_s=0.2, refine_samples=3000, random_state=7, clock=fake_clock())
+        pipe = build_bottom_up_pipeline(n_topics=4, warmup_s=0.2, cell_size_px=32, refine_samples=3000, random_state=7, clock=fake_clock())
         return [pipe.step(f.image, f.stamp_ns) for f in frames]
 
     a, b = run(), run()

@@ -222,6 +222,8 @@ def _result(r: StepResult, focus: FocusPoint, timings: dict[str, float], **extra
         r.n_words,
         r.n_resamples,
         timings,
+        r.novelty,
+        r.origin_px,
         **extra,
     )
 
@@ -268,8 +270,8 @@ def build_hybrid_pipeline(
         If a class of interest is unknown to the detector (with close matches).
     """
     hk = dict(hybrid_kwargs or {})
-    cell = int(bottom_up_kwargs.get("cell_size_px", 32))
-    hk.setdefault("cell_size_px", cell)
+    bottom_up = build_bottom_up_pipeline(clock=clock, **bottom_up_kwargs)
+    hk.setdefault("cell_size_px", int(bottom_up.model.cell_size_px))
     hybrid = HybridFocus(classes=classes, **hk)
     names = tuple(getattr(detector, "class_names", ()) or ())
     if names:
@@ -279,5 +281,4 @@ def build_hybrid_pipeline(
             match_class_ids(names, classes)
         if hk.get("known_classes") is not None:
             match_class_ids(names, hk["known_classes"])
-    bottom_up = build_bottom_up_pipeline(clock=clock, **bottom_up_kwargs)
     return HybridPipeline(bottom_up, hybrid, detector, motion, detect_every=detect_every, detect_new_targets=detect_new_targets, clock=clock)

@@ -9,9 +9,16 @@ Per frame, :meth:`BottomUpPipeline.step` does what ROST's realtime loop does:
 1. extract the frame's visual words;
 2. ``model.partial_fit(words)`` (the new words get random topics);
 3. ``model.refine(...)`` within the time budget (or a fixed amount of work);
-4. take the topic perplexity of the *previous* frame's cells, whose topics have had a full
-   frame of refinement (``perplexity_of="previous"``; ``"current"`` uses the new frame);
-5. feed it to the perplexity interpreter, which returns the bottom-up focus.
+4. take the score map (``score``: a kind of :meth:`SpatioTemporalTopicModel.perplexity_map`)
+   of the *previous* frame's cells, whose topics have had a full frame of refinement
+   (``perplexity_of="previous"``; ``"current"`` uses the new frame);
+5. feed it to the interpreter, which returns the bottom-up focus (and, for the
+   :class:`~hybridfocus.focus.novelty.NoveltyInterpreter`, the frame's novelty).
+
+For the place-novelty scores (``predictive``, ``surprise``) the frames are registered: an
+ego-motion source (phase correlation of the images by default) gives the image shift between
+frames, accumulated into each frame's ``origin_px``, so that the model compares a cell with
+what the same place showed before, also when the camera moves.
 
 The focus of step t therefore refers to the image of frame t-1 (its ``stamp_ns`` says so);
 frame 0 has no focus.
@@ -27,7 +34,7 @@ import numpy as np
 
 from ._validation import check_image_bgr, check_in, check_int, check_nonneg
 from .focus.interpreter import Interpretation, PerplexityInterpreter
-from .types import FocusPoint, PerplexityMap, WordObservations
+from .types import PERPLEXITY_KINDS, FocusPoint, PerplexityMap, WordObservations
 
 __all__ = [
     "StepResult",
@@ -37,10 +44,16 @@ __all__ = [
     "FOCUS_MODES",
     "WordSource",
     "TopicModel",
+    "PLACE_SCORES",
+    "PRESETS",
+    "INTERPRETERS",
 ]
 
+#: score kinds that compare a cell with the same place earlier (they need registered frames)
+PLACE_SCORES = ("predictive", "surprise")
+
 #: stage names in ``StepResult.timings_ms`` (plus ``total``)
-STAGES = ("words", "fit", "refine", "perplexity", "focus")
+STAGES = ("words", "register", "fit", "refine", "perplexity", "focus")
 #: focus modes of ``hybridfocus run``: this module's loop alone, or with the detector and the
 #: ego-motion in :class:`hybridfocus.hybrid_pipeline.HybridPipeline`
 FOCUS_MODES = ("bottom-up", "hybrid")
@@ -59,7 +72,7 @@ class WordSource(Protocol):
 class TopicModel(Protocol):
     """What the pipeline needs from the topic model (``SpatioTemporalTopicModel``)."""
 
-    def partial_fit(self, words: WordObservations) -> Any: ...
+    def partial_fit(self, words: WordObservations, origin_px: Any = None) -> Any: ...
 
     def refine(self, n_sweeps: int | None = None, n_samples: int | None = None, time_budget_s: float | None = None) -> int: ...
 
@@ -90,6 +103,11 @@ class StepResult:
         Word resamples done by the refinement.
     timings_ms : dict of str to float
         Milliseconds per stage (:data:`STAGES`) and ``total``, by the injected clock.
+    novelty : float
+        The described frame's novelty (the novelty interpreter's largest cell z-score); NaN
+        without one (thesis interpreter, warm-up, frame 0).
+    origin_px : ndarray, shape (2,), float64 or None
+        The input frame's registered origin (accumulated ego-motion); None without registration.
     """
 
     frame_index: int
@@ -101,6 +119,8 @@ class StepResult:
     n_words: int
     n_resamples: int
     timings_ms: dict[str, float] = field(default_factory=dict)
+    novelty: float = float("nan")
+    origin_px: np.ndarray | None = None
 
 
 class BottomUpPipeline:
@@ -122,6 +142,13 @@ class BottomUpPipeline:
         A fixed amount of refinement per frame instead of a time budget (deterministic).
     perplexity_of : {"previous", "current"}
         Whose cells' perplexity is interpreted after refining (default: the previous frame's).
+    score : str
+        The map kind the interpreter reads, one of :data:`~hybridfocus.types.PERPLEXITY_KINDS`
+        (default ``topic``, the seed thesis's).
+    motion : EgoMotionSource, optional
+        Registers the frames for the place scores (``update(stamp_ns, image_bgr) ->
+        ImageMotion``). Default for ``predictive``/``surprise``: phase correlation of the images
+        at quarter resolution; other scores use none.
     clock : callable returning float seconds
         Times the stages (default ``time.perf_counter``).
 
@@ -143,6 +170,8 @@ class BottomUpPipeline:
         refine_sweeps: int | None = None,
         refine_samples: int | None = None,
         perplexity_of: str = "previous",
+        score: str = "topic",
+        motion: Any = None,
         clock: Callable[[], float] = time.perf_counter,
     ) -> None:
         if not callable(getattr(extractor, "extract", None)):
@@ -167,12 +196,38 @@ class BottomUpPipeline:
         self.refine_sweeps = refine_sweeps
         self.refine_samples = refine_samples
         self.perplexity_of = check_in("perplexity_of", perplexity_of, ("previous", "current"))
+        self.score = check_in("score", score, PERPLEXITY_KINDS)
+        if motion is None and self.score in PLACE_SCORES:
+            from .focus.visual_motion import PhaseCorrelationMotion
+
+            motion = PhaseCorrelationMotion(downscale=4)
+        if motion is not None and not callable(getattr(motion, "update", None)):
+            raise TypeError(f"motion must have update(stamp_ns, image_bgr), got {type(motion).__name__}")
+        self.motion = motion
         if not callable(clock):
             raise TypeError("clock must be a callable returning seconds")
         self.clock = clock
         self.n_frames_ = 0
         self.image_wh_: tuple[int, int] | None = None
-        self._stamps: list[int] = []
+        self._last_stamp_ns: int | None = None
+        self._origin_px = np.zeros(2)
+
+    def reset(self) -> "BottomUpPipeline":
+        """Start a new stream: a fresh model state, interpreter statistics and registration."""
+        from copy import deepcopy
+
+        if hasattr(self.model, "get_params"):
+            self.model = type(self.model)(**self.model.get_params())
+        else:
+            self.model = deepcopy(self.model)
+        for stage in (self.interpreter, self.motion):
+            if stage is not None and callable(getattr(stage, "reset", None)):
+                stage.reset()
+        self.n_frames_ = 0
+        self.image_wh_ = None
+        self._last_stamp_ns = None
+        self._origin_px = np.zeros(2)
+        return self
 
     def _refine(self) -> int:
         if self.refine_sweeps is not None or self.refine_samples is not None:
@@ -207,25 +262,34 @@ class BottomUpPipeline:
                 f"frame {self.n_frames_} is {w}x{h} but the pipeline started at {self.image_wh_[0]}x{self.image_wh_[1]}; "
                 "all frames of a stream must have one size"
             )
-        if self._stamps and stamp_ns <= self._stamps[-1]:
-            raise ValueError(f"stamp_ns must increase: frame {self.n_frames_} has {stamp_ns} after {self._stamps[-1]}")
+        if self._last_stamp_ns is not None and stamp_ns <= self._last_stamp_ns:
+            raise ValueError(f"stamp_ns must increase: frame {self.n_frames_} has {stamp_ns} after {self._last_stamp_ns}")
         clock = self.clock
         t0 = clock()
         words = self.extractor.extract(image_bgr, stamp_ns)
+        t_reg = clock()
+        origin = None
+        if self.motion is not None:
+            # a scene point moves by the shift, so the frame's origin in the common frame moves against it
+            self._origin_px = self._origin_px - self.motion.update(stamp_ns, image_bgr).shift_px
+            origin = self._origin_px.copy()
         t1 = clock()
-        self.model.partial_fit(words)
+        if origin is None:
+            self.model.partial_fit(words)
+        else:
+            self.model.partial_fit(words, origin_px=origin)
         t2 = clock()
         n_resamples = self._refine()
         t3 = clock()
         index = self.n_frames_
         self.n_frames_ += 1
-        self._stamps.append(stamp_ns)
+        self._last_stamp_ns = stamp_ns
         pmap: PerplexityMap | None = None
         pframe: int | None = None
         if self.perplexity_of == "current":
-            pmap, pframe = self.model.perplexity_map(frame=-1, kind="topic"), index
+            pmap, pframe = self.model.perplexity_map(frame=-1, kind=self.score), index
         elif index >= 1:
-            pmap, pframe = self.model.perplexity_map(frame=-2, kind="topic"), index - 1
+            pmap, pframe = self.model.perplexity_map(frame=-2, kind=self.score), index - 1
         t4 = clock()
         interp: Interpretation | None = None
         if pmap is None:
@@ -237,14 +301,16 @@ class BottomUpPipeline:
             focus = self.interpreter.update(pmap)
         t5 = clock()
         timings = {
-            "words": (t1 - t0) * 1e3,
+            "words": (t_reg - t0) * 1e3,
+            "register": (t1 - t_reg) * 1e3,
             "fit": (t2 - t1) * 1e3,
             "refine": (t3 - t2) * 1e3,
             "perplexity": (t4 - t3) * 1e3,
             "focus": (t5 - t4) * 1e3,
             "total": (t5 - t0) * 1e3,
         }
-        return StepResult(index, stamp_ns, focus, pmap, pframe, interp, len(words), n_resamples, timings)
+        novelty = float(getattr(interp, "novelty", float("nan"))) if interp is not None else float("nan")
+        return StepResult(index, stamp_ns, focus, pmap, pframe, interp, len(words), n_resamples, timings, novelty, origin)
 
     def __repr__(self) -> str:
         budget = (
@@ -254,47 +320,111 @@ class BottomUpPipeline:
             if self.refine_samples is not None
             else f"refine_budget_s={self.refine_budget_s}"
         )
-        return f"BottomUpPipeline({type(self.extractor).__name__}, {type(self.model).__name__}, {budget}, perplexity_of={self.perplexity_of!r})"
+        return (f"BottomUpPipeline({type(self.extractor).__name__}, {type(self.model).__name__}, {budget}, "
+                f"perplexity_of={self.perplexity_of!r}, score={self.score!r})")
+
+
+#: named option sets of :func:`build_bottom_up_pipeline` (and ``hybridfocus run --preset``).
+#: ``novelty`` (the default) was chosen by ``bench/novelty.py`` on development data spanning two
+#: scene generators and real footage (docs/running.md); ``thesis`` is the seed thesis / ROST
+#: loop (topic perplexity, band μ+σ..μ+2σ, 30 s warm-up, 32 px cells, ROST's words).
+PRESETS: dict[str, dict[str, Any]] = {
+    "novelty": {
+        "score": "predictive",
+        "interpreter": "novelty",
+        "n_topics": 8,
+        "cell_size_px": 64,
+        "words": "hue,texture",
+        "alpha": 0.1,
+        "beta": 0.2,
+        "refine_window": 60,
+        "memory_lag": 25,
+        "warmup_s": 1.0,
+        "gate_z": 4.0,
+        "cell_z": 2.0,
+        "refine_samples": 40000,
+        "budget_ms": 4.0,
+    },
+    "thesis": {
+        "score": "topic",
+        "interpreter": "thesis",
+        "n_topics": 32,
+        "cell_size_px": 32,
+        "words": "orb,hue,intensity",
+        "alpha": 0.1,
+        "beta": 1.0,
+        "refine_window": 30,
+        "memory_lag": 1,
+        "warmup_s": 30.0,
+        "k_lo": 1.0,
+        "k_hi": 2.0,
+        "refine_samples": 40000,
+        "budget_ms": 4.0,
+    },
+}
+INTERPRETERS = ("novelty", "thesis")
 
 
 def build_bottom_up_pipeline(
     *,
-    n_topics: int = 32,
-    budget_ms: float = 4.0,
-    warmup_s: float = 30.0,
+    preset: str = "novelty",
+    n_topics: int | None = None,
+    budget_ms: float | None = None,
+    refine_samples: int | None = None,
+    warmup_s: float | None = None,
     warmup_frames: int = 1,
-    k_lo: float = 1.0,
-    k_hi: float = 2.0,
+    k_lo: float | None = None,
+    k_hi: float | None = None,
     scoring: str = "mass",
-    cell_size_px: int = 32,
+    gate_z: float | None = None,
+    cell_z: float | None = None,
+    score: str | None = None,
+    interpreter: str | None = None,
+    words: str | None = None,
+    alpha: float | None = None,
+    beta: float | None = None,
+    cell_size_px: int | None = None,
+    refine_window: int | None = None,
+    memory_lag: int | None = None,
     random_state: int | None = 0,
     extractor: WordSource | None = None,
     model_kwargs: dict | None = None,
     clock: Callable[[], float] = time.perf_counter,
     **pipeline_kwargs: Any,
 ) -> BottomUpPipeline:
-    """Build the default pipeline: packaged word extractor, topic model, interpreter.
+    """Build the bottom-up pipeline from a preset, with any option overridden.
 
     Parameters
     ----------
-    n_topics : int
-        Topics K of the model.
-    budget_ms : float
-        Refinement time per frame, milliseconds.
-    warmup_s, warmup_frames, k_lo, k_hi, scoring
-        :class:`~hybridfocus.focus.PerplexityInterpreter` parameters.
-    cell_size_px : int
-        Cell size of the topic model.
+    preset : {"novelty", "thesis"}
+        Option set (:data:`PRESETS`); every other argument left at None takes the preset's value.
+    n_topics, cell_size_px, alpha, beta, refine_window, memory_lag
+        Topic model parameters (:class:`~hybridfocus.topics.SpatioTemporalTopicModel`).
+    budget_ms : float, optional
+        Refine for this long per frame (realtime; live sources). When not given, a fixed
+        ``refine_samples`` word resamples per frame (deterministic replay of files).
+    refine_samples : int, optional
+        Word resamples per frame.
+    score : str, optional
+        Map kind the interpreter reads (:data:`~hybridfocus.types.PERPLEXITY_KINDS`).
+    interpreter : {"novelty", "thesis"}, optional
+        :class:`~hybridfocus.focus.novelty.NoveltyInterpreter` (calibrated gate) or the
+        thesis's :class:`~hybridfocus.focus.PerplexityInterpreter` (band k_lo..k_hi).
+    warmup_s, warmup_frames, k_lo, k_hi, scoring, gate_z, cell_z
+        Interpreter parameters (k_lo, k_hi, scoring: thesis; gate_z, cell_z: novelty).
+    words : str, optional
+        Word types, comma-separated (``hue,texture``; ROST: ``orb,hue,intensity``); ignored
+        when ``extractor`` is given.
     random_state : int, optional
         Seed of the topic model.
     extractor : WordSource, optional
-        Default: ``hybridfocus.words.default_extractor()``.
+        Word extractor (default: ``hybridfocus.words.default_extractor`` for ``words``).
     model_kwargs : dict, optional
-        More ``SpatioTemporalTopicModel`` parameters (alpha, beta, g_sigma, ...).
+        More ``SpatioTemporalTopicModel`` parameters (g_sigma, gamma, ...).
     clock : callable
         Stage clock.
     **pipeline_kwargs
-        Passed to :class:`BottomUpPipeline` (``refine_sweeps``, ``perplexity_of``, ...).
+        Passed to :class:`BottomUpPipeline` (``refine_sweeps``, ``perplexity_of``, ``motion``, ...).
 
     Returns
     -------
@@ -302,18 +432,45 @@ def build_bottom_up_pipeline(
     """
     from .topics import SpatioTemporalTopicModel
 
+    check_in("preset", preset, tuple(PRESETS))
+    opts = dict(PRESETS[preset])
+    given = {
+        "n_topics": n_topics, "warmup_s": warmup_s, "k_lo": k_lo, "k_hi": k_hi, "gate_z": gate_z, "cell_z": cell_z,
+        "score": score, "interpreter": interpreter, "words": words, "alpha": alpha, "beta": beta,
+        "cell_size_px": cell_size_px, "refine_window": refine_window, "memory_lag": memory_lag,
+    }
+    opts.update({k: v for k, v in given.items() if v is not None})
+    check_in("interpreter", opts["interpreter"], INTERPRETERS)
     if extractor is None:
-        from .words import default_extractor
+        from .words import default_extractor, parse_word_types
 
-        extractor = default_extractor()
-    check_nonneg("budget_ms", budget_ms)
+        extractor = default_extractor(**parse_word_types(opts["words"]))
+    mk = {"alpha": opts["alpha"], "beta": opts["beta"], "refine_window": opts["refine_window"],
+          "memory_lag": opts["memory_lag"], **(model_kwargs or {})}
     model = SpatioTemporalTopicModel(
         vocabulary_size=int(extractor.vocabulary_size),
-        n_topics=n_topics,
-        cell_size_px=cell_size_px,
+        n_topics=opts["n_topics"],
+        cell_size_px=opts["cell_size_px"],
         random_state=random_state,
-        **(model_kwargs or {}),
+        **mk,
     )
-    interpreter = PerplexityInterpreter(k_lo=k_lo, k_hi=k_hi, warmup_s=warmup_s, warmup_frames=warmup_frames, scoring=scoring)
-    pipeline_kwargs.setdefault("refine_budget_s", budget_ms / 1e3)
-    return BottomUpPipeline(extractor, model, interpreter, clock=clock, **pipeline_kwargs)
+    if opts["interpreter"] == "novelty":
+        from .focus.novelty import NoveltyInterpreter
+
+        interp: Any = NoveltyInterpreter(gate_z=opts["gate_z"], cell_z=opts["cell_z"], warmup_s=opts["warmup_s"],
+                                         warmup_frames=max(warmup_frames, 3))
+    else:
+        interp = PerplexityInterpreter(k_lo=opts.get("k_lo", 1.0), k_hi=opts.get("k_hi", 2.0), warmup_s=opts["warmup_s"],
+                                       warmup_frames=warmup_frames, scoring=scoring)
+    if refine_samples is not None:
+        pipeline_kwargs["refine_samples"] = refine_samples
+        pipeline_kwargs.setdefault("refine_budget_s", None)
+    elif not any(k in pipeline_kwargs for k in ("refine_budget_s", "refine_sweeps")):
+        if budget_ms is not None:
+            check_nonneg("budget_ms", budget_ms)
+            pipeline_kwargs["refine_budget_s"] = budget_ms / 1e3
+        else:
+            pipeline_kwargs["refine_budget_s"] = None
+            pipeline_kwargs["refine_samples"] = int(opts["refine_samples"])
+    pipeline_kwargs.setdefault("score", opts["score"])
+    return BottomUpPipeline(extractor, model, interp, clock=clock, **pipeline_kwargs)

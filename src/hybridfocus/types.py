@@ -27,7 +27,7 @@ __all__ = [
     "LaserScan2D",
 ]
 
-PERPLEXITY_KINDS = ("topic", "local", "cell", "word")
+PERPLEXITY_KINDS = ("topic", "local", "cell", "word", "predictive", "surprise")
 FOCUS_SOURCES = ("bottom_up", "top_down", "hybrid", "none")
 
 
@@ -114,7 +114,7 @@ class PerplexityMap:
     stamp_ns : int
         Timestamp of the frame.
     kind : str
-        One of ``topic``, ``local``, ``cell``, ``word``.
+        One of :data:`PERPLEXITY_KINDS` (``surprise`` values are KL divergences in nats).
     """
 
     values: np.ndarray

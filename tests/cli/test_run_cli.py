@@ -32,7 +32,7 @@ def run_cli(*argv):
     return main([str(a) for a in argv])
 
 
-FAST = ("--budget-ms", "1", "--topics", "4", "--warmup-s", "0.3")
+FAST = ("--budget-ms", "1", "--topics", "4", "--warmup-s", "0.3", "--cell-px", "32")
 
 
 def test_run_writes_all_outputs(survey_video, tmp_path):
@@ -154,9 +154,8 @@ def test_demo_small(tmp_path):
         assert (out / name).is_file(), name
     summary = json.loads((out / "summary.json").read_text())
     assert summary["frames"] == 16 and summary["demo"]["frames_with_object"] >= 1
-    assert summary["parameters"]["k_hi"] is None or math.isinf(summary["parameters"]["k_hi"])
-    # the word set and prior bench/novelty.py chose
-    assert (summary["parameters"]["words"], summary["parameters"]["beta"]) == ("orb,hue,texture", 0.2)
+    # the default preset, the one bench/novelty.py chose
+    assert summary["parameters"]["preset"] == "novelty" and "predictive" in summary["pipeline"]
     assert probe_video(out / "survey.mp4")["codec"] == "h264"
 
 

@@ -18,7 +18,7 @@ from hybridfocus.io import FOCUS_CSV_HEADER, open_source, read_focus_csv, write_
 from hybridfocus.sim.mixed import MixedScene  # noqa: E402
 
 N, ONSET = 12, 5
-FAST = ("--budget-ms", "1", "--topics", "8", "--warmup-s", "0.3", "--k-hi", "inf", "--fps", "10")
+FAST = ("--budget-ms", "1", "--topics", "8", "--warmup-s", "0.3", "--fps", "10")
 
 
 @pytest.fixture(scope="module")
@@ -40,7 +40,7 @@ def test_hybrid_is_the_default_and_fills_label_and_decision(scene_folder, tmp_pa
     out = tmp_path / "out"
     assert run_cli("run", folder, "--out", out, *FAST) == 0
     lines = (out / "focus.csv").read_text().splitlines()
-    assert lines[0] == ",".join(FOCUS_CSV_HEADER) and lines[0].endswith(",label,decision")
+    assert lines[0] == ",".join(FOCUS_CSV_HEADER) and lines[0].endswith(",label,decision,novelty")
     cols = read_focus_csv(out / "focus.csv")
     assert len(cols["frame"]) == N
     assert set(cols["source"]) <= {"hybrid", "top_down", "bottom_up", "none"}

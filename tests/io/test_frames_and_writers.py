@@ -131,14 +131,15 @@ def test_focus_csv(tmp_path):
         w.write(0, 0.0, FocusPoint.none(0))
         # flushed per row: readable before close
         assert path.read_text().count("\n") == 2
-        w.write(1, 0.1, FocusPoint(np.array([10.5, 20.25]), 3.5, "bottom_up", 100, box_xyxy_px=np.array([0, 0, 32, 64.0])))
+        w.write(1, 0.1, FocusPoint(np.array([10.5, 20.25]), 3.5, "bottom_up", 100, box_xyxy_px=np.array([0, 0, 32, 64.0])), novelty=5.25)
     text = path.read_text().splitlines()
-    # the bottom-up columns, then the hybrid focus's label,decision (empty in bottom-up mode)
-    assert text[0] == "frame,t_s,x_px,y_px,score,source,x0_px,y0_px,x1_px,y1_px,label,decision"
-    assert text[1] == "0,0.000000,,,0,none,,,,,,"
+    # the bottom-up columns, the hybrid focus's label,decision (empty in bottom-up mode), the novelty
+    assert text[0] == "frame,t_s,x_px,y_px,score,source,x0_px,y0_px,x1_px,y1_px,label,decision,novelty"
+    assert text[1] == "0,0.000000,,,0,none,,,,,,,"
     cols = read_focus_csv(path)
     assert list(cols) == list(FOCUS_CSV_HEADER)
     assert np.isnan(cols["x_px"][0]) and cols["x_px"][1] == 10.5 and cols["y1_px"][1] == 64
+    assert np.isnan(cols["novelty"][0]) and cols["novelty"][1] == 5.25
     assert cols["source"].tolist() == ["none", "bottom_up"]
 
 

@@ -63,8 +63,8 @@ def test_focus_csv_label_decision_and_old_files(tmp_path):
         w.write(1, 0.1, FocusPoint(np.array([5.0, 6.0]), 2.0, "top_down", 1, label="bottle", decision="object_of_interest"))
         w.write(2, 0.2, FocusPoint(np.array([5.0, 6.0]), 2.0, "bottom_up", 2))
     lines = path.read_text().splitlines()
-    assert lines[1] == "0,0.000000,,,0,none,,,,,person,known_object"
-    assert lines[3].endswith(",bottom_up,,,,,,")
+    assert lines[1] == "0,0.000000,,,0,none,,,,,person,known_object,"
+    assert lines[3].endswith(",bottom_up,,,,,,,")
     cols = read_focus_csv(path)
     assert cols["label"].tolist() == ["person", "bottle", ""] and cols["decision"].tolist() == ["known_object", "object_of_interest", ""]
     old = tmp_path / "old.csv"

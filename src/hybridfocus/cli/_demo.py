@@ -12,7 +12,6 @@ from __future__ import annotations
 import argparse
 import csv
 import logging
-import math
 from pathlib import Path
 
 import numpy as np
@@ -24,9 +23,8 @@ __all__ = ["register", "DEMO_DEFAULTS"]
 
 log = logging.getLogger("hybridfocus.demo")
 
-#: pipeline settings the demo uses unless told otherwise: a short clip (short warm-up) and the
-#: settings bench/novelty.py found best on such surveys (64 px cells, K=8, band 2 sigma..inf)
-DEMO_DEFAULTS = {"warmup_s": 2.0, "topics": 8, "k_lo": 2.0, "k_hi": math.inf, "cell_px": 64, "words": "orb,hue,texture", "beta": 0.2}
+#: pipeline settings the demo uses unless told otherwise: none, the run's defaults (the novelty preset)
+DEMO_DEFAULTS: dict = {}
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -46,7 +44,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     g.add_argument("--camouflage", action="store_true", help="match the object's colours to the seabed")
     g.add_argument("--survey-seed", type=int, default=2, help="seed of the survey (default 2)")
     g.add_argument("--size", default="640x480", help="frame size WxH (default 640x480)")
-    add_pipeline_arguments(p, **DEMO_DEFAULTS)
+    add_pipeline_arguments(p)
     p.set_defaults(func=_main)
 
 

@@ -42,7 +42,7 @@ def add_node_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--scan", default=None, metavar="TOPIC", help="sensor_msgs/LaserScan topic; with --odom and --hfov-deg: publish goals toward new targets")
     g.add_argument("--odom", default=None, metavar="TOPIC", help="nav_msgs/Odometry topic (goals are in its frame)")
     g.add_argument("--standoff-m", type=float, default=0.5, help="goal distance short of the target, metres (default 0.5)")
-    add_pipeline_arguments(p)
+    add_pipeline_arguments(p, live=True)
 
 
 def check_node_args(args: argparse.Namespace) -> None:

@@ -38,40 +38,35 @@ __all__ = ["register", "execute_run", "FOCUS_BUILDERS", "summarise_timings"]
 
 log = logging.getLogger("hybridfocus.run")
 
-#: ``--words`` default: ROST's word set
-DEFAULT_WORDS = "orb,hue,intensity"
-
-
 def _curiosity_kwargs(args: argparse.Namespace) -> dict[str, Any]:
-    """Options of the bottom-up stages, shared by every focus mode."""
+    """Options of the bottom-up stages, shared by every focus mode: the preset, and the options
+    given on the command line (None: the preset's value)."""
+    words = getattr(args, "words", None)
+    if words is not None:
+        from ..words import parse_word_types
+
+        try:
+            parse_word_types(words)
+        except ValueError as exc:
+            raise CLIError(f"--words: {exc}") from None
     return {
+        "preset": getattr(args, "preset", "novelty"),
         "n_topics": args.topics,
         "budget_ms": args.budget_ms,
+        "refine_samples": getattr(args, "refine_samples", None),
         "warmup_s": args.warmup_s,
         "k_lo": args.k_lo,
         "k_hi": args.k_hi,
+        "gate_z": getattr(args, "gate_z", None),
+        "cell_z": getattr(args, "cell_z", None),
+        "score": getattr(args, "score", None),
         "scoring": args.scoring,
         "cell_size_px": args.cell_px,
         "random_state": args.seed,
-        "model_kwargs": {"alpha": args.alpha, "beta": args.beta},
-        **_words_kwargs(args),
+        "words": words,
+        "alpha": args.alpha,
+        "beta": args.beta,
     }
-
-
-def _words_kwargs(args: argparse.Namespace) -> dict[str, Any]:
-    """``extractor`` for ``--words`` when it differs from ROST's word set (else nothing)."""
-    spec = getattr(args, "words", None)
-    if spec is None:
-        return {}
-    from ..words import default_extractor, parse_word_types
-
-    try:
-        flags = parse_word_types(spec)
-    except ValueError as exc:
-        raise CLIError(f"--words: {exc}") from None
-    if flags == parse_word_types(DEFAULT_WORDS):
-        return {}
-    return {"extractor": default_extractor(**flags)}
 
 
 def _build_bottom_up(args: argparse.Namespace) -> Any:
@@ -178,34 +173,38 @@ def detector_available() -> bool:
 FOCUS_BUILDERS: dict[str, Callable[[argparse.Namespace], Any]] = {"bottom-up": _build_bottom_up, "hybrid": _build_hybrid}
 
 
-def add_pipeline_arguments(
-    p: argparse.ArgumentParser,
-    warmup_s: float = 30.0,
-    topics: int = 32,
-    k_lo: float = 1.0,
-    k_hi: float = 2.0,
-    cell_px: int = 32,
-    focus: str | None = None,
-    words: str = DEFAULT_WORDS,
-    beta: float = 1.0,
-) -> None:
-    """Options shared by ``run`` and ``demo`` (the keywords are their defaults; ``focus=None``:
-    hybrid when a detector is available, else bottom-up)."""
-    g = p.add_argument_group("pipeline")
+def add_pipeline_arguments(p: argparse.ArgumentParser, focus: str | None = None, live: bool = False) -> None:
+    """Options shared by ``run``, ``demo`` and the ROS nodes. Pipeline options default to the
+    ``--preset``'s values (``focus=None``: hybrid when a detector is available, else bottom-up;
+    ``live``: refine in a time budget by default, for sources that do not wait)."""
+    from ..pipeline import PRESETS
+
+    nov, th = PRESETS["novelty"], PRESETS["thesis"]
+    g = p.add_argument_group("pipeline (defaults: the --preset's)")
     focus_help = "run: hybrid when a detector is available, else bottom-up; demo: bottom-up" if focus is None else focus
     g.add_argument("--focus", default=focus, help="focus mode: " + ", ".join(sorted(FOCUS_BUILDERS)) + f" (default: {focus_help})")
-    g.add_argument("--budget-ms", type=float, default=4.0, help="topic refinement time per frame, ms (default 4)")
-    g.add_argument("--topics", type=int, default=topics, metavar="K", help=f"number of topics (default {topics})")
-    g.add_argument("--warmup-s", type=float, default=warmup_s, help=f"warm-up of the interpreter's statistics, s of stream time (default {warmup_s:g})")
-    g.add_argument("--k-lo", type=float, default=k_lo, help=f"lower band edge, sigmas above the mean (default {k_lo:g})")
-    g.add_argument("--k-hi", type=float, default=k_hi, help=f"upper band edge, sigmas above the mean (default {k_hi:g}; 'inf' for none)")
-    g.add_argument("--scoring", choices=("mass", "area", "peak"), default="mass", help="how groups of cells are ranked (default mass)")
-    g.add_argument("--cell-px", type=int, default=cell_px, help=f"cell size, pixels (default {cell_px})")
+    g.add_argument("--preset", choices=tuple(PRESETS), default="novelty",
+                   help="option set: novelty (default: place-novelty score, calibrated gate; docs/running.md) or thesis "
+                        "(the seed thesis / ROST: topic perplexity, band k_lo..k_hi, 30 s warm-up)")
+    g.add_argument("--score", default=None, choices=("topic", "local", "cell", "word", "predictive", "surprise"),
+                   help=f"curiosity score, a perplexity kind of the topic model (novelty: {nov['score']}; thesis: {th['score']})")
+    budget_help = ("topic refinement time per frame, ms (default for live sources: the preset's "
+                   f"{nov['budget_ms']:g}; files refine a fixed --refine-samples per frame, for identical replays)")
+    g.add_argument("--budget-ms", type=float, default=nov["budget_ms"] if live else None, help=budget_help)
+    g.add_argument("--refine-samples", type=int, default=None, metavar="N",
+                   help=f"word resamples per frame for files (deterministic; default {nov['refine_samples']})")
+    g.add_argument("--topics", type=int, default=None, metavar="K", help=f"number of topics (novelty: {nov['n_topics']}; thesis: {th['n_topics']})")
+    g.add_argument("--warmup-s", type=float, default=None, help=f"warm-up of the interpreter's statistics, s of stream time (novelty: {nov['warmup_s']:g}; thesis: {th['warmup_s']:g})")
+    g.add_argument("--gate-z", type=float, default=None, help=f"novelty gate: a frame has a focus only when its most novel cell is this many robust sigmas above the running statistics (default {nov['gate_z']:g}; novelty interpreter)")
+    g.add_argument("--cell-z", type=float, default=None, help=f"cells above this many sigmas form the focus regions (default {nov['cell_z']:g}; novelty interpreter)")
+    g.add_argument("--k-lo", type=float, default=None, help=f"thesis interpreter: lower band edge, sigmas above the mean (default {th['k_lo']:g})")
+    g.add_argument("--k-hi", type=float, default=None, help=f"thesis interpreter: upper band edge (default {th['k_hi']:g}; 'inf' for none)")
+    g.add_argument("--scoring", choices=("mass", "area", "peak"), default="mass", help="thesis interpreter: how groups of cells are ranked (default mass)")
+    g.add_argument("--cell-px", type=int, default=None, help=f"cell size, pixels (novelty: {nov['cell_size_px']}; thesis: {th['cell_size_px']})")
     g.add_argument("--seed", type=int, default=0, help="random seed of the topic model (default 0)")
-    rost = " (ROST's)" if words == DEFAULT_WORDS else ""
-    g.add_argument("--words", default=words, help=f"visual word types, comma-separated from orb,hue,intensity,texture (default {words}{rost}; texture: see docs/words.md)")
-    g.add_argument("--alpha", type=float, default=0.1, help="topic model: Dirichlet prior of the cell topic mixtures (default 0.1, ROST's)")
-    g.add_argument("--beta", type=float, default=beta, help=f"topic model: Dirichlet prior of the topic word distributions (default {beta:g})")
+    g.add_argument("--words", default=None, help=f"visual word types, comma-separated from orb,hue,intensity,texture (novelty: {nov['words']}; thesis: {th['words']}, ROST's)")
+    g.add_argument("--alpha", type=float, default=None, help="topic model: Dirichlet prior of the cell topic mixtures (default 0.1, ROST's)")
+    g.add_argument("--beta", type=float, default=None, help=f"topic model: Dirichlet prior of the topic word distributions (novelty: {nov['beta']:g}; thesis: {th['beta']:g})")
     g.add_argument("--no-video", action="store_true", help="do not write overlay.mp4")
     g.add_argument("--max-frames", type=int, default=None, help="stop after this many frames")
     h = p.add_argument_group("hybrid focus (--focus hybrid)")
@@ -263,20 +262,44 @@ def _check_args(args: argparse.Namespace) -> None:
         used = [opt for opt, v in (("--motion", args.motion), ("--classes", args.classes), ("--model", args.model)) if v is not None]
         if used:
             raise CLIError(f"{', '.join(used)} only apply to --focus hybrid (this run uses --focus {args.focus})")
-    if not (args.budget_ms >= 0 and math.isfinite(args.budget_ms)):
+    if args.budget_ms is not None and not (args.budget_ms >= 0 and math.isfinite(args.budget_ms)):
         raise CLIError(f"--budget-ms must be >= 0, got {args.budget_ms}")
-    if args.topics < 2:
+    if args.refine_samples is not None and args.refine_samples < 0:
+        raise CLIError(f"--refine-samples must be >= 0, got {args.refine_samples}")
+    if args.topics is not None and args.topics < 2:
         raise CLIError(f"--topics must be >= 2, got {args.topics}")
-    if not (args.warmup_s >= 0 and math.isfinite(args.warmup_s)):
+    if args.cell_px is not None and args.cell_px < 4:
+        raise CLIError(f"--cell-px must be >= 4, got {args.cell_px}")
+    if args.warmup_s is not None and not (args.warmup_s >= 0 and math.isfinite(args.warmup_s)):
         raise CLIError(f"--warmup-s must be >= 0, got {args.warmup_s}")
     for name in ("alpha", "beta"):
         v = getattr(args, name)
-        if not (v > 0 and math.isfinite(v)):
+        if v is not None and not (v > 0 and math.isfinite(v)):
             raise CLIError(f"--{name} must be a finite number > 0, got {v}")
+    for name in ("gate_z", "cell_z"):
+        v = getattr(args, name, None)
+        if v is not None and not math.isfinite(v):
+            raise CLIError(f"--{name.replace('_', '-')} must be a finite number, got {v}")
+    if args.gate_z is not None and args.gate_z < (args.cell_z if args.cell_z is not None else _preset_value(args, "cell_z")):
+        raise CLIError(f"--gate-z ({args.gate_z}) must be >= --cell-z: the gate keeps the best of the accepted cells")
+    interp = _preset_value(args, "interpreter")
+    thesis_only = [o for o, v in (("--k-lo", args.k_lo), ("--k-hi", args.k_hi)) if v is not None]
+    novelty_only = [o for o, v in (("--gate-z", args.gate_z), ("--cell-z", args.cell_z)) if v is not None]
+    if interp == "novelty" and thesis_only:
+        raise CLIError(f"{', '.join(thesis_only)} set the thesis interpreter's band; this run uses --preset {args.preset} "
+                       "(the novelty gate: --gate-z, --cell-z); use --preset thesis")
+    if interp == "thesis" and novelty_only:
+        raise CLIError(f"{', '.join(novelty_only)} set the novelty gate; --preset thesis uses the band --k-lo/--k-hi")
     if args.max_frames is not None and args.max_frames < 1:
         raise CLIError(f"--max-frames must be >= 1, got {args.max_frames}")
     if getattr(args, "fps", None) is not None and not (args.fps > 0 and math.isfinite(args.fps)):
         raise CLIError(f"--fps must be > 0, got {args.fps}")
+
+
+def _preset_value(args: argparse.Namespace, key: str) -> Any:
+    from ..pipeline import PRESETS
+
+    return PRESETS[getattr(args, "preset", "novelty")].get(key)
 
 
 def _main(args: argparse.Namespace) -> int:
@@ -284,6 +307,9 @@ def _main(args: argparse.Namespace) -> int:
 
     _check_args(args)
     source = open_source(args.input, fps=args.fps, max_frames=args.max_frames, topic=args.topic)
+    if getattr(source, "is_live", False) and args.budget_ms is None:
+        # a camera does not wait: refine in the time budget (files replay identically instead)
+        args.budget_ms = _preset_value(args, "budget_ms")
     with source:
         pipeline = FOCUS_BUILDERS[args.focus](args)
         summary = execute_run(source, Path(args.out), pipeline, video=not args.no_video, params=_params(args))
@@ -379,6 +405,7 @@ def execute_run(
     vid_w = None
     timings: list[dict[str, float]] = []
     n_focus = 0
+    novelties: list[float] = []
     n_words: list[int] = []
     n_res: list[int] = []
     decisions: dict[str, int] = {}
@@ -394,14 +421,18 @@ def execute_run(
             step = pipeline.step(frame.image, frame.stamp_ns)
             t_s = frame.stamp_ns * 1e-9
             t_span = [min(t_span[0], t_s), max(t_span[1], t_s)]
-            csv_w.write(frame.index, t_s, step.focus)
+            novelty = float(getattr(step, "novelty", math.nan))
+            csv_w.write(frame.index, t_s, step.focus, novelty=novelty)
+            if math.isfinite(novelty):
+                novelties.append(novelty)
             if step.perplexity is not None:
                 grid = step.perplexity.shape
-                npz_w.append(step.perplexity.values, t_s)
+                npz_w.append(step.perplexity.values, t_s, novelty=novelty)
+                npz_w.kind = step.perplexity.kind
             else:
                 if grid is None:
                     grid = _grid_of(pipeline, frame.image)
-                npz_w.append(np.full(grid, np.nan, np.float32), t_s)
+                npz_w.append(np.full(grid, np.nan, np.float32), t_s, novelty=novelty)
             if video:
                 if vid_w is None:
                     vid_w = H264Writer(outputs["overlay"], fps=_video_fps(source))
@@ -448,6 +479,7 @@ def execute_run(
             "fps_pipeline": (1e3 / summarise_timings(timings)["total"]["mean"]) if n else None,
             "ms_per_frame": summarise_timings(timings) if n else {},
             "first_frames_ms": timings[:2],
+            "novelty": _novelty_summary(novelties, pipeline),
             "words_per_frame": float(np.mean(n_words)) if n else None,
             "resamples_per_frame": float(np.mean(n_res)) if n else None,
             "parameters": params or {},
@@ -459,8 +491,23 @@ def execute_run(
     return summary
 
 
+def _novelty_summary(novelties: list[float], pipeline: Any) -> dict[str, Any]:
+    """The novelty gate's threshold and the frames' novelty scores (empty for the thesis interpreter)."""
+    interp = getattr(getattr(pipeline, "bottom_up", pipeline), "interpreter", None)
+    gate = getattr(interp, "gate_z", None)
+    v = np.asarray(novelties, dtype=np.float64)
+    out: dict[str, Any] = {"gate_z": gate, "frames_scored": int(v.size)}
+    if v.size:
+        out.update({
+            "mean": float(v.mean()), "median": float(np.median(v)), "p95": float(np.percentile(v, 95)), "max": float(v.max()),
+            "frames_above_gate": int((v >= gate).sum()) if gate is not None else None,
+        })
+    return out
+
+
 def _grid_of(pipeline: Any, image: np.ndarray) -> tuple[int, int]:
-    s = int(getattr(getattr(pipeline, "model", None), "cell_size_px", 32))
+    bottom_up = getattr(pipeline, "bottom_up", pipeline)
+    s = int(getattr(getattr(bottom_up, "model", None), "cell_size_px", 32))
     h, w = image.shape[:2]
     return -(-h // s), -(-w // s)
 

@@ -21,6 +21,7 @@ from .interpreter import (
     cell_areas_px,
     label_4connected,
 )
+from .novelty import NoveltyInterpreter, score_of_map
 from .motion import (
     DownwardCamera,
     EgoMotionSource,
@@ -46,6 +47,8 @@ __all__ = [
     "FocusGroup",
     "Interpretation",
     "PerplexityInterpreter",
+    "NoveltyInterpreter",
+    "score_of_map",
     "argmax_focus",
     "cell_areas_px",
     "label_4connected",

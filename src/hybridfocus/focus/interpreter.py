@@ -203,6 +203,9 @@ class Interpretation:
         True while the statistics are still being initialised.
     cell_size_px : int
         Cell edge length of the map (0 when unknown).
+    novelty : float
+        The frame's novelty score (:class:`~hybridfocus.focus.novelty.NoveltyInterpreter`: its
+        largest cell z-score); NaN for the thesis interpreter and during a warm-up.
     """
 
     focus: FocusPoint
@@ -212,6 +215,7 @@ class Interpretation:
     band: tuple[float, float] = (math.nan, math.nan)
     warming_up: bool = False
     cell_size_px: int = 0
+    novelty: float = math.nan
 
 
 # --------------------------------------------------------------------------- interpreter

@@ -98,6 +98,9 @@ class FrameSource:
     #: human-readable name of the input, used in errors
     name: str = "input"
 
+    #: True for sources that do not wait for the consumer (cameras): refine in a time budget
+    is_live: bool = False
+
     def __init__(self, fps: float | None = None, max_frames: int | None = None) -> None:
         if fps is not None and (not math.isfinite(float(fps)) or float(fps) <= 0):
             raise ValueError(f"fps must be a positive number, got {fps!r}")
@@ -270,6 +273,8 @@ class CameraSource(FrameSource):
     fps, max_frames
         See :class:`FrameSource`.
     """
+
+    is_live = True
 
     def __init__(self, index: int, fps: float | None = None, max_frames: int | None = None) -> None:
         super().__init__(fps, max_frames)

@@ -24,6 +24,7 @@ from ..types import FocusPoint
 __all__ = [
     "FOCUS_CSV_HEADER",
     "FOCUS_CSV_HEADER_V1",
+    "FOCUS_CSV_HEADER_V2",
     "FocusCsvWriter",
     "PerplexityNpzWriter",
     "read_focus_csv",
@@ -31,10 +32,13 @@ __all__ = [
     "atomic_path",
 ]
 
-#: the ten columns of the bottom-up issue, then the hybrid focus's ``label,decision``
-FOCUS_CSV_HEADER = ("frame", "t_s", "x_px", "y_px", "score", "source", "x0_px", "y0_px", "x1_px", "y1_px", "label", "decision")
-#: header of focus.csv files written before ``label,decision`` were added (still readable)
+#: the ten columns of the bottom-up issue, the hybrid focus's ``label,decision``, then the
+#: described frame's ``novelty`` (the novelty gate's score; empty for the thesis interpreter)
+FOCUS_CSV_HEADER = ("frame", "t_s", "x_px", "y_px", "score", "source", "x0_px", "y0_px", "x1_px", "y1_px", "label", "decision",
+                    "novelty")
+#: headers of focus.csv files written before ``label,decision`` and ``novelty`` were added (still readable)
 FOCUS_CSV_HEADER_V1 = FOCUS_CSV_HEADER[:10]
+FOCUS_CSV_HEADER_V2 = FOCUS_CSV_HEADER[:12]
 _TEXT_COLUMNS = ("source", "label", "decision")
 
 
@@ -74,6 +78,8 @@ class FocusCsvWriter:
     a top-down focus or of the known object that explains a ``known_object`` decision) and
     ``decision`` (the hybrid focus's: ``novel_target``, ``tracking``, ``known_object``,
     ``object_of_interest``, ``none``) come from the focus point and are empty in bottom-up mode.
+    ``novelty`` is the frame's novelty score (empty when there is none: thesis interpreter,
+    warm-up, frame 0).
 
     Parameters
     ----------
@@ -90,7 +96,7 @@ class FocusCsvWriter:
         self._fh.flush()
         self.n_rows = 0
 
-    def write(self, frame: int, t_s: float, focus: FocusPoint) -> None:
+    def write(self, frame: int, t_s: float, focus: FocusPoint, novelty: float | None = None) -> None:
         """Append the row of one frame and flush."""
         if focus.has_focus:
             x, y = focus.xy_px
@@ -100,6 +106,7 @@ class FocusCsvWriter:
         else:
             row = [int(frame), f"{t_s:.6f}", "", "", f"{focus.score:.6g}", "none", "", "", "", ""]
         row += [focus.label, focus.decision]
+        row.append("" if novelty is None or not math.isfinite(novelty) else f"{novelty:.4f}")
         self._csv.writerow(row)
         self._fh.flush()
         self.n_rows += 1
@@ -117,12 +124,12 @@ class FocusCsvWriter:
 
 def read_focus_csv(path: str | os.PathLike) -> dict[str, np.ndarray]:
     """Read a ``focus.csv`` into columns: numeric columns float64 (NaN when empty); ``source``,
-    ``label`` and ``decision`` str. Files without ``label,decision`` (written before the hybrid
-    focus) are read too, with those two columns empty."""
+    ``label`` and ``decision`` str. Files without ``label,decision`` or ``novelty`` (written by
+    earlier versions) are read too, with those columns empty."""
     with open(path, newline="", encoding="utf-8") as fh:
         rows = list(csv.reader(fh))
     header = tuple(rows[0]) if rows else ()
-    if header not in (FOCUS_CSV_HEADER, FOCUS_CSV_HEADER_V1):
+    if header not in (FOCUS_CSV_HEADER, FOCUS_CSV_HEADER_V1, FOCUS_CSV_HEADER_V2):
         raise ValueError(f"{path} is not a focus.csv: expected header {','.join(FOCUS_CSV_HEADER)}")
     body = [r + [""] * (len(FOCUS_CSV_HEADER) - len(r)) for r in rows[1:]]
     out: dict[str, np.ndarray] = {}
@@ -137,7 +144,9 @@ def read_focus_csv(path: str | os.PathLike) -> dict[str, np.ndarray]:
 
 
 class PerplexityNpzWriter:
-    """``perplexity.npz`` with ``topic`` float32 [frames, rows, cols] and ``t_s`` float64 [frames].
+    """``perplexity.npz``: ``topic`` float32 [frames, rows, cols] (the score maps the focus came
+    from; the name is kept from the thesis's topic perplexity), ``kind`` (the map kind, a str),
+    ``novelty`` float32 [frames] (NaN where there is none) and ``t_s`` float64 [frames].
 
     Parameters
     ----------
@@ -154,11 +163,13 @@ class PerplexityNpzWriter:
         self.flush_every = int(flush_every)
         self._maps: list[np.ndarray] = []
         self._t: list[float] = []
+        self._novelty: list[float] = []
+        self.kind = "topic"
         self._dirty = 0
         self.flush()
 
-    def append(self, values: np.ndarray, t_s: float) -> None:
-        """Add one frame's map, shape (rows, cols) (NaN for cells without words)."""
+    def append(self, values: np.ndarray, t_s: float, novelty: float = math.nan) -> None:
+        """Add one frame's map, shape (rows, cols) (NaN for cells without words), and its novelty."""
         v = np.asarray(values, dtype=np.float32)
         if v.ndim != 2:
             raise ValueError(f"perplexity values must be 2-D (rows, cols), got shape {v.shape}")
@@ -166,6 +177,7 @@ class PerplexityNpzWriter:
             raise ValueError(f"perplexity map shape changed from {self._maps[0].shape} to {v.shape}")
         self._maps.append(v.copy())
         self._t.append(float(t_s))
+        self._novelty.append(float(novelty))
         self._dirty += 1
         if self._dirty >= self.flush_every:
             self.flush()
@@ -177,7 +189,8 @@ class PerplexityNpzWriter:
         """Rewrite the file with everything appended so far."""
         topic = np.stack(self._maps) if self._maps else np.zeros((0, 0, 0), np.float32)
         with atomic_path(self.path) as tmp:
-            np.savez(tmp, topic=topic.astype(np.float32), t_s=np.asarray(self._t, dtype=np.float64))
+            np.savez(tmp, topic=topic.astype(np.float32), t_s=np.asarray(self._t, dtype=np.float64), kind=np.array(self.kind),
+                     novelty=np.asarray(self._novelty, dtype=np.float32))
         self._dirty = 0
 
     def close(self) -> None:

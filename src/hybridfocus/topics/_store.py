@@ -22,6 +22,8 @@ _ARRAYS = (
     "nwk_", "nk_", "_words_w", "_words_z", "_words_cell", "_cell_start", "_slot_n", "_slot_time", "_nonempty",
     "_n_nonempty", "_slot_stamp_ns", "_active_k", "_offsets", "_rng",
 )
+#: arrays added after version 2 was first written: files without them get the default
+_OPTIONAL = {"_slot_origin_px": lambda m: np.zeros((m._n_slots, 2))}
 _SCALARS = ("n_frames_", "n_words_seen_", "n_resampled_", "_cap", "_n_slots", "_beta_v")
 
 
@@ -40,7 +42,7 @@ def save_model(model: Any, path: Any) -> None:
         "grid_shape": list(model.grid_shape_),
         "scalars": {k: getattr(model, k) for k in _SCALARS},
     }
-    arrays = {k.strip("_"): np.ascontiguousarray(getattr(model, k)) for k in _ARRAYS}
+    arrays = {k.strip("_"): np.ascontiguousarray(getattr(model, k)) for k in (*_ARRAYS, *_OPTIONAL)}
     with atomic_path(path) as tmp:
         np.savez_compressed(tmp, meta=np.array(json.dumps(meta)), **arrays)
 
@@ -53,6 +55,7 @@ def load_model(cls: type, path: Any, vocabulary_size: int | None = None) -> Any:
         with np.load(path, allow_pickle=False) as data:
             meta = json.loads(str(data["meta"]))
             arrays = {k: data[k.strip("_")] for k in _ARRAYS}
+            optional = {k: data[k.strip("_")] for k in _OPTIONAL if k.strip("_") in data.files}
     except (zipfile.BadZipFile, OSError, ValueError, KeyError) as exc:
         raise ValueError(
             f"{str(path)!r} is not a readable hybridfocus topic model file ({exc}); re-save it with model.save()"
@@ -91,5 +94,7 @@ def load_model(cls: type, path: Any, vocabulary_size: int | None = None) -> Any:
     model._hist = np.zeros((model._n_slots * (model._cell_start.shape[1] - 1) + 1, kp), dtype=np.float32)
     for s in np.flatnonzero(model._slot_time >= 0):
         slot_histograms(int(s), model._words_z, model._cell_start, model._hist)
+    for k, default in _OPTIONAL.items():
+        setattr(model, k, np.ascontiguousarray(optional[k]) if k in optional else default(model))
     model._scratch = new_scratch(K)
     return model

@@ -19,10 +19,15 @@ from .._rng import check_random_state, make_xorshift_state
 from .._validation import check_in, check_int, check_nonneg, check_positive
 from ..types import PerplexityMap, WordObservations
 from . import _kernels as K_
+from ._novelty import place_novelty
 
-__all__ = ["SpatioTemporalTopicModel", "NotFittedError", "NEIGHBOURHOODS"]
+__all__ = ["SpatioTemporalTopicModel", "NotFittedError", "NEIGHBOURHOODS", "MAP_KINDS", "MEMORY_WEIGHTINGS"]
 
 NEIGHBOURHOODS = ("cross", "box")
+#: kinds of :meth:`SpatioTemporalTopicModel.perplexity_map`
+MAP_KINDS = ("topic", "local", "cell", "word", "predictive", "surprise")
+#: how the earlier frames of the refine window are weighted in a place's memory
+MEMORY_WEIGHTINGS = ("age", "uniform")
 
 
 class NotFittedError(RuntimeError):
@@ -72,7 +77,26 @@ class SpatioTemporalTopicModel:
     gamma : float
         Topic growth rate; 0 disables growth (all K topics live from the start).
     refine_window : int
-        Frames whose cells stay refinable.
+        Frames whose cells stay refinable (and the place memory of the novelty kinds).
+    memory_weighting : {"age", "uniform"}
+        Weight of an earlier frame in a place's memory (``predictive``/``surprise`` kinds):
+        its age in frames (older frames count more, so something that arrived recently stays
+        new for longer) or 1.
+    memory_lag : int
+        Frames younger than this (relative to the described frame) are left out of a place's
+        memory (>= 1): something that arrived less than ``memory_lag`` frames ago is compared
+        with what the place showed before it came. At ``refine_window`` or more the memory is
+        empty and places are judged by the topic weights alone.
+    place_ring_weight : float
+        Weight of the 8 cells around a place in its memory (the centre cell weighs 1).
+    place_prior_words : float
+        Pseudo-count of the global topic weights in a place's topic memory (> 0).
+    place_word_prior : float
+        Weight, in words, of the topic mixture against a place's own word counts in the
+        ``predictive`` kind (> 0; large values leave only the topics).
+    place_scene_prior : float
+        Weight, in words, of the word frequencies of the whole memory in a place's
+        ``predictive`` memory (>= 0): what a place that just came into view is judged against.
     random_state : None, int or numpy.random.Generator
         Seed; a fixed seed gives identical serial runs.
     """
@@ -90,6 +114,12 @@ class SpatioTemporalTopicModel:
         g_sigma: float = 0.5,
         gamma: float = 0.0,
         refine_window: int = 30,
+        memory_weighting: str = "age",
+        memory_lag: int = 1,
+        place_ring_weight: float = 0.5,
+        place_prior_words: float = 8.0,
+        place_word_prior: float = 8.0,
+        place_scene_prior: float = 8.0,
         random_state: Any = None,
     ) -> None:
         self.vocabulary_size = vocabulary_size
@@ -103,6 +133,12 @@ class SpatioTemporalTopicModel:
         self.g_sigma = g_sigma
         self.gamma = gamma
         self.refine_window = refine_window
+        self.memory_weighting = memory_weighting
+        self.memory_lag = memory_lag
+        self.place_ring_weight = place_ring_weight
+        self.place_prior_words = place_prior_words
+        self.place_word_prior = place_word_prior
+        self.place_scene_prior = place_scene_prior
         self.random_state = random_state
 
     # ------------------------------------------------------------------ parameters
@@ -112,7 +148,8 @@ class SpatioTemporalTopicModel:
             name: getattr(self, name)
             for name in (
                 "vocabulary_size", "n_topics", "alpha", "beta", "cell_size_px", "cell_time", "neighbourhood",
-                "neighbourhood_radius", "g_sigma", "gamma", "refine_window", "random_state",
+                "neighbourhood_radius", "g_sigma", "gamma", "refine_window", "memory_weighting", "memory_lag", "place_ring_weight",
+                "place_prior_words", "place_word_prior", "place_scene_prior", "random_state",
             )
         }
 
@@ -132,6 +169,12 @@ class SpatioTemporalTopicModel:
         check_nonneg("g_sigma", self.g_sigma)
         check_nonneg("gamma", self.gamma)
         check_int("refine_window", self.refine_window, minimum=1)
+        check_in("memory_weighting", self.memory_weighting, MEMORY_WEIGHTINGS)
+        check_int("memory_lag", self.memory_lag, minimum=1)
+        check_nonneg("place_ring_weight", self.place_ring_weight)
+        check_positive("place_prior_words", self.place_prior_words)
+        check_positive("place_word_prior", self.place_word_prior)
+        check_nonneg("place_scene_prior", self.place_scene_prior)
 
     # ------------------------------------------------------------------ state
     def _init_state(self, words: WordObservations) -> None:
@@ -159,6 +202,7 @@ class SpatioTemporalTopicModel:
         self._nonempty = np.zeros((S, n_cells), dtype=np.int32)
         self._n_nonempty = np.zeros(S, dtype=np.int32)
         self._slot_stamp_ns = np.zeros(S, dtype=np.int64)
+        self._slot_origin_px = np.zeros((S, 2), dtype=np.float64)
         self._active_k = np.array([K if self.gamma == 0 else 1], dtype=np.int64)
         self._offsets = neighbourhood_offsets(self.neighbourhood, tuple(int(v) for v in self.neighbourhood_radius))
         self._rng = make_xorshift_state(check_random_state(self.random_state))
@@ -197,13 +241,18 @@ class SpatioTemporalTopicModel:
         self._slot_time[s] = -1
 
     # ------------------------------------------------------------------ learning
-    def partial_fit(self, words: WordObservations) -> "SpatioTemporalTopicModel":
+    def partial_fit(self, words: WordObservations, origin_px: Any = None) -> "SpatioTemporalTopicModel":
         """Add one frame of words; new words get random topics and are counted at once.
 
         Parameters
         ----------
         words : WordObservations
             The frame's words; ``vocabulary_size`` and ``image_wh`` must match the model.
+        origin_px : (float, float), optional
+            Where the frame's top-left pixel lies in a common image frame of the stream (the
+            accumulated ego-motion: a scene point at ``p`` in this frame is at ``p + origin``
+            in the common frame). It registers the frames for the place-novelty kinds; default
+            (0, 0), a fixed camera.
 
         Returns
         -------
@@ -229,12 +278,19 @@ class SpatioTemporalTopicModel:
                 f"words.image_wh must stay {self.image_wh_} (the first frame's size), got {words.image_wh}; "
                 "resize frames to one size or start a new model"
             )
+        if origin_px is None:
+            origin = np.zeros(2)
+        else:
+            origin = np.asarray(origin_px, dtype=np.float64).reshape(-1)
+            if origin.shape != (2,) or not np.all(np.isfinite(origin)):
+                raise ValueError(f"origin_px must be two finite numbers (x, y) in pixels, got {origin_px!r}")
         t = self.n_frames_ // int(self.cell_time)
         s = t % self._n_slots
         if self._slot_time[s] != t:
             self._clear_slot(s)
             self._slot_time[s] = t
             self._slot_stamp_ns[s] = words.stamp_ns
+            self._slot_origin_px[s] = origin
         n_new = len(words)
         if n_new:
             rows, cols = self.grid_shape_
@@ -369,27 +425,67 @@ class SpatioTemporalTopicModel:
         ----------
         frame : int
             Index of a frame added so far (negative counts from the newest).
-        kind : {"topic", "local", "cell", "word"}
+        kind : {"topic", "local", "cell", "word", "predictive", "surprise"}
             ``topic``: exp(-(1/N_c) sum_i log p(z_i)) under the global topic weights (ROST's
-            topic perplexity, what the interpreter thresholds); ``local``: word perplexity under
+            topic perplexity, the seed thesis's score); ``local``: word perplexity under
             the neighbourhood mixture; ``cell``: under the cell's own mixture; ``word``: under
-            the global topic weights (Sunshine's scene surprise).
+            the global topic weights (Sunshine's scene surprise); ``predictive``: under the
+            mixture the same place had in the earlier frames of the window (registered by the
+            frames' ``origin_px``; novelty in time at a place); ``surprise``: the Bayesian
+            surprise KL(cell mixture || the place's earlier mixture), nats. See
+            :mod:`hybridfocus.topics._novelty`.
 
         Returns
         -------
         PerplexityMap
             values float32 (rows, cols), NaN for cells without words.
         """
-        check_in("kind", kind, ("topic", "local", "cell", "word"))
+        check_in("kind", kind, MAP_KINDS)
         s = self._slot_of_frame(frame)
-        topic, local, cell, word, _ = self._slot_perplexities(s, with_words=kind != "topic")
-        vals = {"topic": topic, "local": local, "cell": cell, "word": word}[kind]
+        if kind in ("predictive", "surprise"):
+            vals = self._place_novelty(s)[0 if kind == "predictive" else 1]
+        else:
+            topic, local, cell, word, _ = self._slot_perplexities(s, with_words=kind != "topic")
+            vals = {"topic": topic, "local": local, "cell": cell, "word": word}[kind]
         return PerplexityMap(
             values=vals.reshape(self.grid_shape_).astype(np.float32),
             cell_size_px=int(self.cell_size_px),
             stamp_ns=int(self._slot_stamp_ns[s]),
             kind=kind,
         )
+
+    def _place_memory(self, s: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Earlier slots of the window, their weights and the cell offsets of slot ``s``'s places in them."""
+        t = self._slot_time[s]
+        lag = -(-int(self.memory_lag) // int(self.cell_time))
+        past = np.flatnonzero((self._slot_time >= 0) & (self._slot_time <= t - lag)).astype(np.int64)
+        age = (t - self._slot_time[past]).astype(np.float64)
+        w = age if self.memory_weighting == "age" else np.ones_like(age)
+        if w.size:
+            w = w / w.sum()
+        shift = (self._slot_origin_px[s] - self._slot_origin_px[past]) / float(self.cell_size_px)
+        off = np.rint(shift).astype(np.int64).reshape(-1, 2)
+        return past, w, off
+
+    def _place_novelty(self, s: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        n_cells = self._cell_start.shape[1] - 1
+        outs = tuple(np.empty(n_cells) for _ in range(3))
+        past, w, off = self._place_memory(s)
+        rows, cols = self.grid_shape_
+        n_mem = int(self._slot_n[past].sum()) if past.size else 0
+        V = int(self.vocabulary_size)
+        scene = np.zeros(V)
+        for slot, wd in zip(past, w):
+            n = int(self._slot_n[slot])
+            scene += wd * np.bincount(self._words_w[slot, :n], minlength=V)
+        if scene.sum() > 0:
+            scene /= scene.sum()
+        place_novelty(s, past, w, off, float(self.place_ring_weight), self._words_w, self._cell_start, self._hist,
+                      self._nwk, self.nk_, float(self.alpha), float(self.beta), self._beta_v,
+                      float(self.place_prior_words), float(self.place_word_prior), scene,
+                      float(self.place_scene_prior), rows, cols,
+                      np.zeros(int(self.vocabulary_size)), np.zeros(max(n_mem, 1), dtype=np.int64), *outs)
+        return outs
 
     def frame_perplexity(self, frame: int = -1) -> float:
         """Topic perplexity of all words of a frame's temporal cell, pooled over its cells."""

@@ -1,0 +1,228 @@
+"""Novelty interpreter: per-cell novelty scores -> a gated bottom-up focus (L1, numpy and scipy).
+
+The seed thesis's interpreter (:class:`~hybridfocus.focus.PerplexityInterpreter`) thresholds
+each frame against statistics that follow the frame itself (μ_t = (μ_{t-1} + x_t)/2), so every
+frame has cells above its band and a focus: it cannot say "nothing here is new". This one
+calibrates against the *past*:
+
+1. a cell's score is ``log`` of its perplexity (``predictive`` and the other perplexity kinds)
+   or the value itself (``surprise``, already in nats);
+2. running location ``m`` and variance ``v`` of the cell scores of earlier frames: per frame
+   the median and the scaled median absolute deviation (robust to the few cells that are
+   new), plus the frame median's offset from ``m``; exponential forgetting with
+   ``memory_frames``; the cells the frame accepts are left out, so something new does not
+   raise the bar against itself; started over a warm-up;
+3. ``z = (score - m) / sqrt(v)`` per cell; cells with ``z > cell_z`` are accepted and grouped
+   4-connected (:func:`scipy.ndimage.label`);
+4. the frame's **novelty** is the largest ``z`` of the frame; the best group (by its ``z`` mass,
+   the sum of its cells' z) becomes the focus only when the novelty reaches ``gate_z``.
+   Otherwise the focus is ``none`` and no group is offered to the hybrid focus.
+
+The groups are :class:`~hybridfocus.focus.FocusGroup` objects whose volumes are z-scores, so
+the hybrid focus consumes them as it consumes the thesis interpreter's.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .._validation import check_int, check_nonneg, check_positive
+from ..types import FocusPoint, PerplexityMap
+from .interpreter import FocusGroup, Interpretation, _box_of_cells, _cell_centres, cell_areas_px
+
+__all__ = ["NoveltyInterpreter", "score_of_map"]
+
+
+def score_of_map(pmap: PerplexityMap) -> np.ndarray:
+    """Cell scores in nats, float64 (rows, cols): log perplexity, or the surprise itself; NaN without words."""
+    v = pmap.values.astype(np.float64)
+    if pmap.kind == "surprise":
+        return v
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out = np.log(v)
+    out[~np.isfinite(out)] = np.nan
+    return out
+
+
+def _robust_location_scale(vals: np.ndarray) -> tuple[float, float]:
+    """Median and 1.4826 x median absolute deviation (the standard deviation for normal data)."""
+    med = float(np.median(vals))
+    return med, 1.4826 * float(np.median(np.abs(vals - med)))
+
+
+class NoveltyInterpreter:
+    """Turn a stream of per-cell novelty maps into a gated focus.
+
+    Parameters
+    ----------
+    gate_z : float
+        A frame has a focus only when its largest cell z-score reaches this (default 4).
+    cell_z : float
+        Cells above this z-score are accepted and grouped (default 2).
+    memory_frames : float
+        Time constant, in frames, of the running statistics (default 50).
+    warmup_s : float
+        Stream time that only gathers statistics (default 1 s).
+    warmup_frames : int
+        At least this many maps in the warm-up (default 3).
+    min_sigma : float
+        Floor of the running standard deviation, nats (default 0.05).
+    image_wh : (width, height), optional
+        Image size, to clip border cells.
+
+    Attributes
+    ----------
+    mean_, sigma_ : float
+        Running statistics of the cell scores (NaN before the warm-up ends).
+    n_maps_ : int
+        Maps seen.
+    last_ : Interpretation or None
+        The result for the latest map.
+    """
+
+    def __init__(
+        self,
+        gate_z: float = 4.0,
+        cell_z: float = 2.0,
+        memory_frames: float = 50.0,
+        warmup_s: float = 1.0,
+        warmup_frames: int = 3,
+        min_sigma: float = 0.05,
+        image_wh: tuple[int, int] | None = None,
+    ) -> None:
+        self.gate_z = gate_z
+        self.cell_z = cell_z
+        self.memory_frames = memory_frames
+        self.warmup_s = warmup_s
+        self.warmup_frames = warmup_frames
+        self.min_sigma = min_sigma
+        self.image_wh = image_wh
+        self._validate()
+        self.reset()
+
+    def _validate(self) -> None:
+        for name in ("gate_z", "cell_z"):
+            v = float(getattr(self, name))
+            if not math.isfinite(v):
+                raise ValueError(f"{name} must be finite, got {getattr(self, name)}")
+        if float(self.gate_z) < float(self.cell_z):
+            raise ValueError(f"gate_z={self.gate_z} must be >= cell_z={self.cell_z}: the gate keeps the accepted cells' best")
+        check_positive("memory_frames", self.memory_frames)
+        if float(self.memory_frames) < 1.0:
+            raise ValueError(f"memory_frames must be >= 1, got {self.memory_frames}")
+        check_nonneg("warmup_s", self.warmup_s)
+        check_int("warmup_frames", self.warmup_frames, minimum=1)
+        check_positive("min_sigma", self.min_sigma)
+
+    def reset(self) -> "NoveltyInterpreter":
+        """Forget the statistics (start a new warm-up)."""
+        self.mean_ = math.nan
+        self.sigma_ = math.nan
+        self.n_maps_ = 0
+        self.last_: Interpretation | None = None
+        self._t0_ns: int | None = None
+        self._acc = [0.0]
+        self._warm_vals: list[np.ndarray] = []
+        self._warm = False
+        self._var = math.nan
+        return self
+
+    @property
+    def warmed_up_(self) -> bool:
+        return self._warm
+
+    def _learn(self, vals: np.ndarray) -> None:
+        if vals.size == 0:
+            return
+        r = 1.0 / float(self.memory_frames)
+        m, sd = _robust_location_scale(vals)
+        # spread within the frame plus the frame's offset from the running mean
+        v = sd * sd + (m - self.mean_) ** 2
+        self.mean_ += r * (m - self.mean_)
+        self._var += r * (v - self._var)
+        self.sigma_ = max(math.sqrt(max(self._var, 0.0)), float(self.min_sigma))
+
+    def interpret(self, pmap: PerplexityMap) -> Interpretation:
+        """Update the statistics with one map and return its groups, focus and novelty.
+
+        Parameters
+        ----------
+        pmap : PerplexityMap
+            Per-cell scores of one frame (NaN cells hold no words).
+
+        Returns
+        -------
+        Interpretation
+            ``volume`` holds the cells' z-scores, ``band`` is ``(cell_z, gate_z)`` in z units
+            and ``novelty`` the frame's largest z (NaN during the warm-up).
+        """
+        if not isinstance(pmap, PerplexityMap):
+            raise TypeError(f"pmap must be a PerplexityMap, got {type(pmap).__name__}")
+        score = score_of_map(pmap)
+        ok = np.isfinite(score)
+        vals = score[ok]
+        self.n_maps_ += 1
+        if self._t0_ns is None:
+            self._t0_ns = pmap.stamp_ns
+        s = pmap.cell_size_px
+        if not self._warm:
+            elapsed_s = (pmap.stamp_ns - self._t0_ns) * 1e-9
+            if elapsed_s < float(self.warmup_s) or self.n_maps_ <= self.warmup_frames or self._acc[0] == 0:
+                self._acc[0] += vals.size
+                self._warm_vals.append(vals)
+                res = Interpretation(FocusPoint.none(pmap.stamp_ns), [], np.zeros(score.shape, bool),
+                                     np.full(score.shape, np.nan), warming_up=True, cell_size_px=s)
+                self.last_ = res
+                return res
+            pooled = np.concatenate(self._warm_vals) if self._warm_vals else vals
+            self.mean_, sd = _robust_location_scale(pooled)
+            self._var = sd * sd
+            self._warm_vals = []
+            self.sigma_ = max(math.sqrt(self._var), float(self.min_sigma))
+            self._warm = True
+        z = np.full(score.shape, np.nan)
+        z[ok] = (vals - self.mean_) / self.sigma_
+        novelty = float(np.nanmax(z)) if ok.any() else -math.inf
+        with np.errstate(invalid="ignore"):
+            accepted = ok & (z > float(self.cell_z))
+        self._learn(score[ok & ~accepted])
+        groups = self._groups(accepted, z, s) if novelty >= float(self.gate_z) else []
+        focus = FocusPoint.none(pmap.stamp_ns)
+        if groups:
+            focus = groups[0].to_focus(pmap.stamp_ns)
+            focus = FocusPoint(xy_px=focus.xy_px, score=novelty, source="bottom_up", stamp_ns=pmap.stamp_ns,
+                               region_cells=focus.region_cells, box_xyxy_px=focus.box_xyxy_px)
+        res = Interpretation(focus, groups, accepted, z, (float(self.cell_z), float(self.gate_z)), warming_up=False,
+                             cell_size_px=s, novelty=novelty if math.isfinite(novelty) else math.nan)
+        self.last_ = res
+        return res
+
+    def update(self, pmap: PerplexityMap) -> FocusPoint:
+        """Stateful-stage form of :meth:`interpret`: return only the focus."""
+        return self.interpret(pmap).focus
+
+    def _groups(self, accepted: np.ndarray, z: np.ndarray, s: int) -> list[FocusGroup]:
+        from scipy import ndimage
+
+        labels, n = ndimage.label(accepted)
+        if n == 0:
+            return []
+        area = cell_areas_px(accepted.shape, s, self.image_wh)
+        groups = []
+        for lab in range(1, n + 1):
+            rr, cc = np.nonzero(labels == lab)
+            v = z[rr, cc]
+            mass = float(v.sum())
+            centres = _cell_centres(rr, cc, s, self.image_wh)
+            centroid = (centres * v[:, None]).sum(axis=0) / v.sum()
+            cells = np.stack([rr, cc], axis=1).astype(np.int32)
+            groups.append(FocusGroup(cells, mass, float(area[rr, cc].sum()), float(v.max()), mass, centroid,
+                                     _box_of_cells(cells, s, self.image_wh)))
+        groups.sort(key=lambda g: (-g.score, -g.peak))
+        return groups
+
+    def __repr__(self) -> str:
+        return (f"NoveltyInterpreter(gate_z={self.gate_z}, cell_z={self.cell_z}, memory_frames={self.memory_frames}, "
+                f"warmup_s={self.warmup_s})")

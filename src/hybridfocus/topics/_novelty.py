@@ -1,0 +1,156 @@
+"""numba kernel of the place-novelty scores (see :meth:`SpatioTemporalTopicModel.perplexity_map`).
+
+A cell of the described frame is compared with what the *same place* held in earlier frames
+of the refine window. Frames are registered by their image origins (``origin_px``, the
+accumulated ego-motion), so that for a moving camera the earlier cell that showed this place
+is found, not the cell at the same image position. The past mixture of a place is
+
+    n_past_k = sum_d w_d sum_{(dy, dx) in 3x3} g(dy, dx) n_k(t - d, y + oy_d + dy, x + ox_d + dx)
+
+with ``g`` = 1 at the centre and ``ring_weight`` around it, ``(ox_d, oy_d)`` the rounded cell
+offset of the place in frame t - d, and ``w_d`` the weight of frame t - d. It is smoothed
+towards the global topic weights by ``prior_words`` pseudo-counts,
+``theta_k = (n_past_k + m p_k) / (sum n_past + m)``, so that a place with no past (it just
+came into view) is judged against the whole scene. Two scores per cell:
+
+* ``predictive``: exp(-(1/N_c) sum_i log p(w_i | place)), the perplexity of the cell's words
+  under what the place showed before (high: the place did not look like this before), with
+
+      p(w | place) = (c_w + kappa g_w + lambda sum_k phi_kw theta_k) / (sum_w c_w + kappa + lambda),
+
+  ``c_w`` the same weighted sum over the earlier frames' 3x3 cells of the *word* counts (the
+  frame weights sum to 1, so ``sum_w c_w`` is the words a frame showed there), ``g_w`` the
+  word frequencies of the whole memory (what the scene shows anywhere: a place that just came
+  into view is judged against them), ``kappa = scene_prior`` and ``lambda = word_prior``
+  (the topic mixture generalises to words the place has not shown;
+  the word counts remember the place's own, perhaps rare, words: a sign that is there in every
+  frame is predicted by its own words even when no topic is devoted to it);
+* ``surprise``: KL(theta_cell || theta_past) in nats, Itti & Baldi's Bayesian surprise
+  between the cell's own mixture (after refinement) and the place's past mixture.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def place_novelty(slot, past_slots, past_w, past_off, ring_weight, words_w, cell_start, hist, nwk, nk, alpha, beta,
+                  beta_v, prior_words, word_prior, scene_words, scene_prior, n_rows, n_cols, word_count, touched, out_pred,
+                  out_surprise, out_past):
+    """Predictive perplexity and Bayesian surprise of every cell of ``slot``.
+
+    Parameters
+    ----------
+    slot : int
+        Slot of the described frame.
+    past_slots : int64 (D,)
+        Slots of the earlier frames used as the place memory.
+    past_w : float64 (D,)
+        Their weights.
+    past_off : int64 (D, 2)
+        (dx, dy) cell offsets: the place at cell (y, x) now is at (y + dy, x + dx) in that slot.
+    ring_weight : float
+        Weight of the 8 cells around the place.
+    words_w : int32 (S, cap)
+        Word ids, grouped by cell per slot (``cell_start``).
+    hist : float32 (S*R*C + 1, Kp)
+        Topic counts per cell.
+    nwk : int32 (V, Kp); nk : float64 (K,)
+        Topic-word counts and topic totals.
+    alpha, beta, beta_v, prior_words, word_prior : float
+        Priors, beta * V, the pseudo-count of the global mixture and the weight lambda of the
+        topic mixture against the place's word counts.
+    scene_words : float64 (V,)
+        Word frequencies g_w of the memory (summing to 1, or all 0 without a memory).
+    scene_prior : float
+        Their weight kappa, in words.
+    word_count : float64 (V,), zero on entry and on return; touched : int64 (>= words in the memory)
+        Scratch for the place's word counts.
+    out_pred, out_surprise, out_past : float64 (R*C,)
+        Filled per cell; NaN for cells without words. ``out_past`` is the past word mass.
+    """
+    K = nk.shape[0]
+    n_cells = cell_start.shape[1] - 1
+    total = 0.0
+    for k in range(K):
+        total += nk[k]
+    pg = np.empty(K)
+    inv_d = np.empty(K)
+    for k in range(K):
+        pg[k] = (nk[k] + alpha) / (total + K * alpha)
+        inv_d[k] = 1.0 / (nk[k] + beta_v)
+    past = np.empty(K)
+    theta = np.empty(K)
+    own = np.empty(K)
+    D = past_slots.shape[0]
+    for c in range(n_cells):
+        start = cell_start[slot, c]
+        end = cell_start[slot, c + 1]
+        if end <= start:
+            out_pred[c] = np.nan
+            out_surprise[c] = np.nan
+            out_past[c] = np.nan
+            continue
+        y = c // n_cols
+        x = c - y * n_cols
+        past[:] = 0.0
+        n_touched = 0
+        for j in range(D):
+            s2 = past_slots[j]
+            wd = past_w[j]
+            xc = x + past_off[j, 0]
+            yc = y + past_off[j, 1]
+            for dy in range(-1, 2):
+                yy = yc + dy
+                if yy < 0 or yy >= n_rows:
+                    continue
+                for dx in range(-1, 2):
+                    xx = xc + dx
+                    if xx < 0 or xx >= n_cols:
+                        continue
+                    g = wd if (dx == 0 and dy == 0) else wd * ring_weight
+                    if g == 0.0:
+                        continue
+                    c2 = yy * n_cols + xx
+                    row = s2 * n_cells + c2
+                    for k in range(K):
+                        past[k] += g * hist[row, k]
+                    for i2 in range(cell_start[s2, c2], cell_start[s2, c2 + 1]):
+                        w2 = words_w[s2, i2]
+                        if word_count[w2] == 0.0:
+                            touched[n_touched] = w2
+                            n_touched += 1
+                        word_count[w2] += g
+        mass = 0.0
+        for k in range(K):
+            mass += past[k]
+        out_past[c] = mass
+        denom = mass + prior_words
+        for k in range(K):
+            theta[k] = (past[k] + prior_words * pg[k]) / denom
+        ll = 0.0
+        for i in range(start, end):
+            w = words_w[slot, i]
+            p = 0.0
+            for k in range(K):
+                p += (nwk[w, k] + beta) * inv_d[k] * theta[k]
+            ll += math.log((word_count[w] + scene_prior * scene_words[w] + word_prior * p) / (mass + scene_prior + word_prior))
+        for j in range(n_touched):
+            word_count[touched[j]] = 0.0
+        n = end - start
+        out_pred[c] = math.exp(-ll / n)
+        row = slot * n_cells + c
+        so = 0.0
+        for k in range(K):
+            own[k] = hist[row, k] + alpha
+            so += own[k]
+        kl = 0.0
+        for k in range(K):
+            q = own[k] / so
+            # theta_k > 0 always (prior_words > 0 or the past holds counts where own does)
+            kl += q * math.log(q / max(theta[k], 1e-300))
+        out_surprise[c] = kl
