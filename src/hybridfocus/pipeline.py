@@ -334,7 +334,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "interpreter": "novelty",
         "n_topics": 8,
         "cell_size_px": 64,
-        "words": "hue,texture",
+        "words": "intensity,hue,texture",
         "alpha": 0.1,
         "beta": 0.2,
         "refine_window": 60,

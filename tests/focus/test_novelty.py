@@ -1,0 +1,94 @@
+"""NoveltyInterpreter: calibrated against the past, gated, groups for the hybrid focus."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from hybridfocus.focus import NoveltyInterpreter, score_of_map
+from hybridfocus.types import PerplexityMap
+
+SEC = 1_000_000_000
+
+
+def pmap(values, t, kind="predictive"):
+    return PerplexityMap(np.asarray(values, np.float32), 32, int(t * SEC / 10), kind)
+
+
+def control_maps(n, seed=0, shape=(8, 10)):
+    rng = np.random.default_rng(seed)
+    return [pmap(np.exp(rng.normal(3.0, 0.2, shape)), t) for t in range(n)]
+
+
+def test_control_stream_gives_no_focus():
+    it = NoveltyInterpreter(warmup_s=1.0)
+    res = [it.interpret(m) for m in control_maps(200)]
+    assert all(r.warming_up for r in res[:10])
+    after = res[10:]
+    assert sum(r.focus.has_focus for r in after) <= 0.01 * len(after)
+    assert all(math.isfinite(r.novelty) and r.novelty < 6 for r in after)
+
+
+def test_a_new_region_is_focused_with_its_novelty():
+    it = NoveltyInterpreter(warmup_s=1.0)
+    maps = control_maps(40)
+    for m in maps[:30]:
+        it.interpret(m)
+    v = maps[30].values.copy()
+    v[2:4, 5:7] = np.exp(5.0)  # 10 sigmas above
+    r = it.interpret(pmap(v, 30))
+    assert r.focus.has_focus and r.focus.source == "bottom_up"
+    assert r.novelty > 8 and r.focus.score == pytest.approx(r.novelty)
+    assert {tuple(c) for c in r.groups[0].cells} == {(2, 5), (2, 6), (3, 5), (3, 6)}
+    np.testing.assert_allclose(r.focus.xy_px, [6 * 32, 3 * 32])
+    # the new cells did not move the statistics: the next control frame stays quiet
+    assert not it.interpret(maps[31]).focus.has_focus
+
+
+def test_gate_threshold_decides():
+    maps = control_maps(31)
+    v = maps[30].values.copy()
+    v[4, 4] = np.exp(3.0 + 0.2 * 6)  # about 6 sigmas
+    for gate, expect in ((4.0, True), (12.0, False)):
+        it = NoveltyInterpreter(gate_z=gate, warmup_s=1.0)
+        for m in maps[:30]:
+            it.interpret(m)
+        r = it.interpret(pmap(v, 30))
+        assert r.focus.has_focus is expect
+        assert (len(r.groups) > 0) is expect  # a gated frame offers the hybrid focus nothing
+        assert r.novelty > 4
+
+
+def test_surprise_maps_are_used_as_they_are():
+    m = PerplexityMap(np.array([[0.5, np.nan]], np.float32), 32, 0, "surprise")
+    s = score_of_map(m)
+    assert s[0, 0] == pytest.approx(0.5) and np.isnan(s[0, 1])
+    assert score_of_map(pmap([[math.e]], 0))[0, 0] == pytest.approx(1.0)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.floats(0.05, 3.0), st.floats(-5, 5), st.integers(0, 10_000))
+def test_novelty_is_invariant_to_scale_of_the_perplexity(sd, shift, seed):
+    """z-scores of log-perplexities do not change when every perplexity is multiplied by e^shift."""
+    rng = np.random.default_rng(seed)
+    base = rng.normal(3.0, sd, (30, 4, 5))
+    a, b = NoveltyInterpreter(warmup_s=0.5), NoveltyInterpreter(warmup_s=0.5)
+    for t, v in enumerate(base):
+        ra = a.interpret(pmap(np.exp(v), t))
+        rb = b.interpret(pmap(np.exp(v + shift), t))
+        assert ra.focus.has_focus == rb.focus.has_focus
+        if math.isfinite(ra.novelty):
+            assert rb.novelty == pytest.approx(ra.novelty, rel=1e-3, abs=1e-3)
+
+
+def test_bad_parameters():
+    for kw, msg in ((dict(gate_z=1.0, cell_z=2.0), "gate_z"), (dict(memory_frames=0.5), "memory_frames"),
+                    (dict(gate_z=math.inf), "gate_z"), (dict(min_sigma=0.0), "min_sigma")):
+        with pytest.raises(ValueError, match=msg):
+            NoveltyInterpreter(**kw)
+    with pytest.raises(TypeError, match="PerplexityMap"):
+        NoveltyInterpreter().interpret(np.zeros((2, 2)))
