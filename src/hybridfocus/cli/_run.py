@@ -280,7 +280,8 @@ def _check_args(args: argparse.Namespace) -> None:
         v = getattr(args, name, None)
         if v is not None and not math.isfinite(v):
             raise CLIError(f"--{name.replace('_', '-')} must be a finite number, got {v}")
-    if args.gate_z is not None and args.gate_z < (args.cell_z if args.cell_z is not None else _preset_value(args, "cell_z")):
+    cell_z = args.cell_z if args.cell_z is not None else _preset_value(args, "cell_z")
+    if args.gate_z is not None and cell_z is not None and args.gate_z < cell_z:
         raise CLIError(f"--gate-z ({args.gate_z}) must be >= --cell-z: the gate keeps the best of the accepted cells")
     interp = _preset_value(args, "interpreter")
     thesis_only = [o for o, v in (("--k-lo", args.k_lo), ("--k-hi", args.k_hi)) if v is not None]

@@ -19,3 +19,6 @@ from .turtlebot import (  # noqa: E402
     simulate_scan,
 )
 from .turtlebot_eval import evaluate_landmarks  # noqa: E402
+
+# reef surveys: a second, independently written underwater generator; appended exports
+from .reef import REEF_ENTRIES, REEF_OBJECTS, REEF_PATHS, REEF_SEABEDS, ReefConfig, ReefFrame, ReefSurvey, make_reef_survey  # noqa: E402

@@ -10,8 +10,8 @@ cucumbers, weed tufts) is spread over the whole world, so it is in view from the
 salient, but not new.  One novel object may be added: ``fish``, ``starfish``, a diver's ``knife``,
 a ``bottle`` with a photo label, or ``litter`` (a cut-out of a scikit-image photo); it
 ``appear``\\ s at the onset, ``enter``\\ s the view from outside, or lies ``static`` ahead on the
-path.  Every frame carries the exact mask of the novel object (pixels where it covers more than
-half of the pixel).  Water: a camera-mounted lamp lighting an off-centre spot (red fades faster
+path.  Every frame carries the exact mask of the novel object (the pixels it changes: it covers at
+least a quarter of each).  Water: a camera-mounted lamp lighting an off-centre spot (red fades faster
 away from it), a blue-green cast, a flat backscatter veil, drifting marine snow, exposure flicker
 and sensor noise.
 
@@ -162,8 +162,8 @@ class ReefFrame(NamedTuple):
     image : np.ndarray
         (H, W, 3) uint8 BGR.
     mask : np.ndarray
-        (H, W) bool, the novel object's pixels (alpha > 0.5); all False when it is absent, out of view,
-        or in a control sequence.
+        (H, W) bool, the novel object's pixels (coverage >= 0.25: exactly the pixels it changes); all False
+        when it is absent, out of view, or in a control sequence.
     """
 
     index: int
@@ -738,10 +738,8 @@ class ReefSurvey:
         self._gain = np.stack([k * vig * (0.45 + 0.7 * lamp ** ex) for k, ex in zip(cast, (1.0, 1.2, 1.8))], -1)
         self._gain = self._gain.astype(np.float32)
         self._flicker = 1 + f_amp * np.sin(2 * np.pi * np.arange(cfg.n_frames) / f_per + f_ph)
-        rng = _rng(cfg.seed, _S_NOISE)
-        self._bank = rng.standard_normal((2, H + 16, W + 16, 3), dtype=np.float32) * np.float32(cfg.noise_sigma)
-        self._bank += (veil + 0.5).astype(np.float32)  # backscatter veil, and rounding for the uint8 cast
-        self._picks = rng.integers(0, [2, 17, 17, 2, 2], size=(cfg.n_frames, 5))
+        self._noise_amp = float(cfg.noise_sigma) * math.sqrt(12)  # uniform noise of that standard deviation
+        self._veil = tuple(float(v) for v in veil + 0.5 - self._noise_amp / 2) + (0.0,)  # backscatter; 0.5 rounds
         rng = _rng(cfg.seed, _S_SNOW)
         k = cfg.particles
         m = 40.0
@@ -778,9 +776,9 @@ class ReefSurvey:
             roi += rgba[..., :3]
             mask[y0:y0 + h, x0:x0 + w] = rgba[..., 3] >= _ALPHA_MIN
         cv2.multiply(img, self._gain, dst=img, scale=float(self._flicker[i]))
-        k, dy, dx, fy, fx = self._picks[i]
-        noise = self._bank[k, dy:dy + H, dx:dx + W]
-        img += noise[:: -1 if fy else 1, :: -1 if fx else 1]
+        noise = np.random.default_rng([self.config.seed, _S_NOISE, i]).random((H, W, 3), dtype=np.float32)
+        cv2.scaleAdd(noise, self._noise_amp, img, dst=img)  # fresh, independent noise in every frame
+        cv2.add(img, self._veil, dst=img)
         np.clip(img, 0, 255, out=img)
         out = img.astype(np.uint8)
         self._draw_snow(out, i)
