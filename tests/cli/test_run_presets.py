@@ -76,4 +76,6 @@ def test_options_of_the_other_interpreter_are_refused(clip, tmp_path, caplog):
     assert run("run", clip, "--out", tmp_path / "y", "--preset", "thesis", "--gate-z", "5") == 2
     assert "set the novelty gate" in caplog.text
     assert run("run", clip, "--out", tmp_path / "z", "--gate-z", "1", "--cell-z", "2") == 2
-    assert run("run", clip, "--out", tmp_path / "w", "--score", "nonsense") == 2
+    with pytest.raises(SystemExit) as exc:
+        run("run", clip, "--out", tmp_path / "w", "--score", "nonsense")
+    assert exc.value.code == 2
