@@ -38,12 +38,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--frames", type=int, default=120, help="frames per round (default 120)")
     p.add_argument("--rounds", type=int, default=3, help="interleaved rounds (default 3)")
-    p.add_argument("--budget-ms", type=float, default=4.0, help="refinement budget per frame (default 4, as hybridfocus run)")
-    p.add_argument("--topics", type=int, default=32, help="topics K (default 32, as hybridfocus run)")
-    p.add_argument("--cell-px", type=int, default=32, help="cell size (default 32, as hybridfocus run)")
-    p.add_argument("--words", default="orb,hue,intensity",
-                   help="word types (default orb,hue,intensity, as hybridfocus run; bench/novelty.py uses orb,hue,texture)")
-    p.add_argument("--beta", type=float, default=1.0, help="topic-word prior (default 1.0, as hybridfocus run)")
+    p.add_argument("--preset", default="novelty", help="pipeline preset (default novelty, as hybridfocus run)")
+    p.add_argument("--budget-ms", type=float, default=None, help="refinement budget per frame (default: the preset's fixed resamples per frame, as hybridfocus run on a file)")
+    p.add_argument("--topics", type=int, default=None, help="topics K (default: the preset's)")
+    p.add_argument("--cell-px", type=int, default=None, help="cell size (default: the preset's)")
+    p.add_argument("--words", default=None, help="word types (default: the preset's)")
+    p.add_argument("--beta", type=float, default=None, help="topic-word prior (default: the preset's)")
     p.add_argument("--cpu", type=int, default=None, help="CPU to pin to (default: the last one allowed)")
     p.add_argument("--out", default=None, help="also write the JSON here")
     return p.parse_args(argv)
@@ -73,12 +73,10 @@ def main(argv: list[str] | None = None) -> dict:
     from hybridfocus.io import open_source, write_video
     from hybridfocus.pipeline import build_bottom_up_pipeline
     from hybridfocus.sim.underwater import make_survey
-    from hybridfocus.words import default_extractor, parse_word_types
 
     def build():
-        return build_bottom_up_pipeline(n_topics=args.topics, budget_ms=args.budget_ms, warmup_s=1.0, cell_size_px=args.cell_px,
-                                        extractor=default_extractor(**parse_word_types(args.words)),
-                                        model_kwargs={"beta": args.beta})
+        return build_bottom_up_pipeline(preset=args.preset, n_topics=args.topics, budget_ms=args.budget_ms, warmup_s=1.0,
+                                        cell_size_px=args.cell_px, words=args.words, beta=args.beta)
 
     survey = make_survey(n_frames=args.frames, onset=args.frames // 2, distractors=12.0, seed=3)
     frames = [f.image for f in survey]
