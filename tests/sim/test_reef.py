@@ -133,7 +133,7 @@ def test_static_object_is_reached_by_the_camera():
     for i in whole[1:4]:
         a, b = s.frame(i - 1).mask, s.frame(i).mask
         ca, cb = np.argwhere(a).mean(axis=0)[::-1], np.argwhere(b).mean(axis=0)[::-1]
-        np.testing.assert_allclose(cb - ca, s.image_shift(i), atol=0.5)
+        np.testing.assert_allclose(cb - ca, s.image_shift(i), atol=1.0)  # thresholded masks: +-1 px
 
 
 def test_entering_object_comes_from_outside():

@@ -503,6 +503,7 @@ def _make_sprite(kind: str, size_px: float, rng: np.random.Generator) -> tuple[n
             a, b = rng.uniform([0, -0.35], [1, 0.35], (2, 2))
             cv2.line(col, pt(*a), pt(*b), (40, 40, 40), max(1, int(L / 80)))
         col *= 0.85
+    col *= (1 + 0.07 * _noise(rng, (n, n), L / 6, 3))[..., None]  # mottling: no object is a flat cartoon
     ys, xs = np.nonzero(alpha > 0)
     y0, y1, x0, x1 = ys.min(), ys.max() + 1, xs.min(), xs.max() + 1
     sc = size_px / max(y1 - y0, x1 - x0)
@@ -528,8 +529,9 @@ def _mask_points(alpha: np.ndarray, k: int = 128) -> np.ndarray:
 class ReefSurvey:
     """A rendered reef survey: frames, exact object masks and the camera's ground-truth motion.
 
-    The seabed mosaic, sprite, lamp pattern and noise bank are built once here (about 0.1-0.5 s);
-    `frame` then crops the mosaic with one affine warp and composites the object.
+    The seabed mosaic, object sprite, placement and lamp pattern are built once here (about 0.1-0.5 s at
+    640×480); `frame` then crops the mosaic with one affine warp, composites the object, lights the view and
+    adds fresh noise (about 5 ms at 640×480).
 
     Parameters
     ----------
@@ -540,6 +542,13 @@ class ReefSurvey:
 
     Notes
     -----
+    Timing of the object: ``appear`` and ``enter`` are absent before ``onset`` and (partly) in view from it on;
+    ``appear`` is placed where it stays in view longest, ``enter`` starts just past an image border and crosses
+    the view at ``object_speed_px``.  ``static`` lies on the seabed all along, placed (on rays from the camera's
+    onset position, ahead first) so that its rendered mask is empty before ``onset`` and, where the path allows,
+    non-empty from ``onset`` on; a warning is logged where it is not.  `first_visible` and `visible_frames` give
+    the rendered truth.
+
     Random streams are split by purpose (path, seabed, clutter, object, water, noise, snow), so a control
     (``with_object=False``) and every object option share the very same seabed, path and noise.
     """
