@@ -103,7 +103,7 @@ def ros_env(tmp_path_factory):
 
 def _run_node_and_client(env, tmp_path, node, n_frames, *, compressed=False, bad=-1, extra=(), goals=False):
     args = [sys.executable, "-m", "hybridfocus", "ros1", "--image", "/camera/image_raw", "--node-name", node,
-            "--focus", "bottom-up", "--budget-ms", "2", "--topics", "4", "--warmup-s", "0.5", "--k-lo", "2",
+            "--focus", "bottom-up", "--preset", "thesis", "--budget-ms", "2", "--topics", "4", "--warmup-s", "0.5", "--k-lo", "2",
             "--k-hi", "inf", *extra]
     if compressed:
         args.append("--compressed")

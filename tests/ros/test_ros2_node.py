@@ -33,7 +33,7 @@ def ros2_env():
 
 def _run(py, env, tmp_path, node, n_frames, *, goals=False, extra=()):
     args = [str(py), "-m", "hybridfocus", "ros2", "--image", "/camera/image_raw", "--node-name", node, "--focus",
-            "bottom-up", "--budget-ms", "2", "--topics", "4", "--warmup-s", "0.5", "--k-lo", "2", "--k-hi", "inf", "--reliable", *extra]
+            "bottom-up", "--preset", "thesis", "--budget-ms", "2", "--topics", "4", "--warmup-s", "0.5", "--k-lo", "2", "--k-hi", "inf", "--reliable", *extra]
     node_proc = subprocess.Popen(args, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     out = tmp_path / f"{node}.json"
     try:

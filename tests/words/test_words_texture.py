@@ -117,13 +117,12 @@ def test_parse_word_types():
             parse_word_types(bad)
 
 
-def test_run_cli_words_option():
-    from hybridfocus.cli import CLIError
-    from hybridfocus.cli._run import DEFAULT_WORDS, _words_kwargs
+def test_run_cli_words_option(tmp_path, caplog):
+    from hybridfocus.cli import main
+    from hybridfocus.pipeline import build_bottom_up_pipeline
 
-    assert _words_kwargs(argparse.Namespace(words=DEFAULT_WORDS)) == {}
-    assert _words_kwargs(argparse.Namespace(words="intensity,orb,hue")) == {}
-    ext = _words_kwargs(argparse.Namespace(words="texture"))["extractor"]
+    ext = build_bottom_up_pipeline(words="texture").extractor
     assert ext.word_types == (("texture", 256),)
-    with pytest.raises(CLIError, match="--words"):
-        _words_kwargs(argparse.Namespace(words="sift"))
+    assert build_bottom_up_pipeline(preset="thesis").extractor.word_types == build_bottom_up_pipeline(words="intensity,orb,hue").extractor.word_types
+    assert main(["run", str(tmp_path / "none.mp4"), "--out", str(tmp_path / "o"), "--words", "sift"]) == 2
+    assert "--words" in caplog.text

@@ -283,6 +283,13 @@ def _check_args(args: argparse.Namespace) -> None:
     cell_z = args.cell_z if args.cell_z is not None else _preset_value(args, "cell_z")
     if args.gate_z is not None and cell_z is not None and args.gate_z < cell_z:
         raise CLIError(f"--gate-z ({args.gate_z}) must be >= --cell-z: the gate keeps the best of the accepted cells")
+    if getattr(args, "words", None) is not None:
+        from ..words import parse_word_types
+
+        try:
+            parse_word_types(args.words)
+        except ValueError as exc:
+            raise CLIError(f"--words: {exc}") from None
     interp = _preset_value(args, "interpreter")
     thesis_only = [o for o, v in (("--k-lo", args.k_lo), ("--k-hi", args.k_hi)) if v is not None]
     novelty_only = [o for o, v in (("--gate-z", args.gate_z), ("--cell-z", args.cell_z)) if v is not None]
