@@ -533,6 +533,9 @@ def main(argv: list[str] | None = None) -> dict:
             "auroc": "scored frames of a novel stratum vs control frames of the same generator "
                      "(real clips vs the idtracker control clip)",
             "background_subtraction": "fixed-camera strata (real) only",
+            "ahead_of_every_baseline": "bottom_up's hit rate strictly above every other method's in the stratum, "
+                                       "the thesis method included",
+            "hit_rate_strict": "stytra only: the undilated larva mask (stytra_truth(0)) within 8 px",
             "real_clips": "visp_mbt_cube and stytra_zebrafish_free (and the idtracker control) are in BOTH splits "
                           "(too few to split); real numbers are not held out",
             "split_seeds": data.split_seeds(args.split),
