@@ -40,15 +40,7 @@ log = logging.getLogger("hybridfocus.run")
 
 def _curiosity_kwargs(args: argparse.Namespace) -> dict[str, Any]:
     """Options of the bottom-up stages, shared by every focus mode: the preset, and the options
-    given on the command line (None: the preset's value)."""
-    words = getattr(args, "words", None)
-    if words is not None:
-        from ..words import parse_word_types
-
-        try:
-            parse_word_types(words)
-        except ValueError as exc:
-            raise CLIError(f"--words: {exc}") from None
+    given on the command line (None: the preset's value); :func:`_check_args` has checked them."""
     return {
         "preset": getattr(args, "preset", "novelty"),
         "n_topics": args.topics,
@@ -63,7 +55,7 @@ def _curiosity_kwargs(args: argparse.Namespace) -> dict[str, Any]:
         "scoring": args.scoring,
         "cell_size_px": args.cell_px,
         "random_state": args.seed,
-        "words": words,
+        "words": getattr(args, "words", None),
         "alpha": args.alpha,
         "beta": args.beta,
     }
@@ -178,6 +170,7 @@ def add_pipeline_arguments(p: argparse.ArgumentParser, focus: str | None = None,
     ``--preset``'s values (``focus=None``: hybrid when a detector is available, else bottom-up;
     ``live``: refine in a time budget by default, for sources that do not wait)."""
     from ..pipeline import PRESETS
+    from ..types import PERPLEXITY_KINDS
 
     nov, th = PRESETS["novelty"], PRESETS["thesis"]
     g = p.add_argument_group("pipeline (defaults: the --preset's)")
@@ -186,7 +179,7 @@ def add_pipeline_arguments(p: argparse.ArgumentParser, focus: str | None = None,
     g.add_argument("--preset", choices=tuple(PRESETS), default="novelty",
                    help="option set: novelty (default: place-novelty score, calibrated gate; docs/running.md) or thesis "
                         "(the seed thesis / ROST: topic perplexity, band k_lo..k_hi, 30 s warm-up)")
-    g.add_argument("--score", default=None, choices=("topic", "local", "cell", "word", "predictive", "surprise"),
+    g.add_argument("--score", default=None, choices=PERPLEXITY_KINDS,
                    help=f"curiosity score, a perplexity kind of the topic model (novelty: {nov['score']}; thesis: {th['score']})")
     budget_help = ("topic refinement time per frame, ms (default for live sources: the preset's "
                    f"{nov['budget_ms']:g}; files refine a fixed --refine-samples per frame, for identical replays)")

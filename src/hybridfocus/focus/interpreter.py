@@ -44,6 +44,7 @@ __all__ = [
     "ArgmaxSelector",
     "argmax_focus",
     "label_4connected",
+    "group_cells",
     "cell_areas_px",
     "GROUP_SCORINGS",
 ]
@@ -218,6 +219,62 @@ class Interpretation:
     novelty: float = math.nan
 
 
+def group_cells(
+    accepted: np.ndarray,
+    volume: np.ndarray,
+    cell_size_px: int,
+    image_wh: tuple[int, int] | None = None,
+    scoring: str = "mass",
+    min_cells: int = 1,
+) -> list[FocusGroup]:
+    """Group accepted cells 4-connected and rank the groups, best first.
+
+    Parameters
+    ----------
+    accepted : ndarray, shape (rows, cols), bool
+        Cells to group (NaN volumes never take part).
+    volume : ndarray, shape (rows, cols), float64
+        Per-cell weights: their sum is a group's mass, their maximum its peak, and they weight
+        its centroid (uniformly when the mass is not positive).
+    cell_size_px : int
+        Cell edge length.
+    image_wh : (width, height), optional
+        Image size, to clip border cells.
+    scoring : {"mass", "area", "peak"}
+        What the groups are ranked by (ties: larger mass, then raster order of the first cell).
+    min_cells : int
+        Groups with fewer cells are dropped.
+
+    Returns
+    -------
+    list of FocusGroup
+    """
+    vol = np.asarray(volume, dtype=np.float64)
+    acc = np.asarray(accepted, dtype=bool) & np.isfinite(vol)
+    labels, n = label_4connected(acc)
+    if n == 0:
+        return []
+    area = cell_areas_px(acc.shape, cell_size_px, image_wh)
+    s = cell_size_px
+    groups = []
+    for lab in range(1, n + 1):
+        rr, cc = np.nonzero(labels == lab)
+        if rr.size < min_cells:
+            continue
+        v = vol[rr, cc]
+        mass = float(v.sum())
+        centres = _cell_centres(rr, cc, s, image_wh)
+        w = v if mass > 0 else np.ones_like(v)
+        centroid = (centres * w[:, None]).sum(axis=0) / w.sum()
+        cells = np.stack([rr, cc], axis=1).astype(np.int32)
+        g_area = float(area[rr, cc].sum())
+        peak = float(v.max())
+        score = {"mass": mass, "area": g_area, "peak": peak}[scoring]
+        groups.append(FocusGroup(cells, mass, g_area, peak, score, centroid, _box_of_cells(cells, s, image_wh)))
+    groups.sort(key=lambda g: (-g.score, -g.mass))
+    return groups
+
+
 # --------------------------------------------------------------------------- interpreter
 
 
@@ -385,29 +442,7 @@ class PerplexityInterpreter:
         if acc.shape != pmap.shape:
             raise ValueError(f"accepted must have the map's shape {pmap.shape}, got {acc.shape}")
         vol = self.volumes(pmap) if volume is None else np.asarray(volume, dtype=np.float64)
-        acc = acc & np.isfinite(vol)
-        labels, n = label_4connected(acc)
-        if n == 0:
-            return []
-        area = cell_areas_px(pmap.shape, pmap.cell_size_px, self.image_wh)
-        s = pmap.cell_size_px
-        groups = []
-        for lab in range(1, n + 1):
-            rr, cc = np.nonzero(labels == lab)
-            if rr.size < self.min_cells:
-                continue
-            v = vol[rr, cc]
-            mass = float(v.sum())
-            centres = _cell_centres(rr, cc, s, self.image_wh)
-            w = v if mass > 0 else np.ones_like(v)
-            centroid = (centres * w[:, None]).sum(axis=0) / w.sum()
-            cells = np.stack([rr, cc], axis=1).astype(np.int32)
-            g_area = float(area[rr, cc].sum())
-            peak = float(v.max())
-            score = {"mass": mass, "area": g_area, "peak": peak}[self.scoring]
-            groups.append(FocusGroup(cells, mass, g_area, peak, score, centroid, _box_of_cells(cells, s, self.image_wh)))
-        groups.sort(key=lambda g: (-g.score, -g.mass))
-        return groups
+        return group_cells(acc, vol, pmap.cell_size_px, self.image_wh, self.scoring, self.min_cells)
 
     def __repr__(self) -> str:
         return (

@@ -1,4 +1,4 @@
-"""Novelty interpreter: per-cell novelty scores -> a gated bottom-up focus (L1, numpy and scipy).
+"""Novelty interpreter: per-cell novelty scores -> a gated bottom-up focus (L1, numpy).
 
 The seed thesis's interpreter (:class:`~hybridfocus.focus.PerplexityInterpreter`) thresholds
 each frame against statistics that follow the frame itself (μ_t = (μ_{t-1} + x_t)/2), so every
@@ -13,7 +13,7 @@ calibrates against the *past*:
    ``memory_frames``; the cells the frame accepts are left out, so something new does not
    raise the bar against itself; started over a warm-up;
 3. ``z = (score - m) / sqrt(v)`` per cell; cells with ``z > cell_z`` are accepted and grouped
-   4-connected (:func:`scipy.ndimage.label`);
+   4-connected (:func:`~hybridfocus.focus.interpreter.group_cells`, as the thesis interpreter's);
 4. the frame's **novelty** is the largest ``z`` of the frame; the best group (by its ``z`` mass,
    the sum of its cells' z) becomes the focus only when the novelty reaches ``gate_z``.
    Otherwise the focus is ``none`` and no group is offered to the hybrid focus.
@@ -30,7 +30,7 @@ import numpy as np
 
 from .._validation import check_int, check_nonneg, check_positive
 from ..types import FocusPoint, PerplexityMap
-from .interpreter import FocusGroup, Interpretation, _box_of_cells, _cell_centres, cell_areas_px
+from .interpreter import Interpretation, group_cells
 
 __all__ = ["NoveltyInterpreter", "score_of_map"]
 
@@ -123,7 +123,6 @@ class NoveltyInterpreter:
         self.n_maps_ = 0
         self.last_: Interpretation | None = None
         self._t0_ns: int | None = None
-        self._acc = [0.0]
         self._warm_vals: list[np.ndarray] = []
         self._warm = False
         self._var = math.nan
@@ -169,8 +168,8 @@ class NoveltyInterpreter:
         s = pmap.cell_size_px
         if not self._warm:
             elapsed_s = (pmap.stamp_ns - self._t0_ns) * 1e-9
-            if elapsed_s < float(self.warmup_s) or self.n_maps_ <= self.warmup_frames or self._acc[0] == 0:
-                self._acc[0] += vals.size
+            no_values_yet = not any(v.size for v in self._warm_vals)
+            if elapsed_s < float(self.warmup_s) or self.n_maps_ <= self.warmup_frames or no_values_yet:
                 self._warm_vals.append(vals)
                 res = Interpretation(FocusPoint.none(pmap.stamp_ns), [], np.zeros(score.shape, bool),
                                      np.full(score.shape, np.nan), warming_up=True, cell_size_px=s)
@@ -188,12 +187,12 @@ class NoveltyInterpreter:
         with np.errstate(invalid="ignore"):
             accepted = ok & (z > float(self.cell_z))
         self._learn(score[ok & ~accepted])
-        groups = self._groups(accepted, z, s) if novelty >= float(self.gate_z) else []
+        groups = group_cells(accepted, z, s, self.image_wh) if novelty >= float(self.gate_z) else []
         focus = FocusPoint.none(pmap.stamp_ns)
         if groups:
-            focus = groups[0].to_focus(pmap.stamp_ns)
-            focus = FocusPoint(xy_px=focus.xy_px, score=novelty, source="bottom_up", stamp_ns=pmap.stamp_ns,
-                               region_cells=focus.region_cells, box_xyxy_px=focus.box_xyxy_px)
+            best = groups[0]
+            focus = FocusPoint(xy_px=best.centroid_xy_px, score=novelty, source="bottom_up", stamp_ns=pmap.stamp_ns,
+                               region_cells=best.cells, box_xyxy_px=best.box_xyxy_px)
         res = Interpretation(focus, groups, accepted, z, (float(self.cell_z), float(self.gate_z)), warming_up=False,
                              cell_size_px=s, novelty=novelty if math.isfinite(novelty) else math.nan)
         self.last_ = res
@@ -202,26 +201,6 @@ class NoveltyInterpreter:
     def update(self, pmap: PerplexityMap) -> FocusPoint:
         """Stateful-stage form of :meth:`interpret`: return only the focus."""
         return self.interpret(pmap).focus
-
-    def _groups(self, accepted: np.ndarray, z: np.ndarray, s: int) -> list[FocusGroup]:
-        from scipy import ndimage
-
-        labels, n = ndimage.label(accepted)
-        if n == 0:
-            return []
-        area = cell_areas_px(accepted.shape, s, self.image_wh)
-        groups = []
-        for lab in range(1, n + 1):
-            rr, cc = np.nonzero(labels == lab)
-            v = z[rr, cc]
-            mass = float(v.sum())
-            centres = _cell_centres(rr, cc, s, self.image_wh)
-            centroid = (centres * v[:, None]).sum(axis=0) / v.sum()
-            cells = np.stack([rr, cc], axis=1).astype(np.int32)
-            groups.append(FocusGroup(cells, mass, float(area[rr, cc].sum()), float(v.max()), mass, centroid,
-                                     _box_of_cells(cells, s, self.image_wh)))
-        groups.sort(key=lambda g: (-g.score, -g.peak))
-        return groups
 
     def __repr__(self) -> str:
         return (f"NoveltyInterpreter(gate_z={self.gate_z}, cell_z={self.cell_z}, memory_frames={self.memory_frames}, "
