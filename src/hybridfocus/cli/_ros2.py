@@ -53,6 +53,8 @@ def _main(args: argparse.Namespace) -> int:
         while rclpy.ok():
             rclpy.spin_once(node, timeout_sec=0.05)
             if args.max_frames is not None and shell.n_frames >= args.max_frames:
+                if not shell.flush(2.0):
+                    log.warning("stopping after %d frames before every subscriber acknowledged the last messages", shell.n_frames)
                 break
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

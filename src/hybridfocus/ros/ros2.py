@@ -86,3 +86,11 @@ class CuriosityNode2(NodeShell):
 
     def _now_ns(self) -> int:
         return self.node.get_clock().now().nanoseconds
+
+    def flush(self, timeout_s: float = 2.0) -> bool:
+        """Wait until every subscriber has acknowledged what was published (reliable QoS), so that
+        the last messages are not lost when the node stops; ``False`` if ``timeout_s`` ran out."""
+        from rclpy.duration import Duration
+
+        pubs = [self.pub_focus, self.pub_perplexity, self.pub_decision] + ([self.pub_goal] if hasattr(self, "pub_goal") else [])
+        return all(p.wait_for_all_acked(Duration(nanoseconds=int(timeout_s * 1e9))) for p in pubs)
