@@ -15,7 +15,7 @@ Per frame, :meth:`BottomUpPipeline.step` does what ROST's realtime loop does:
 5. feed it to the interpreter, which returns the bottom-up focus (and, for the
    :class:`~hybridfocus.focus.novelty.NoveltyInterpreter`, the frame's novelty).
 
-For the place-novelty scores (``predictive``, ``surprise``) the frames are registered: an
+For the place-novelty scores (``predictive_z``, ``predictive``, ``surprise``) the frames are registered: an
 ego-motion source (phase correlation of the images by default) gives the image shift between
 frames, accumulated into each frame's ``origin_px``, so that the model compares a cell with
 what the same place showed before, also when the camera moves.
@@ -50,7 +50,7 @@ __all__ = [
 ]
 
 #: score kinds that compare a cell with the same place earlier (they need registered frames)
-PLACE_SCORES = ("predictive", "surprise")
+PLACE_SCORES = ("predictive", "surprise", "predictive_z")
 
 #: stage names in ``StepResult.timings_ms`` (plus ``total``)
 STAGES = ("words", "register", "fit", "refine", "perplexity", "focus")
@@ -147,7 +147,7 @@ class BottomUpPipeline:
         (default ``topic``, the seed thesis's).
     motion : EgoMotionSource, optional
         Registers the frames for the place scores (``update(stamp_ns, image_bgr) ->
-        ImageMotion``). Default for ``predictive``/``surprise``: phase correlation of the images
+        ImageMotion``). Default for the place scores: phase correlation of the images
         at quarter resolution; other scores use none.
     clock : callable returning float seconds
         Times the stages (default ``time.perf_counter``).
@@ -330,17 +330,17 @@ class BottomUpPipeline:
 #: loop (topic perplexity, band μ+σ..μ+2σ, 30 s warm-up, 32 px cells, ROST's words).
 PRESETS: dict[str, dict[str, Any]] = {
     "novelty": {
-        "score": "predictive",
+        "score": "predictive_z",
         "interpreter": "novelty",
         "n_topics": 8,
-        "cell_size_px": 64,
+        "cell_size_px": 32,
         "words": "intensity,hue,texture",
         "alpha": 0.1,
         "beta": 0.2,
         "refine_window": 60,
         "memory_lag": 25,
         "warmup_s": 1.0,
-        "gate_z": 4.0,
+        "gate_z": 5.0,
         "cell_z": 2.0,
         "refine_samples": 40000,
         "budget_ms": 4.0,

@@ -27,7 +27,7 @@ __all__ = [
     "LaserScan2D",
 ]
 
-PERPLEXITY_KINDS = ("topic", "local", "cell", "word", "predictive", "surprise")
+PERPLEXITY_KINDS = ("topic", "local", "cell", "word", "predictive", "surprise", "predictive_z")
 FOCUS_SOURCES = ("bottom_up", "top_down", "hybrid", "none")
 
 

@@ -71,7 +71,7 @@ def test_run_no_video_and_max_frames(survey_video, tmp_path):
     assert json.loads((out / "summary.json").read_text())["frames"] == 5
 
 
-def test_image_folder_with_size_change_keeps_outputs(tmp_path, caplog):
+def test_image_folder_with_size_change_skips_it_and_an_error_mid_stream_keeps_outputs(tmp_path, caplog, survey_video):
     folder = tmp_path / "imgs"
     folder.mkdir()
     s = make_survey(image_wh=(W, H), n_frames=5, onset=3, object_size_px=48, seed=1)
@@ -79,13 +79,24 @@ def test_image_folder_with_size_change_keeps_outputs(tmp_path, caplog):
         cv2.imwrite(str(folder / f"{f.index:04d}.png"), f.image)
     cv2.imwrite(str(folder / "0005.png"), np.zeros((H, W + 32, 3), np.uint8))
     out = tmp_path / "out"
-    assert run_cli("run", folder, "--out", out, "--fps", "5", *FAST) == 2
-    assert "frame 5 is 224x128" in caplog.text
-    assert len((out / "focus.csv").read_text().splitlines()) == 6  # header + 5 frames kept
-    with np.load(out / "perplexity.npz") as z:
-        assert z["topic"].shape[0] == 5
+    assert run_cli("run", folder, "--out", out, "--fps", "5", *FAST) == 0
+    assert "skipped image '0005.png': 224x128" in caplog.text
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["status"].startswith("error") and summary["frames"] == 5
+    assert summary["frames"] == 5 and summary["input_losses"]["skipped"] == 1
+
+    def fail_at_four(frame, step):
+        if frame.index == 4:
+            raise RuntimeError("disk full")
+
+    out2 = tmp_path / "out2"
+    with open_source(survey_video) as src, pytest.raises(RuntimeError, match="disk full"):
+        execute_run(src, out2, build_bottom_up_pipeline(n_topics=4, warmup_s=0.3), video=False, progress=False,
+                    on_step=fail_at_four)
+    assert len((out2 / "focus.csv").read_text().splitlines()) == 6  # header + 5 frames kept
+    with np.load(out2 / "perplexity.npz") as z:
+        assert z["topic"].shape[0] == 5
+    summary = json.loads((out2 / "summary.json").read_text())
+    assert summary["status"] == "error: disk full" and summary["frames"] == 5
 
 
 def test_bad_inputs_exit_2(tmp_path, caplog):
@@ -167,3 +178,18 @@ def test_run_shorter_than_warmup_warns(survey_video, tmp_path, caplog):
     summary = json.loads((out / "summary.json").read_text())
     assert summary["frames_with_focus"] == 0 and summary["stream_s"] == pytest.approx(1.3, abs=0.01)
     assert "less than the 60.0 s warm-up" in caplog.text
+
+
+def test_a_folder_with_one_bad_image_runs_and_reports_the_loss(tmp_path):
+    folder = tmp_path / "imgs"
+    folder.mkdir()
+    s = make_survey(image_wh=(W, H), n_frames=8, onset=4, object_size_px=40, seed=3)
+    for f in s:
+        cv2.imwrite(str(folder / f"{f.index:03d}.png"), f.image)
+    (folder / "004.png").write_bytes(b"truncated")
+    out = tmp_path / "out"
+    assert run_cli("run", folder, "--out", out, "--fps", "10", *FAST, "--focus", "bottom-up", "--no-video") == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "complete" and summary["frames"] == 7
+    assert summary["input_losses"]["skipped"] == 1 and summary["input_losses"]["items"][0]["what"] == "image '004.png'"
+    assert read_focus_csv(out / "focus.csv")["t_s"].tolist()[4] == pytest.approx(0.5)  # 004 left its slot empty

@@ -9,6 +9,7 @@ import pytest
 
 from hybridfocus.cli import main
 from hybridfocus.io import read_focus_csv, write_video
+from hybridfocus.pipeline import PRESETS
 from hybridfocus.sim.underwater import make_survey
 
 W, H = 256, 192
@@ -32,20 +33,20 @@ def test_two_runs_of_a_file_are_identical(clip, tmp_path):
     for out in (a, b):
         assert run("run", clip, "--out", out, "--focus", "bottom-up", "--no-video", "--refine-samples", "5000") == 0
     assert (a / "focus.csv").read_bytes() == (b / "focus.csv").read_bytes()
-    with np.load(a / "perplexity.npz") as za, np.load(b / "perplexity.npz") as zb:
-        np.testing.assert_array_equal(za["topic"], zb["topic"])
-        np.testing.assert_array_equal(za["novelty"], zb["novelty"])
-        assert str(za["kind"]) == "predictive"
+    assert (a / "perplexity.npz").read_bytes() == (b / "perplexity.npz").read_bytes()
+    with np.load(a / "perplexity.npz") as za:
+        assert str(za["kind"]) == PRESETS["novelty"]["score"] == "predictive_z"
+        assert np.isfinite(za["topic"][1:]).any()
     summary = json.loads((a / "summary.json").read_text())
     assert summary["resamples_per_frame"] >= 5000 and summary["parameters"]["budget_ms"] is None
     nov = summary["novelty"]
     cols = read_focus_csv(a / "focus.csv")
     scored = np.isfinite(cols["novelty"])
-    assert nov["gate_z"] == 4.0 and nov["frames_scored"] == int(scored.sum()) > 10
+    assert nov["gate_z"] == PRESETS["novelty"]["gate_z"] and nov["frames_scored"] == int(scored.sum()) > 10
     # a focus only where the frame's novelty reached the gate
     has = cols["source"] == "bottom_up"
-    assert np.all(cols["novelty"][has] >= 4.0)
-    assert nov["frames_above_gate"] == int((cols["novelty"][scored] >= 4.0).sum()) >= int(has.sum())
+    assert np.all(cols["novelty"][has] >= PRESETS["novelty"]["gate_z"])
+    assert nov["frames_above_gate"] == int((cols["novelty"][scored] >= PRESETS["novelty"]["gate_z"]).sum()) >= int(has.sum())
 
 
 def test_gate_threshold_option(clip, tmp_path):

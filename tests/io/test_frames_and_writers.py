@@ -15,6 +15,8 @@ from hybridfocus.io import (  # noqa: E402
     FrameSourceError,
     H264Writer,
     PerplexityNpzWriter,
+    partial_path_of,
+    read_perplexity,
     open_source,
     probe_video,
     read_focus_csv,
@@ -94,11 +96,35 @@ def test_image_folder_needs_fps(tmp_path):
         open_source(tmp_path)
 
 
-def test_size_change_mid_stream(tmp_path):
-    cv2.imwrite(str(tmp_path / "a.png"), frames(1)[0])
-    cv2.imwrite(str(tmp_path / "b.png"), frames(1, 80, 64)[0])
+def test_an_odd_sized_or_corrupt_image_among_good_ones_is_skipped_and_reported(tmp_path, caplog):
+    good = frames(4)
+    for i, name in enumerate(("a", "c", "e", "f")):
+        cv2.imwrite(str(tmp_path / f"{name}.png"), good[i])
+    cv2.imwrite(str(tmp_path / "b.png"), frames(1, 80, 64)[0])  # odd size
+    (tmp_path / "d.png").write_bytes(b"\x89PNG garbage")  # corrupt
     src = open_source(tmp_path, fps=5)
-    it = iter(src)
+    got = list(src)
+    assert [f.index for f in got] == [0, 1, 2, 3]
+    # each image keeps its time slot (file i at i / fps)
+    assert [f.stamp_ns for f in got] == [0, 400_000_000, 800_000_000, 1_000_000_000]
+    np.testing.assert_array_equal(got[1].image, good[1])
+    assert src.losses["skipped"] == 2
+    assert [x["what"] for x in src.losses["items"]] == ["image 'b.png'", "image 'd.png'"]
+    assert "80x64, but the stream is 96x64" in src.losses["items"][0]["why"]
+    assert "b.png" in caplog.text and "d.png" in caplog.text
+
+
+def test_size_change_mid_video_stops_with_a_clear_error(tmp_path):
+    from hybridfocus.io.frames import FrameSource
+
+    class TwoSizes(FrameSource):
+        name = "two-size stream"
+
+        def _frames(self):
+            yield 0, frames(1)[0]
+            yield 1, frames(1, 80, 64)[0]
+
+    it = iter(TwoSizes())
     next(it)
     with pytest.raises(FrameSourceError, match=r"frame 1 is 80x64 .* 96x64"):
         next(it)
@@ -119,7 +145,7 @@ def test_bad_inputs(tmp_path):
     corrupt = tmp_path / "corrupt"
     corrupt.mkdir()
     (corrupt / "a.png").write_bytes(b"garbage")
-    with pytest.raises(FrameSourceError, match="a.png"):
+    with pytest.raises(FrameSourceError, match=r"zero frames \(1 skipped, first image 'a.png': corrupt"):
         list(open_source(corrupt, fps=10))
     with pytest.raises(ValueError, match="fps"):
         open_source(empty, fps=-1)
@@ -143,27 +169,60 @@ def test_focus_csv(tmp_path):
     assert cols["source"].tolist() == ["none", "bottom_up"]
 
 
-def test_perplexity_npz_periodic_atomic(tmp_path):
+def test_perplexity_npz_appends_records_then_streams_the_npz(tmp_path):
     path = tmp_path / "perplexity.npz"
-    w = PerplexityNpzWriter(path, flush_every=2)
-    with np.load(path) as z:
-        assert z["topic"].shape[0] == 0
-    w.append(np.ones((2, 3)), 0.0)
-    with np.load(path) as z:
-        assert z["topic"].shape[0] == 0
+    w = PerplexityNpzWriter(path, kind="predictive_z")
+    part = partial_path_of(path)
+    w.append(np.ones((2, 3)), 0.0, novelty=1.5)
     m = np.full((2, 3), np.nan)
     m[0, 0] = 5
     w.append(m, 0.5)
-    with np.load(path) as z:
-        assert z["topic"].shape == (2, 2, 3) and z["topic"].dtype == np.float32
-        assert z["t_s"].dtype == np.float64 and z["t_s"].tolist() == [0.0, 0.5]
+    # while the run goes on: no npz yet, the records are on disk and readable
+    assert not path.exists() and part.exists()
+    size = part.stat().st_size
+    back = read_perplexity(tmp_path)
+    assert back["recovered"] and back["kind"] == "predictive_z" and back["topic"].shape == (2, 2, 3)
     w.append(np.zeros((2, 3)), 1.0)
+    assert part.stat().st_size - size == 12 + 4 * 6  # appended, not rewritten: one record per frame
     with pytest.raises(ValueError, match="shape changed"):
         w.append(np.zeros((3, 3)), 1.5)
     w.close()
-    with np.load(path) as z:
-        assert z["topic"].shape[0] == 3
     assert [p.name for p in tmp_path.iterdir()] == ["perplexity.npz"]
+    with np.load(path) as z:
+        assert z["topic"].shape == (3, 2, 3) and z["topic"].dtype == np.float32
+        assert z["t_s"].dtype == np.float64 and z["t_s"].tolist() == [0.0, 0.5, 1.0]
+        assert str(z["kind"]) == "predictive_z" and z["novelty"][0] == 1.5 and np.isnan(z["novelty"][1])
+        np.testing.assert_array_equal(z["topic"][1], m.astype(np.float32))
+    assert read_perplexity(path)["recovered"] is False
+
+
+def test_perplexity_npz_of_many_frames_streams_in_chunks(tmp_path):
+    rng = np.random.default_rng(0)
+    maps = rng.random((700, 4, 5)).astype(np.float32)  # more than one chunk of records
+    with PerplexityNpzWriter(tmp_path / "p.npz") as w:
+        for i, v in enumerate(maps):
+            w.append(v, i * 0.1, novelty=float(i))
+    with np.load(tmp_path / "p.npz") as z:
+        np.testing.assert_array_equal(z["topic"], maps)
+        assert z["novelty"][-1] == 699 and z["t_s"].shape == (700,)
+
+
+def test_a_killed_run_leaves_records_that_read_back_without_the_torn_one(tmp_path):
+    path = tmp_path / "perplexity.npz"
+    w = PerplexityNpzWriter(path)
+    for i in range(4):
+        w.append(np.full((3, 2), float(i)), i * 0.1)
+    w._fh.close()  # the process dies: the OS closes its file, close() never runs
+    part = partial_path_of(path)
+    with open(part, "ab") as fh:  # the process died in the middle of a record
+        fh.write(b"\x00" * 7)
+    back = read_perplexity(path)
+    assert back["recovered"] and back["topic"].shape == (4, 3, 2) and back["topic"][3, 0, 0] == 3.0
+    part.write_bytes(b"garbage!" * 10)
+    with pytest.raises(ValueError, match="not a hybridfocus perplexity record file"):
+        read_perplexity(path)
+    with pytest.raises(FileNotFoundError, match="run folder"):
+        read_perplexity(tmp_path / "elsewhere")
 
 
 def test_json_atomic(tmp_path):

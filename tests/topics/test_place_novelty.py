@@ -30,7 +30,7 @@ def cell_of(xy):
 
 
 def reference_predictive(m, frame=-1):
-    """Slow numpy version of the kernel's predictive and surprise kinds."""
+    """Slow numpy version of the kernel's predictive, surprise and predictive_z kinds."""
     s = m._slot_of_frame(frame)
     past, w, off = m._place_memory(s)
     rows, cols = m.grid_shape_
@@ -44,7 +44,7 @@ def reference_predictive(m, frame=-1):
         scene += wd * np.bincount(m._words_w[sl, : m._slot_n[sl]], minlength=V)
     if scene.sum():
         scene /= scene.sum()
-    pred, surp = np.full(nc, np.nan), np.full(nc, np.nan)
+    pred, surp, zs = np.full(nc, np.nan), np.full(nc, np.nan), np.full(nc, np.nan)
     for c in range(nc):
         a, b = m._cell_start[s, c], m._cell_start[s, c + 1]
         if b <= a:
@@ -64,13 +64,18 @@ def reference_predictive(m, frame=-1):
         mass = topics.sum()
         theta = (topics + m.place_prior_words * pg) / (mass + m.place_prior_words)
         ws = m._words_w[s, a:b]
-        p = (counts[ws] + m.place_scene_prior * scene[ws] + m.place_word_prior * (phi[ws] @ theta)) / (
+        q_all = (counts + m.place_scene_prior * scene + m.place_word_prior * (phi @ theta)) / (
             mass + m.place_scene_prior + m.place_word_prior)
+        p = q_all[ws]
         pred[c] = np.exp(-np.log(p).mean())
+        # the mean code length against its distribution when the words are drawn from q_all
+        h = -np.sum(q_all * np.log(q_all))
+        var = max(np.sum(q_all * np.log(q_all) ** 2) - h * h, 1e-6)
+        zs[c] = (-np.log(p).mean() - h) * np.sqrt(len(ws) / var)
         own = m._hist[s * nc + c, :K] + m.alpha
         q = own / own.sum()
         surp[c] = float(np.sum(q * np.log(q / theta)))
-    return pred.reshape(rows, cols), surp.reshape(rows, cols)
+    return pred.reshape(rows, cols), surp.reshape(rows, cols), zs.reshape(rows, cols)
 
 
 @pytest.mark.parametrize("weighting,lag", [("age", 1), ("uniform", 3)])
@@ -81,8 +86,9 @@ def test_kernel_matches_numpy_reference(weighting, lag):
     for t in range(10):
         m.partial_fit(words_of(rng, t, {(100, 90): 100}, shift_px=(5.0 * t, 2.0 * t)), origin_px=(5.0 * t, 2.0 * t))
         m.refine(n_sweeps=1)
-    pred, surp = reference_predictive(m)
+    pred, surp, zs = reference_predictive(m)
     np.testing.assert_allclose(m.perplexity_map(-1, "predictive").values, pred, rtol=2e-5)
+    np.testing.assert_allclose(m.perplexity_map(-1, "predictive_z").values, zs, rtol=2e-4, atol=1e-4)
     np.testing.assert_allclose(m.perplexity_map(-1, "surprise").values, surp, rtol=2e-4, atol=1e-6)
     assert np.isfinite(pred).sum() > 0.8 * pred.size
 
@@ -109,6 +115,19 @@ def test_transient_common_looking_beats_static_rare():
     assert pred[transient] >= np.nanpercentile(pred, 95)
     # ... and the rare thing that is always there is not
     assert pred[static] <= np.nanmedian(pred) * 1.5
+
+
+def test_predictive_z_is_calibrated_on_familiar_places_and_high_on_a_new_arrival():
+    m = run_stream(None, transient=23)
+    z = m.perplexity_map(-1, "predictive_z").values
+    static, transient = cell_of((150, 100)), cell_of((200, 140))
+    assert z[transient] == np.nanmax(z) and z[transient] > 5
+    # familiar places: centred near 0 with a spread of about 1 (the words are drawn from what the place showed)
+    others = np.isfinite(z)
+    others[transient] = False
+    rest = z[others]
+    assert abs(np.median(rest)) < 1.5 and 0.3 < np.std(rest) < 3.0
+    assert z[static] < 3
 
 
 def test_alignment_decides_on_a_moving_camera():

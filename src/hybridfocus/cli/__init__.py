@@ -6,7 +6,9 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import signal
 import sys
+import threading
 from typing import Sequence
 
 __all__ = ["main", "build_parser"]
@@ -31,7 +33,25 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, handled as Ctrl-C is (outputs closed, summary written), exit status 143."""
+
+
+def _on_sigterm(signum: int, frame: object) -> None:
+    raise Terminated()
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    if threading.current_thread() is not threading.main_thread():
+        return _main(argv)
+    previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    try:
+        return _main(argv)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _main(argv: Sequence[str] | None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     level = logging.WARNING - 10 * min(args.verbose, 2) if args.verbose else logging.INFO
@@ -44,9 +64,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (CLIError, FileNotFoundError, ValueError, TypeError, ImportError) as exc:
         logging.getLogger("hybridfocus").error("%s", exc)
         return 2
-    except KeyboardInterrupt:
-        logging.getLogger("hybridfocus").error("interrupted; outputs written so far are kept")
-        return 130
+    except KeyboardInterrupt as exc:
+        term = isinstance(exc, Terminated)
+        logging.getLogger("hybridfocus").error("%s; outputs written so far are kept", "terminated (SIGTERM)" if term else "interrupted")
+        return 143 if term else 130
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -33,6 +33,7 @@ from typing import Any, Callable
 import numpy as np
 
 from . import CLIError
+from .._stats import StageStats, StreamStats
 
 __all__ = ["register", "execute_run", "FOCUS_BUILDERS", "summarise_timings"]
 
@@ -342,16 +343,13 @@ def _report(out: Path, summary: dict[str, Any]) -> None:
         )
 
 
-def summarise_timings(timings: list[dict[str, float]], skip_first: int = 2) -> dict[str, dict[str, float | None]]:
+def summarise_timings(timings: list[dict[str, float]], skip_first: int = 2) -> dict[str, dict[str, float]]:
     """Mean / median / p95 milliseconds per stage, leaving out the first ``skip_first`` frames
     (numba compiles or loads its kernels on frames 0 and 1) when there are more frames than that."""
-    rows = timings[skip_first:] if len(timings) > skip_first else timings
-    out: dict[str, dict[str, float | None]] = {}
-    keys = list(rows[0]) if rows else []
-    for k in keys:
-        v = np.array([r[k] for r in rows], dtype=np.float64)
-        out[k] = {"mean": float(v.mean()), "median": float(np.median(v)), "p95": float(np.percentile(v, 95))}
-    return out
+    st = StageStats(skip_first)
+    for row in timings:
+        st.add(row)
+    return st.summary()
 
 
 def execute_run(
@@ -402,13 +400,17 @@ def execute_run(
     if video:
         outputs["overlay"] = out / "overlay.mp4"
     csv_w = FocusCsvWriter(outputs["focus"])
-    npz_w = PerplexityNpzWriter(outputs["perplexity"])
+    bottom = getattr(pipeline, "bottom_up", pipeline)
+    npz_w = PerplexityNpzWriter(outputs["perplexity"], kind=str(getattr(bottom, "score", "topic")))
     vid_w = None
-    timings: list[dict[str, float]] = []
+    # bounded per-run statistics: nothing here grows with the number of frames
+    timings = StageStats(skip_first=2)
     n_focus = 0
-    novelties: list[float] = []
-    n_words: list[int] = []
-    n_res: list[int] = []
+    gate = getattr(getattr(getattr(pipeline, "bottom_up", pipeline), "interpreter", None), "gate_z", None)
+    novelties = StreamStats()
+    n_above_gate = 0
+    n_words = StreamStats()
+    n_res = StreamStats()
     decisions: dict[str, int] = {}
     n_detect = 0
     status = "running"
@@ -425,11 +427,11 @@ def execute_run(
             novelty = float(getattr(step, "novelty", math.nan))
             csv_w.write(frame.index, t_s, step.focus, novelty=novelty)
             if math.isfinite(novelty):
-                novelties.append(novelty)
+                novelties.add(novelty)
+                n_above_gate += int(gate is not None and novelty >= gate)
             if step.perplexity is not None:
                 grid = step.perplexity.shape
                 npz_w.append(step.perplexity.values, t_s, novelty=novelty)
-                npz_w.kind = step.perplexity.kind
             else:
                 if grid is None:
                     grid = _grid_of(pipeline, frame.image)
@@ -441,9 +443,9 @@ def execute_run(
                 shown = prev_image if (described is not None and described != frame.index and prev_image is not None) else frame.image
                 vid_w.write(_overlay(shown, step))
                 prev_image = frame.image
-            timings.append(dict(step.timings_ms))
-            n_words.append(step.n_words)
-            n_res.append(step.n_resamples)
+            timings.add(step.timings_ms)
+            n_words.add(step.n_words)
+            n_res.add(step.n_resamples)
             n_focus += int(step.focus.has_focus)
             if getattr(step, "hybrid", None) is not None:
                 decisions[step.hybrid.decision] = decisions.get(step.hybrid.decision, 0) + 1
@@ -451,7 +453,7 @@ def execute_run(
             if on_step is not None:
                 on_step(frame, step)
             bar.update(1)
-            if len(timings) % 10 == 0:
+            if timings.count % 10 == 0:
                 bar.set_postfix(ms=f"{step.timings_ms['total']:.1f}", focus=n_focus)
         status = "complete"
     except KeyboardInterrupt:
@@ -467,22 +469,24 @@ def execute_run(
         npz_w.close()
         if vid_w is not None:
             vid_w.close()
-        n = len(timings)
+        n = timings.count
+        ms = timings.summary() if n else {}
         summary = {
             "status": status,
             "input": getattr(source, "name", str(source)),
             "image_wh": getattr(source, "image_wh", None),
+            "input_losses": getattr(source, "losses", {"skipped": 0, "items": []}),
             "frames": n,
             "frames_with_focus": n_focus,
             "stream_s": (t_span[1] - t_span[0]) if n else 0.0,
             "wall_s": wall,
             "fps_wall": n / wall if n and wall > 0 else None,
-            "fps_pipeline": (1e3 / summarise_timings(timings)["total"]["mean"]) if n else None,
-            "ms_per_frame": summarise_timings(timings) if n else {},
-            "first_frames_ms": timings[:2],
-            "novelty": _novelty_summary(novelties, pipeline),
-            "words_per_frame": float(np.mean(n_words)) if n else None,
-            "resamples_per_frame": float(np.mean(n_res)) if n else None,
+            "fps_pipeline": (1e3 / ms["total"]["mean"]) if n else None,
+            "ms_per_frame": ms,
+            "first_frames_ms": timings.first,
+            "novelty": _novelty_summary(novelties, gate, n_above_gate),
+            "words_per_frame": n_words.mean if n else None,
+            "resamples_per_frame": n_res.mean if n else None,
             "parameters": params or {},
             "pipeline": repr(pipeline),
             **({"decisions": decisions, "detector_runs": n_detect} if decisions else {}),
@@ -492,17 +496,12 @@ def execute_run(
     return summary
 
 
-def _novelty_summary(novelties: list[float], pipeline: Any) -> dict[str, Any]:
+def _novelty_summary(v: StreamStats, gate: float | None, n_above: int) -> dict[str, Any]:
     """The novelty gate's threshold and the frames' novelty scores (empty for the thesis interpreter)."""
-    interp = getattr(getattr(pipeline, "bottom_up", pipeline), "interpreter", None)
-    gate = getattr(interp, "gate_z", None)
-    v = np.asarray(novelties, dtype=np.float64)
-    out: dict[str, Any] = {"gate_z": gate, "frames_scored": int(v.size)}
-    if v.size:
-        out.update({
-            "mean": float(v.mean()), "median": float(np.median(v)), "p95": float(np.percentile(v, 95)), "max": float(v.max()),
-            "frames_above_gate": int((v >= gate).sum()) if gate is not None else None,
-        })
+    out: dict[str, Any] = {"gate_z": gate, "frames_scored": v.count}
+    if v.count:
+        out.update({"mean": v.mean, "median": v.quantile(0.5), "p95": v.quantile(0.95), "max": v.max,
+                    "frames_above_gate": n_above if gate is not None else None})
     return out
 
 

@@ -6,7 +6,7 @@ frame has cells above its band and a focus: it cannot say "nothing here is new".
 calibrates against the *past*:
 
 1. a cell's score is ``log`` of its perplexity (``predictive`` and the other perplexity kinds)
-   or the value itself (``surprise``, already in nats);
+   or the value itself (``surprise``, already in nats, and ``predictive_z``, already a z-score);
 2. running location ``m`` and variance ``v`` of the cell scores of earlier frames: per frame
    the median and the scaled median absolute deviation (robust to the few cells that are
    new), plus the frame median's offset from ``m``; exponential forgetting with
@@ -36,9 +36,9 @@ __all__ = ["NoveltyInterpreter", "score_of_map"]
 
 
 def score_of_map(pmap: PerplexityMap) -> np.ndarray:
-    """Cell scores in nats, float64 (rows, cols): log perplexity, or the surprise itself; NaN without words."""
+    """Cell scores, float64 (rows, cols): log perplexity, or the surprise / predictive_z value itself; NaN without words."""
     v = pmap.values.astype(np.float64)
-    if pmap.kind == "surprise":
+    if pmap.kind in ("surprise", "predictive_z"):
         return v
     with np.errstate(divide="ignore", invalid="ignore"):
         out = np.log(v)

@@ -25,6 +25,8 @@ from .writers import (
     PerplexityNpzWriter,
     atomic_path,
     read_focus_csv,
+    partial_path_of,
+    read_perplexity,
     write_json_atomic,
 )
 
@@ -51,5 +53,7 @@ __all__ = [
     "PerplexityNpzWriter",
     "atomic_path",
     "read_focus_csv",
+    "partial_path_of",
+    "read_perplexity",
     "write_json_atomic",
 ]

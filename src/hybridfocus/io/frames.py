@@ -101,6 +101,13 @@ class FrameSource:
     #: True for sources that do not wait for the consumer (cameras): refine in a time budget
     is_live: bool = False
 
+    #: True where one bad frame can be skipped and the rest read (image folders): an odd-sized
+    #: or unreadable image is recorded in :attr:`losses` instead of stopping the stream
+    skips_bad_frames: bool = False
+
+    #: at most this many skipped inputs are listed in :attr:`losses` (all are counted)
+    MAX_LISTED_LOSSES = 20
+
     def __init__(self, fps: float | None = None, max_frames: int | None = None) -> None:
         if fps is not None and (not math.isfinite(float(fps)) or float(fps) <= 0):
             raise ValueError(f"fps must be a positive number, got {fps!r}")
@@ -109,6 +116,15 @@ class FrameSource:
         self.fps = None if fps is None else float(fps)
         self.max_frames = None if max_frames is None else int(max_frames)
         self.image_wh: tuple[int, int] | None = None
+        #: what could not be read: ``{"skipped": count, "items": [{"what", "why"}, ...]}``
+        self.losses: dict = {"skipped": 0, "items": []}
+
+    def _lose(self, what: str, why: str) -> None:
+        """Record (and log) one skipped input."""
+        self.losses["skipped"] += 1
+        if len(self.losses["items"]) < self.MAX_LISTED_LOSSES:
+            self.losses["items"].append({"what": what, "why": why})
+        log.warning("%s: skipped %s: %s", self.name, what, why)
 
     # subclasses implement _frames() yielding (stamp_ns or None, image)
     def _frames(self) -> Iterator[tuple[int | None, np.ndarray]]:  # pragma: no cover - abstract
@@ -139,17 +155,28 @@ class FrameSource:
         for stamp_ns, image in self._frames():
             if self.max_frames is not None and n >= self.max_frames:
                 break
-            image = _to_bgr(image, f"{self.name}, frame {n}")
+            if image is None:  # a skipping source could not read this one (it recorded why)
+                continue
+            try:
+                image = _to_bgr(image, f"{self.name}, frame {n}")
+            except FrameSourceError as exc:
+                if not self.skips_bad_frames:
+                    raise
+                self._lose(self._current_item(), str(exc))
+                continue
             h, w = image.shape[:2]
             if self.image_wh is None:
                 self.image_wh = (w, h)
+            elif self.image_wh != (w, h) and self.skips_bad_frames:
+                self._lose(self._current_item(), f"{w}x{h}, but the stream is {self.image_wh[0]}x{self.image_wh[1]}")
+                continue
             elif self.image_wh != (w, h):
                 raise FrameSourceError(
                     f"{self.name}: frame {n} is {w}x{h} but the stream started at "
                     f"{self.image_wh[0]}x{self.image_wh[1]}; all frames must have one size "
                     "(resize the input, e.g. ffmpeg -vf scale=W:H, or split it)"
                 )
-            if self.fps is not None:
+            if self.fps is not None and not self.skips_bad_frames:
                 stamp_ns = int(round(n * 1e9 / self.fps))
             elif stamp_ns is None or (last_ns is not None and stamp_ns <= last_ns):
                 fps = self.nominal_fps
@@ -162,7 +189,13 @@ class FrameSource:
             yield Frame(n, int(stamp_ns), image)
             n += 1
         if n == 0:
-            raise FrameSourceError(f"{self.name} produced zero frames; check that it holds images or video")
+            first = self.losses["items"][0] if self.losses["items"] else None
+            lost = f" ({self.losses['skipped']} skipped, first {first['what']}: {first['why']})" if first else ""
+            raise FrameSourceError(f"{self.name} produced zero frames{lost}; check that it holds images or video")
+
+    def _current_item(self) -> str:
+        """Name of the input item being read (for :attr:`losses`)."""
+        return "a frame"
 
 
 class VideoFileSource(FrameSource):
@@ -254,13 +287,23 @@ class ImageFolderSource(FrameSource):
     def frame_count(self) -> int | None:
         return min(len(self.files), self.max_frames) if self.max_frames else len(self.files)
 
-    def _frames(self) -> Iterator[tuple[int | None, np.ndarray]]:
+    skips_bad_frames = True
+
+    def _current_item(self) -> str:
+        return f"image {self._path.name!r}"
+
+    def _frames(self) -> Iterator[tuple[int | None, np.ndarray | None]]:
         cv2 = _cv2()
-        for path in self.files:
+        for i, path in enumerate(self.files):
+            self._path = path
+            # image i is at i / fps: a skipped image leaves its time slot empty
+            stamp_ns = int(round(i * 1e9 / self.fps))
             image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-            if image is None:
-                raise FrameSourceError(f"cannot read image {str(path)!r} in {self.name}: corrupt or unsupported; remove or convert it")
-            yield None, image
+            if image is None or image.size == 0:
+                self._lose(self._current_item(), "corrupt or unsupported image (OpenCV cannot decode it)")
+                yield stamp_ns, None
+                continue
+            yield stamp_ns, image
 
 
 class CameraSource(FrameSource):

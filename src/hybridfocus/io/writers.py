@@ -1,9 +1,9 @@
 """Run outputs that survive interruption: focus.csv, perplexity.npz, summary.json (L3).
 
 * :class:`FocusCsvWriter` writes one row per frame and flushes after every row.
-* :class:`PerplexityNpzWriter` keeps the maps in memory and rewrites the ``.npz``
-  atomically (temporary file + ``os.replace``) every ``flush_every`` frames and on close,
-  so the file on disk is always complete and at most ``flush_every - 1`` frames behind.
+* :class:`PerplexityNpzWriter` appends every frame's map to a record file (bounded memory,
+  linear I/O) and streams it into the ``.npz`` (atomically) on close; a run killed before that
+  leaves the record file, which :func:`read_perplexity` reads.
 * :func:`write_json_atomic` writes JSON atomically.
 """
 
@@ -13,6 +13,8 @@ import csv
 import json
 import math
 import os
+import struct
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -28,6 +30,8 @@ __all__ = [
     "FocusCsvWriter",
     "PerplexityNpzWriter",
     "read_focus_csv",
+    "read_perplexity",
+    "partial_path_of",
     "write_json_atomic",
     "atomic_path",
 ]
@@ -143,61 +147,177 @@ def read_focus_csv(path: str | os.PathLike) -> dict[str, np.ndarray]:
     return out
 
 
+_PART_MAGIC = b"HFPMAP01"
+_PART_HEADER = struct.Struct("<8sII16s")  # magic, rows, cols, kind (ASCII, NUL-padded)
+_CHUNK_FRAMES = 256
+
+
+def partial_path_of(path: str | os.PathLike) -> Path:
+    """The record file next to ``perplexity.npz`` that holds the maps while a run goes on."""
+    p = Path(path)
+    return p.with_name(p.name + ".part")
+
+
 class PerplexityNpzWriter:
     """``perplexity.npz``: ``topic`` float32 [frames, rows, cols] (the score maps the focus came
     from; the name is kept from the thesis's topic perplexity), ``kind`` (the map kind, a str),
     ``novelty`` float32 [frames] (NaN where there is none) and ``t_s`` float64 [frames].
+
+    Memory and I/O are bounded: each frame is *appended* to a record file ``<path>.part``
+    (flushed every ``flush_every`` frames, default every frame), never rewritten; :meth:`close`
+    streams the records into the ``.npz`` (written atomically, ``_CHUNK_FRAMES`` frames at a
+    time) and removes the record file. A run killed before :meth:`close` leaves the record
+    file, which :func:`read_perplexity` reads (a torn last record is dropped).
 
     Parameters
     ----------
     path : str or Path
         Output file.
     flush_every : int
-        Rewrite the file (atomically) every this many frames; always on :meth:`close`.
+        Flush the record file every this many frames (default 1).
+    kind : str
+        The map kind stored with the maps (settable until the first frame).
     """
 
-    def __init__(self, path: str | os.PathLike, flush_every: int = 25) -> None:
+    def __init__(self, path: str | os.PathLike, flush_every: int = 1, kind: str = "topic") -> None:
         if int(flush_every) < 1:
             raise ValueError(f"flush_every must be >= 1, got {flush_every}")
         self.path = Path(path)
+        self.part_path = partial_path_of(self.path)
         self.flush_every = int(flush_every)
-        self._maps: list[np.ndarray] = []
-        self._t: list[float] = []
-        self._novelty: list[float] = []
-        self.kind = "topic"
+        self.kind = kind
+        self._shape: tuple[int, int] | None = None
+        self._n = 0
         self._dirty = 0
-        self.flush()
+        self._closed = False
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._fh = open(self.part_path, "wb")
 
     def append(self, values: np.ndarray, t_s: float, novelty: float = math.nan) -> None:
         """Add one frame's map, shape (rows, cols) (NaN for cells without words), and its novelty."""
+        if self._closed:
+            raise ValueError(f"{self.path} is closed")
         v = np.asarray(values, dtype=np.float32)
         if v.ndim != 2:
             raise ValueError(f"perplexity values must be 2-D (rows, cols), got shape {v.shape}")
-        if self._maps and v.shape != self._maps[0].shape:
-            raise ValueError(f"perplexity map shape changed from {self._maps[0].shape} to {v.shape}")
-        self._maps.append(v.copy())
-        self._t.append(float(t_s))
-        self._novelty.append(float(novelty))
+        if self._shape is None:
+            kind = str(self.kind).encode("ascii")
+            if len(kind) > 16:
+                raise ValueError(f"map kind {self.kind!r} is longer than 16 characters")
+            self._shape = (int(v.shape[0]), int(v.shape[1]))
+            self._fh.write(_PART_HEADER.pack(_PART_MAGIC, *self._shape, kind))
+        elif v.shape != self._shape:
+            raise ValueError(f"perplexity map shape changed from {self._shape} to {v.shape}")
+        self._fh.write(struct.pack("<df", float(t_s), float(novelty)))
+        self._fh.write(np.ascontiguousarray(v, dtype="<f4").tobytes())
+        self._n += 1
         self._dirty += 1
         if self._dirty >= self.flush_every:
             self.flush()
 
     def __len__(self) -> int:
-        return len(self._maps)
+        return self._n
 
     def flush(self) -> None:
-        """Rewrite the file with everything appended so far."""
-        topic = np.stack(self._maps) if self._maps else np.zeros((0, 0, 0), np.float32)
-        with atomic_path(self.path) as tmp:
-            np.savez(tmp, topic=topic.astype(np.float32), t_s=np.asarray(self._t, dtype=np.float64), kind=np.array(self.kind),
-                     novelty=np.asarray(self._novelty, dtype=np.float32))
-        self._dirty = 0
+        """Push the appended records to the operating system."""
+        if not self._closed:
+            self._fh.flush()
+            self._dirty = 0
 
     def close(self) -> None:
-        self.flush()
+        """Write the ``.npz`` from the records (streamed, atomically) and remove the record file."""
+        if self._closed:
+            return
+        self._fh.close()
+        self._closed = True
+        _write_npz_from_part(self.part_path, self.path, self.kind)
+        self.part_path.unlink(missing_ok=True)
 
     def __enter__(self) -> "PerplexityNpzWriter":
         return self
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def _read_part(part: Path) -> tuple[tuple[int, int], str, int, int]:
+    """Shape, kind, number of whole records and record size of a record file."""
+    size = part.stat().st_size
+    if size == 0:
+        return (0, 0), "", 0, 0
+    with open(part, "rb") as fh:
+        head = fh.read(_PART_HEADER.size)
+    if len(head) < _PART_HEADER.size or head[:8] != _PART_MAGIC:
+        raise ValueError(f"{part} is not a hybridfocus perplexity record file (bad header)")
+    _, rows, cols, kind = _PART_HEADER.unpack(head)
+    rec = 12 + 4 * rows * cols
+    return (rows, cols), kind.rstrip(b"\0").decode("ascii"), (size - _PART_HEADER.size) // rec, rec
+
+
+def _records(part: Path, shape: tuple[int, int], n: int, rec: int):
+    """Chunks (t_s float64 (m,), novelty float32 (m,), maps float32 (m, rows, cols)) of a record file."""
+    dt = np.dtype([("t", "<f8"), ("nov", "<f4"), ("v", "<f4", shape)])
+    assert dt.itemsize == rec
+    with open(part, "rb") as fh:
+        fh.seek(_PART_HEADER.size)
+        for i in range(0, n, _CHUNK_FRAMES):
+            m = min(_CHUNK_FRAMES, n - i)
+            a = np.frombuffer(fh.read(m * rec), dtype=dt, count=m)
+            yield a["t"], a["nov"], a["v"]
+
+
+def _member(name: str) -> zipfile.ZipInfo:
+    # a fixed time stamp: two runs of one input write byte-identical files
+    return zipfile.ZipInfo(name + ".npy", date_time=(1980, 1, 1, 0, 0, 0))
+
+
+def _write_member(zf: zipfile.ZipFile, name: str, dtype: str, shape: tuple[int, ...], chunks) -> None:
+    with zf.open(_member(name), "w", force_zip64=True) as fh:
+        np.lib.format.write_array_header_2_0(fh, {"descr": np.dtype(dtype).str, "fortran_order": False, "shape": shape})
+        for c in chunks:
+            fh.write(np.ascontiguousarray(c, dtype=dtype).tobytes())
+
+
+def _write_npz_from_part(part: Path, path: Path, kind: str) -> None:
+    shape, part_kind, n, rec = _read_part(part)
+    kind = part_kind or kind
+    full = (n, *shape) if n else (0, 0, 0)
+    with atomic_path(path) as tmp, zipfile.ZipFile(tmp, "w", zipfile.ZIP_STORED, allowZip64=True) as zf:
+        _write_member(zf, "topic", "<f4", full, (c[2] for c in _records(part, shape, n, rec)))
+        _write_member(zf, "t_s", "<f8", (n,), (c[0] for c in _records(part, shape, n, rec)))
+        _write_member(zf, "novelty", "<f4", (n,), (c[1] for c in _records(part, shape, n, rec)))
+        with zf.open(_member("kind"), "w") as fh:
+            np.lib.format.write_array(fh, np.array(kind))
+
+
+def read_perplexity(path: str | os.PathLike) -> dict[str, Any]:
+    """The arrays of a run's ``perplexity.npz`` (``topic``, ``t_s``, ``novelty``, ``kind``),
+    or, for a run that was killed before it closed its outputs, of its record file
+    ``perplexity.npz.part`` (whole records only; ``"recovered": True`` then).
+
+    Parameters
+    ----------
+    path : str or Path
+        ``perplexity.npz`` (or the run's output folder).
+    """
+    p = Path(path)
+    if p.is_dir():
+        p = p / "perplexity.npz"
+    part = partial_path_of(p)
+    if p.exists() and not part.exists():
+        with np.load(p) as z:
+            out = {k: z[k] for k in z.files}
+        out["kind"] = str(out.get("kind", "topic"))
+        out["recovered"] = False
+        return out
+    if not part.exists():
+        raise FileNotFoundError(f"no {p.name} (nor {part.name}) in {p.parent}: is this a hybridfocus run folder?")
+    shape, kind, n, rec = _read_part(part)
+    chunks = list(_records(part, shape, n, rec))
+    if chunks:
+        t = np.concatenate([c[0] for c in chunks])
+        nov = np.concatenate([c[1] for c in chunks])
+        maps = np.concatenate([c[2] for c in chunks])
+    else:
+        t, nov, maps = np.zeros(0), np.zeros(0, np.float32), np.zeros((0, 0, 0), np.float32)
+    return {"topic": maps, "t_s": t, "novelty": nov, "kind": kind or "topic", "recovered": True}

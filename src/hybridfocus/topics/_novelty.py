@@ -26,7 +26,15 @@ came into view) is judged against the whole scene. Two scores per cell:
   the word counts remember the place's own, perhaps rare, words: a sign that is there in every
   frame is predicted by its own words even when no topic is devoted to it);
 * ``surprise``: KL(theta_cell || theta_past) in nats, Itti & Baldi's Bayesian surprise
-  between the cell's own mixture (after refinement) and the place's past mixture.
+  between the cell's own mixture (after refinement) and the place's past mixture;
+* ``predictive_z``: the predictive score as a test statistic. If the N_c words of a cell were
+  drawn from p(. | place), their mean code length L = -(1/N_c) sum_i log p(w_i | place) would
+  have mean H (the entropy of p(. | place)) and variance (E[log^2 p] - H^2) / N_c, so
+
+      z = (L - H) sqrt(N_c / (E[log^2 p] - H^2)).
+
+  Unlike the perplexity it does not rank a place high because its texture is varied (high H)
+  or because it holds few words (a noisy L); both sums run over the whole vocabulary.
 """
 
 from __future__ import annotations
@@ -40,7 +48,7 @@ from numba import njit
 @njit(cache=True)
 def place_novelty(slot, past_slots, past_w, past_off, ring_weight, words_w, cell_start, hist, nwk, nk, alpha, beta,
                   beta_v, prior_words, word_prior, scene_words, scene_prior, n_rows, n_cols, word_count, touched, out_pred,
-                  out_surprise, out_past):
+                  out_surprise, out_past, out_z):
     """Predictive perplexity and Bayesian surprise of every cell of ``slot``.
 
     Parameters
@@ -70,10 +78,12 @@ def place_novelty(slot, past_slots, past_w, past_off, ring_weight, words_w, cell
         Their weight kappa, in words.
     word_count : float64 (V,), zero on entry and on return; touched : int64 (>= words in the memory)
         Scratch for the place's word counts.
-    out_pred, out_surprise, out_past : float64 (R*C,)
-        Filled per cell; NaN for cells without words. ``out_past`` is the past word mass.
+    out_pred, out_surprise, out_past, out_z : float64 (R*C,)
+        Filled per cell; NaN for cells without words. ``out_past`` is the past word mass,
+        ``out_z`` the ``predictive_z`` score.
     """
     K = nk.shape[0]
+    V = nwk.shape[0]
     n_cells = cell_start.shape[1] - 1
     total = 0.0
     for k in range(K):
@@ -94,6 +104,7 @@ def place_novelty(slot, past_slots, past_w, past_off, ring_weight, words_w, cell
             out_pred[c] = np.nan
             out_surprise[c] = np.nan
             out_past[c] = np.nan
+            out_z[c] = np.nan
             continue
         y = c // n_cols
         x = c - y * n_cols
@@ -139,9 +150,24 @@ def place_novelty(slot, past_slots, past_w, past_off, ring_weight, words_w, cell
             for k in range(K):
                 p += (nwk[w, k] + beta) * inv_d[k] * theta[k]
             ll += math.log((word_count[w] + scene_prior * scene_words[w] + word_prior * p) / (mass + scene_prior + word_prior))
+        n = end - start
+        # null distribution of the mean code length: the cell's words drawn from p(w | place)
+        norm = 1.0 / (mass + scene_prior + word_prior)
+        h = 0.0
+        m2 = 0.0
+        for w in range(V):
+            p = 0.0
+            for k in range(K):
+                p += (nwk[w, k] + beta) * inv_d[k] * theta[k]
+            q = (word_count[w] + scene_prior * scene_words[w] + word_prior * p) * norm
+            if q > 0.0:
+                lq = math.log(q)
+                h -= q * lq
+                m2 += q * lq * lq
+        var = max(m2 - h * h, 1e-6)
+        out_z[c] = (-ll / n - h) * math.sqrt(n / var)
         for j in range(n_touched):
             word_count[touched[j]] = 0.0
-        n = end - start
         out_pred[c] = math.exp(-ll / n)
         row = slot * n_cells + c
         so = 0.0

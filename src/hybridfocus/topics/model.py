@@ -25,7 +25,7 @@ __all__ = ["SpatioTemporalTopicModel", "NotFittedError", "NEIGHBOURHOODS", "MAP_
 
 NEIGHBOURHOODS = ("cross", "box")
 #: kinds of :meth:`SpatioTemporalTopicModel.perplexity_map`
-MAP_KINDS = ("topic", "local", "cell", "word", "predictive", "surprise")
+MAP_KINDS = ("topic", "local", "cell", "word", "predictive", "surprise", "predictive_z")
 #: how the earlier frames of the refine window are weighted in a place's memory
 MEMORY_WEIGHTINGS = ("age", "uniform")
 
@@ -425,14 +425,16 @@ class SpatioTemporalTopicModel:
         ----------
         frame : int
             Index of a frame added so far (negative counts from the newest).
-        kind : {"topic", "local", "cell", "word", "predictive", "surprise"}
+        kind : {"topic", "local", "cell", "word", "predictive", "surprise", "predictive_z"}
             ``topic``: exp(-(1/N_c) sum_i log p(z_i)) under the global topic weights (ROST's
             topic perplexity, the seed thesis's score); ``local``: word perplexity under
             the neighbourhood mixture; ``cell``: under the cell's own mixture; ``word``: under
             the global topic weights (Sunshine's scene surprise); ``predictive``: under the
             mixture the same place had in the earlier frames of the window (registered by the
             frames' ``origin_px``; novelty in time at a place); ``surprise``: the Bayesian
-            surprise KL(cell mixture || the place's earlier mixture), nats. See
+            surprise KL(cell mixture || the place's earlier mixture), nats;
+            ``predictive_z``: the predictive code length as a z-score against its value
+            when the words are drawn from the place's distribution (the default score). See
             :mod:`hybridfocus.topics._novelty`.
 
         Returns
@@ -442,8 +444,8 @@ class SpatioTemporalTopicModel:
         """
         check_in("kind", kind, MAP_KINDS)
         s = self._slot_of_frame(frame)
-        if kind in ("predictive", "surprise"):
-            vals = self._place_novelty(s)[0 if kind == "predictive" else 1]
+        if kind in ("predictive", "surprise", "predictive_z"):
+            vals = self._place_novelty(s)[{"predictive": 0, "surprise": 1, "predictive_z": 3}[kind]]
         else:
             topic, local, cell, word, _ = self._slot_perplexities(s, with_words=kind != "topic")
             vals = {"topic": topic, "local": local, "cell": cell, "word": word}[kind]
@@ -467,9 +469,9 @@ class SpatioTemporalTopicModel:
         off = np.rint(shift).astype(np.int64).reshape(-1, 2)
         return past, w, off
 
-    def _place_novelty(self, s: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _place_novelty(self, s: int) -> tuple[np.ndarray, ...]:
         n_cells = self._cell_start.shape[1] - 1
-        outs = tuple(np.empty(n_cells) for _ in range(3))
+        outs = tuple(np.empty(n_cells) for _ in range(4))
         past, w, off = self._place_memory(s)
         rows, cols = self.grid_shape_
         n_mem = int(self._slot_n[past].sum()) if past.size else 0

@@ -1,0 +1,93 @@
+"""Summary statistics of an unbounded stream in bounded memory (L0, numpy only).
+
+A run of hours must not keep a value per frame to report its mean, median and 95th
+percentile. :class:`StreamStats` keeps the count, the exact mean and maximum, and a
+deterministic systematic sample for the quantiles: every ``stride``-th value, where the
+stride doubles (and every other kept value is dropped) whenever ``capacity`` values are held.
+The sample stays evenly spread over the whole stream, so the quantiles of a stationary stream
+are those of all its values up to the sampling error of ``capacity`` values.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = ["StreamStats", "StageStats"]
+
+
+class StreamStats:
+    """Count, mean, max and quantiles of a stream of floats (NaN and infinities are left out).
+
+    Parameters
+    ----------
+    capacity : int
+        Most values kept for the quantiles (default 4096; exact below that many values).
+    """
+
+    def __init__(self, capacity: int = 4096) -> None:
+        if int(capacity) < 2:
+            raise ValueError(f"capacity must be >= 2, got {capacity}")
+        self.capacity = int(capacity)
+        self.count = 0
+        self._sum = 0.0
+        self.max = -math.inf
+        self._kept: list[float] = []
+        self._stride = 1
+        self._seen = 0
+
+    def add(self, value: float) -> None:
+        v = float(value)
+        if not math.isfinite(v):
+            return
+        self.count += 1
+        self._sum += v
+        self.max = max(self.max, v)
+        if self._seen % self._stride == 0:
+            self._kept.append(v)
+            if len(self._kept) >= self.capacity:
+                self._kept = self._kept[::2]
+                self._stride *= 2
+        self._seen += 1
+
+    @property
+    def mean(self) -> float:
+        return self._sum / self.count if self.count else math.nan
+
+    def quantile(self, q: float) -> float:
+        """The ``q``-quantile (0..1) of the kept sample; NaN without values."""
+        return float(np.quantile(np.asarray(self._kept), q)) if self._kept else math.nan
+
+    def summary(self) -> dict[str, float]:
+        """``{"mean", "median", "p95"}``."""
+        return {"mean": self.mean, "median": self.quantile(0.5), "p95": self.quantile(0.95)}
+
+
+class StageStats:
+    """:class:`StreamStats` per key of per-frame dicts (stage timings), leaving out the first
+    ``skip_first`` dicts when more arrive (they are kept in :attr:`first`)."""
+
+    def __init__(self, skip_first: int = 2, capacity: int = 4096) -> None:
+        self.skip_first = int(skip_first)
+        self.capacity = int(capacity)
+        self.first: list[dict[str, float]] = []
+        self.count = 0
+        self._stats: dict[str, StreamStats] = {}
+
+    def add(self, row: dict[str, float]) -> None:
+        self.count += 1
+        if len(self.first) < self.skip_first:
+            self.first.append(dict(row))
+            return
+        for k, v in row.items():
+            self._stats.setdefault(k, StreamStats(self.capacity)).add(v)
+
+    def summary(self) -> dict[str, dict[str, float]]:
+        """Per key ``{"mean", "median", "p95"}``; from the first rows when there were no others."""
+        if not self._stats and self.first:
+            tmp = StageStats(0, self.capacity)
+            for r in self.first:
+                tmp.add(r)
+            return tmp.summary()
+        return {k: s.summary() for k, s in self._stats.items()}
