@@ -26,6 +26,7 @@ from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 
+from .._fileerrors import reading
 from ..types import Detections
 from ._onnx import check_model_file, model_metadata, open_session
 from .base import DetectorBase
@@ -126,6 +127,11 @@ def load_class_names(path: str | os.PathLike) -> tuple[str, ...]:
         If no names can be read from it.
     """
     p = check_model_file(path, "class-names")
+    with reading(p, "class-names file", "give one name per line (.txt), a JSON list or a YAML 'names:' map"):
+        return _load_class_names(p)
+
+
+def _load_class_names(p: Path) -> tuple[str, ...]:
     text = p.read_text(encoding="utf-8")
     suffix = p.suffix.lower()
     if suffix == ".json":

@@ -31,6 +31,7 @@ import numpy as np
 from ..mapping.landmarks import Landmark
 from ..mapping.occupancy import CELL_FREE, CELL_OCCUPIED, OccupancyGrid
 from .writers import atomic_path, write_json_atomic
+from .._fileerrors import reading
 
 __all__ = [
     "PGM_FREE",
@@ -130,6 +131,11 @@ def read_map_pgm_yaml(yaml_path: str | os.PathLike) -> OccupancyGrid:
     yaml_path = Path(yaml_path)
     if not yaml_path.exists():
         raise FileNotFoundError(f"map YAML not found: {yaml_path}")
+    with reading(yaml_path, "map_server map", "write it again (e.g. rosrun map_server map_saver, or write_map_pgm_yaml)"):
+        return _read_map(yaml_path)
+
+
+def _read_map(yaml_path: Path) -> OccupancyGrid:
     meta: dict[str, str] = {}
     for line in yaml_path.read_text().splitlines():
         line = line.split("#", 1)[0].strip()
@@ -140,7 +146,11 @@ def read_map_pgm_yaml(yaml_path: str | os.PathLike) -> OccupancyGrid:
         if key not in meta:
             raise ValueError(f"{yaml_path}: missing '{key}'")
     origin = [float(v) for v in meta["origin"].strip("[]").split(",")]
-    img = _read_pgm(yaml_path.with_name(meta["image"].strip("'\"")))[::-1]
+    pgm_path = yaml_path.with_name(meta["image"].strip("'\""))
+    if not pgm_path.is_file():
+        raise FileNotFoundError(f"{yaml_path} names the image {pgm_path.name!r}, which is not next to it")
+    with reading(pgm_path, "PGM map image", "write the map again"):
+        img = _read_pgm(pgm_path)[::-1]
     negate = int(meta.get("negate", "0"))
     occ_t = float(meta.get("occupied_thresh", "0.65"))
     free_t = float(meta.get("free_thresh", "0.196"))

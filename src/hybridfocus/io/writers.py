@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from .._atomic import atomic_path
+from .._fileerrors import reading
 from ..types import FocusPoint
 
 __all__ = [
@@ -130,6 +131,11 @@ def read_focus_csv(path: str | os.PathLike) -> dict[str, np.ndarray]:
     """Read a ``focus.csv`` into columns: numeric columns float64 (NaN when empty); ``source``,
     ``label`` and ``decision`` str. Files without ``label,decision`` or ``novelty`` (written by
     earlier versions) are read too, with those columns empty."""
+    with reading(path, "focus.csv file", "it is written by `hybridfocus run`; run it again"):
+        return _read_focus_csv(path)
+
+
+def _read_focus_csv(path: str | os.PathLike) -> dict[str, np.ndarray]:
     with open(path, newline="", encoding="utf-8") as fh:
         rows = list(csv.reader(fh))
     header = tuple(rows[0]) if rows else ()
@@ -256,8 +262,9 @@ def _read_part(part: Path) -> tuple[tuple[int, int], str, int, int]:
 
 def _records(part: Path, shape: tuple[int, int], n: int, rec: int):
     """Chunks (t_s float64 (m,), novelty float32 (m,), maps float32 (m, rows, cols)) of a record file."""
+    if n == 0:
+        return
     dt = np.dtype([("t", "<f8"), ("nov", "<f4"), ("v", "<f4", shape)])
-    assert dt.itemsize == rec
     with open(part, "rb") as fh:
         fh.seek(_PART_HEADER.size)
         for i in range(0, n, _CHUNK_FRAMES):
@@ -304,14 +311,33 @@ def read_perplexity(path: str | os.PathLike) -> dict[str, Any]:
     if p.is_dir():
         p = p / "perplexity.npz"
     part = partial_path_of(p)
+    fix = "it is written by `hybridfocus run`; run it again"
     if p.exists() and not part.exists():
-        with np.load(p) as z:
-            out = {k: z[k] for k in z.files}
-        out["kind"] = str(out.get("kind", "topic"))
-        out["recovered"] = False
-        return out
+        with reading(p, "perplexity file", fix):
+            return _read_npz(p)
     if not part.exists():
         raise FileNotFoundError(f"no {p.name} (nor {part.name}) in {p.parent}: is this a hybridfocus run folder?")
+    with reading(part, "perplexity record file", fix):
+        return _read_records(part)
+
+
+def _read_npz(p: Path) -> dict[str, Any]:
+    # our own file handle: numpy leaves its own open when a damaged archive fails half way
+    with open(p, "rb") as fh:
+        z = np.load(fh, allow_pickle=False)
+        if not isinstance(z, np.lib.npyio.NpzFile):
+            raise ValueError(f"{p} holds a single array, not the arrays of a perplexity.npz")
+        with z:
+            out: dict[str, Any] = {k: z[k] for k in z.files}
+    out["kind"] = str(out.get("kind", "topic"))
+    out["recovered"] = False
+    for key, ndim in (("topic", 3), ("t_s", 1), ("novelty", 1)):
+        if key not in out or out[key].ndim != ndim:
+            raise ValueError(f"{p} has no {ndim}-D {key!r} array")
+    return out
+
+
+def _read_records(part: Path) -> dict[str, Any]:
     shape, kind, n, rec = _read_part(part)
     chunks = list(_records(part, shape, n, rec))
     if chunks:

@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from .._fileerrors import reading
 from .._atomic import atomic_path
 from ._kernels import new_scratch, padded_topics, slot_histograms
 
@@ -51,12 +52,18 @@ def load_model(cls: type, path: Any, vocabulary_size: int | None = None) -> Any:
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"topic model file {str(path)!r} does not exist")
+    with reading(path, "hybridfocus topic model file", "re-save it with model.save()"):
+        return _load_model(cls, path, vocabulary_size)
+
+
+def _load_model(cls: type, path: Path, vocabulary_size: int | None) -> Any:
     try:
-        with np.load(path, allow_pickle=False) as data:
+        # our own file handle: numpy leaves its own open when a damaged archive fails half way
+        with open(path, "rb") as fh, np.load(fh, allow_pickle=False) as data:
             meta = json.loads(str(data["meta"]))
             arrays = {k: data[k.strip("_")] for k in _ARRAYS}
             optional = {k: data[k.strip("_")] for k in _OPTIONAL if k.strip("_") in data.files}
-    except (zipfile.BadZipFile, OSError, ValueError, KeyError) as exc:
+    except (zipfile.BadZipFile, OSError, ValueError, KeyError, AttributeError) as exc:
         raise ValueError(
             f"{str(path)!r} is not a readable hybridfocus topic model file ({exc}); re-save it with model.save()"
         ) from exc

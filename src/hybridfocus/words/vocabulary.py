@@ -29,6 +29,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from .._fileerrors import reading
 from .._atomic import atomic_path
 from .._validation import as_array
 from .quantize import HammingQuantizer
@@ -174,6 +175,11 @@ class Vocabulary:
         path = Path(path)
         if not path.is_file():
             raise FileNotFoundError(f"vocabulary file {path} does not exist")
+        with reading(path, "vocabulary file", "rebuild it with 'hybridfocus vocab train'"):
+            return cls._load(path)
+
+    @classmethod
+    def _load(cls, path: Path) -> "Vocabulary":
         where = f"vocabulary file {path}"
         # Open the file ourselves so that it is closed even when numpy fails half way.
         with open(path, "rb") as fh:
