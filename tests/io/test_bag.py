@@ -226,3 +226,50 @@ def test_run_on_a_bag(tmp_path):
     np.testing.assert_allclose(cols["t_s"], np.arange(12) * 0.2, atol=1e-6)
     assert json.loads((out / "summary.json").read_text())["frames"] == 12
     assert main(["run", str(path), "--out", str(tmp_path / "o2"), "--topic", "/nope"]) == 2
+
+
+@pytest.mark.parametrize("compression", [None, "BZ2", "LZ4"])
+def test_a_bag_cut_off_while_recording_is_read_as_rosbag_reindex_would(tmp_path, compression):
+    imgs, st = frames_bgr(40, seed=3), stamps(40)
+    path = tmp_path / "whole.bag"
+    w = Bag1Writer(path)
+    if compression:
+        w.set_compression(getattr(Bag1Writer.CompressionFormat, compression))
+    w.chunk_threshold = 60_000  # several chunks (a 96x64 image is 18 kB)
+    with w:
+        conn = w.add_connection("/cam", IMG, typestore=TS1)
+        other = w.add_connection("/chatter", "std_msgs/msg/String", typestore=TS1)
+        for im, s in zip(imgs, st):
+            w.write(conn, s, TS1.serialize_ros1(image_msg(TS1, im, s, ros1=True), IMG))
+            w.write(other, s, TS1.serialize_ros1(TS1.types["std_msgs/msg/String"](data="x"), "std_msgs/msg/String"))
+    data = path.read_bytes()
+    cut = tmp_path / "cut.bag"
+    cut.write_bytes(data[: int(0.6 * len(data))])  # no index, no chunk infos, a torn last chunk
+    src = open_source(cut)
+    got = read_all(src)
+    # what was whole is read, in order and bit-exact; a prefix of the recording
+    assert 15 <= len(got) < 40
+    for (i, stamp, im) in got:
+        np.testing.assert_array_equal(im, imgs[i])
+        assert stamp == st[i] - st[0]
+    what = [x["what"] for x in src.losses["items"]]
+    assert "the bag index" in what and "the end of the bag" in what
+    # the whole bag reads as before, through its index
+    whole = open_source(path)
+    assert len(read_all(whole)) == 40 and whole.losses["skipped"] == 0
+
+
+def test_run_on_a_cut_bag_exits_0_and_says_what_was_lost(tmp_path):
+    imgs, st = frames_bgr(12, seed=5), stamps(12)
+    path = tmp_path / "whole.bag"
+    write_bag1(path, {"/cam": (IMG, [image_msg(TS1, im, s, ros1=True) for im, s in zip(imgs, st)], st)})
+    data = path.read_bytes()
+    cut = tmp_path / "cut.bag"
+    cut.write_bytes(data[: int(0.7 * len(data))])
+    out = tmp_path / "out"
+    assert main(["run", str(cut), "--out", str(out), "--focus", "bottom-up", "--no-video", "--refine-samples", "2000",
+                 "--warmup-s", "0.2"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "complete" and 0 < summary["frames"] < 12
+    assert summary["input_losses"]["skipped"] >= 1
+    assert any("index" in x["what"] for x in summary["input_losses"]["items"])

@@ -162,3 +162,24 @@ def test_damaged_detector_model(tmp_path, how):
 
     good = (Path(__file__).parents[2] / "src" / "hybridfocus" / "data" / "nanodet-m-416-coco.onnx").read_bytes()
     check_reader(lambda p: load_detector(p), tmp_path / "detector.onnx", good, how)
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(how=DAMAGE)
+def test_damaged_ros1_bag(tmp_path_factory, how):
+    from rosbags.rosbag1 import Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    d = tmp_path_factory.mktemp("bag")
+    ts = get_typestore(Stores.ROS1_NOETIC)
+    img_t, hdr_t, time_t = (ts.types[k] for k in ("sensor_msgs/msg/Image", "std_msgs/msg/Header", "builtin_interfaces/msg/Time"))
+    good = d / "good.bag"
+    w = Writer(good)
+    w.chunk_threshold = 10_000
+    with w:
+        conn = w.add_connection("/cam", "sensor_msgs/msg/Image", typestore=ts)
+        for i in range(8):
+            msg = img_t(header=hdr_t(seq=i, stamp=time_t(sec=1, nanosec=i * 1000), frame_id="c"), height=32, width=48,
+                        encoding="bgr8", is_bigendian=0, step=144, data=np.full(32 * 144, i, np.uint8))
+            w.write(conn, 1_000_000_000 + i * 1000, ts.serialize_ros1(msg, "sensor_msgs/msg/Image"))
+    check_reader(_read_video, d / "damaged.bag", good.read_bytes(), how)

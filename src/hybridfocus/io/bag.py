@@ -18,6 +18,7 @@ what to do.
 
 from __future__ import annotations
 
+import logging
 import os
 from pathlib import Path
 from typing import Any, Iterator
@@ -44,6 +45,8 @@ _RAW = {
     "yuv422_yuy2": (2, np.uint8, "COLOR_YUV2BGR_YUY2"), "yuyv": (2, np.uint8, "COLOR_YUV2BGR_YUY2"),
     **{k: (1, np.uint8, v) for k, v in _BAYER.items()},
 }
+
+log = logging.getLogger(__name__)
 
 
 def is_bag(path: str | os.PathLike) -> bool:
@@ -158,6 +161,7 @@ class BagSource(FrameSource):
         if not self.path.exists():
             raise FileNotFoundError(f"{self.name} does not exist")
         self._mcap = self.path.is_file() and self.path.suffix.lower() == ".mcap"
+        self._scanned = False  # a ROS 1 bag read by scanning its records (index missing or damaged)
         topics = self._image_topics()  # topic -> (msgtype, count)
         if not topics:
             raise FrameSourceError(f"{self.name} holds no sensor_msgs/Image or CompressedImage topic "
@@ -187,6 +191,8 @@ class BagSource(FrameSource):
             with hl.AnyReader([self.path], default_typestore=_typestore()) as reader:
                 conns = list(reader.connections)  # the reader empties its list on close
         except Exception as exc:  # rosbags raises several reader-specific errors
+            if self.path.is_file() and self.path.suffix.lower() == ".bag":
+                return self._scan_topics(exc)
             raise FrameSourceError(f"{self.name} cannot be read ({type(exc).__name__}: {exc}); "
                                    "check that it is a complete ROS 1 bag or ROS 2 bag folder") from None
         self._all_topics = sorted({c.topic for c in conns})
@@ -196,6 +202,35 @@ class BagSource(FrameSource):
             if t in IMAGE_MSGTYPES:
                 prev = out.get(c.topic, (t, 0))[1] or 0
                 out[c.topic] = (t, prev + int(c.msgcount))
+        return out
+
+    def _scan_topics(self, why: Exception) -> dict[str, tuple[str, int | None]]:
+        """List a ROS 1 bag whose index rosbags cannot use by walking its records (as rosbag reindex)."""
+        from ._bag1_scan import BagScan, scan_bag1
+
+        scan = BagScan()
+        try:
+            for _ in scan_bag1(self.path, topic="", scan=scan):
+                pass
+        except ValueError as exc:
+            raise FrameSourceError(f"{self.name} cannot be read ({type(why).__name__}: {why}; scanning it: {exc}); "
+                                   "check that it is a ROS 1 bag") from None
+        if not scan.connections:
+            raise FrameSourceError(f"{self.name} cannot be read ({type(why).__name__}: {why}) and holds no whole "
+                                   "connection record; nothing in it can be recovered")
+        self._scanned = True
+        log.warning("%s: index unusable (%s); read by scanning its %d chunks, as `rosbag reindex` would", self.name,
+                    why, scan.n_chunks)
+        self._lose("the bag index", f"missing or damaged ({why}); the messages were found by scanning the file")
+        if scan.lost_bytes:
+            self._lose("the end of the bag", f"{scan.lost_bytes} bytes after the last whole record (cut off while "
+                       "recording?); whole messages of a torn last chunk are kept")
+        self._all_topics = sorted({c.topic for c in scan.connections.values()})
+        out: dict[str, tuple[str, int | None]] = {}
+        for c in scan.connections.values():
+            t = _normalise_type(c.msgtype)
+            if t in IMAGE_MSGTYPES:
+                out[c.topic] = (t, out.get(c.topic, (t, 0))[1] + c.count)
         return out
 
     def _mcap_topics(self) -> dict[str, tuple[str, int | None]]:
@@ -234,6 +269,13 @@ class BagSource(FrameSource):
     def _messages(self) -> Iterator[tuple[Any, int]]:
         if self._mcap:
             yield from self._mcap_messages()
+            return
+        if self._scanned:
+            from ._bag1_scan import scan_bag1
+
+            ros1 = _typestore(ros1=True)
+            for conn, log_ns, raw in scan_bag1(self.path, topic=self.topic):
+                yield ros1.deserialize_ros1(raw, _normalise_type(conn.msgtype)), log_ns
             return
         hl = _rosbags()
         with hl.AnyReader([self.path], default_typestore=_typestore()) as reader:
