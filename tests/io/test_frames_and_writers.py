@@ -244,3 +244,19 @@ def test_atomic_files_get_normal_permissions(tmp_path):
     os.umask(umask)
     p = write_json_atomic(tmp_path / "s.json", {})
     assert stat.S_IMODE(p.stat().st_mode) == 0o666 & ~umask
+
+
+def test_a_cut_off_video_gives_its_whole_frames_and_says_what_was_lost(tmp_path, caplog):
+    rng = np.random.default_rng(0)
+    imgs = [rng.integers(0, 255, (120, 160, 3), dtype=np.uint8) for _ in range(60)]
+    path = tmp_path / "v.mp4"
+    write_video(path, imgs, fps=10)
+    cut = tmp_path / "cut.mp4"
+    cut.write_bytes(path.read_bytes()[: int(0.7 * path.stat().st_size)])
+    src = open_source(cut)
+    got = list(src)
+    assert 20 < len(got) < 60  # fragmented MP4: the fragments before the cut decode
+    assert src.losses["skipped"] == 1 and src.losses["items"][0]["what"] == "the end of the video"
+    assert "cut.mp4" in caplog.text and "cut off or damaged" in caplog.text
+    whole = open_source(path)
+    assert len(list(whole)) == 60 and whole.losses["skipped"] == 0

@@ -240,10 +240,15 @@ class VideoFileSource(FrameSource):
     def _frames(self) -> Iterator[tuple[int | None, np.ndarray]]:
         cv2 = _cv2()
         first_ms: float | None = None
+        n_read = 0
         while True:
             ok, image = self._cap.read()
             if not ok or image is None:
+                if self._count is not None and n_read < self._count:
+                    self._lose("the end of the video", f"the container lists {self._count} frames but only {n_read} "
+                               "could be decoded: the file is cut off or damaged after that")
                 return
+            n_read += 1
             ms = float(self._cap.get(cv2.CAP_PROP_POS_MSEC))
             if not math.isfinite(ms) or ms < 0:
                 yield None, image
