@@ -92,3 +92,45 @@ def test_bad_parameters():
             NoveltyInterpreter(**kw)
     with pytest.raises(TypeError, match="PerplexityMap"):
         NoveltyInterpreter().interpret(np.zeros((2, 2)))
+
+
+def zmap(values, t, kind="predictive_z"):
+    return PerplexityMap(np.asarray(values, np.float32), 32, int(t * 100_000_000), kind)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.floats(1.0, 20.0), st.floats(-50, 50), st.integers(0, 10_000))
+def test_z_maps_are_affine_invariant(scale, shift, seed):
+    """predictive_z values are used as they are: an affine change of all of them changes nothing."""
+    rng = np.random.default_rng(seed)
+    base = rng.normal(0.0, 1.0, (25, 4, 5))
+    base[15:, 1, 2] += 9.0  # something new
+    a, b = NoveltyInterpreter(warmup_s=0.5, min_sigma=1e-6), NoveltyInterpreter(warmup_s=0.5, min_sigma=1e-6)
+    for t, v in enumerate(base):
+        ra, rb = a.interpret(zmap(v, t)), b.interpret(zmap(v * scale + shift, t))
+        assert ra.focus.has_focus == rb.focus.has_focus
+        if ra.focus.has_focus:
+            np.testing.assert_allclose(ra.focus.xy_px, rb.focus.xy_px)
+        if math.isfinite(ra.novelty):
+            assert rb.novelty == pytest.approx(ra.novelty, rel=1e-3, abs=1e-3)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(0, 10_000), st.floats(0.0, 0.6))
+def test_novelty_ignores_the_layout_of_cells_and_never_picks_an_empty_one(seed, nan_fraction):
+    """The frame novelty (largest z) is the same for any fixed permutation of the cells, and a
+    cell without words (NaN) is never accepted, whatever the NaN pattern."""
+    rng = np.random.default_rng(seed)
+    maps = rng.normal(0.0, 1.0, (20, 5, 6))
+    maps[12:, 2, 3] += 8.0
+    maps[rng.random(maps.shape) < nan_fraction] = np.nan
+    perm = rng.permutation(30)
+    a, b = NoveltyInterpreter(warmup_s=0.3), NoveltyInterpreter(warmup_s=0.3)
+    for t, v in enumerate(maps):
+        ra = a.interpret(zmap(v, t))
+        rb = b.interpret(zmap(v.ravel()[perm].reshape(5, 6), t))
+        assert not (ra.accepted & np.isnan(v)).any()
+        if math.isfinite(ra.novelty):
+            assert rb.novelty == pytest.approx(ra.novelty, rel=1e-6, abs=1e-6)
+        else:
+            assert not math.isfinite(rb.novelty)

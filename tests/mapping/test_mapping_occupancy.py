@@ -132,3 +132,23 @@ def test_ray_marks_every_crossed_cell(x, y, angle, rng):
     assert st_[end] == CELL_OCCUPIED
     assert all(st_[c] == CELL_FREE for c in crossed - {end})
     assert {tuple(c) for c in np.argwhere(st_ != CELL_UNKNOWN)} == crossed | {end}  # no stray cells
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(0, 10_000), st.floats(0.0, 0.7))
+def test_invalid_beams_are_the_same_as_no_beams(seed, bad_fraction):
+    """NaN, inf and out-of-range returns carry no information: a scan with them maps exactly like
+    the scan whose bad beams are moved beyond max range (no return)."""
+    rng = np.random.default_rng(seed)
+    n = 90
+    ranges = rng.uniform(0.3, 3.0, n).astype(np.float32)
+    bad = rng.random(n) < bad_fraction
+    dirty = ranges.copy()
+    dirty[bad] = rng.choice(np.array([np.nan, np.inf, -1.0, 0.0], np.float32), bad.sum())
+    clean = ranges.copy()
+    clean[bad] = np.nan
+    pose = Pose2D(0.3, -0.2, 0.4)
+    a = OccupancyMapper(0.1, initial_half_size_m=4.0).update(LaserScan2D(dirty, -math.pi, 2 * math.pi / n, 0.1, 8.0), pose).grid
+    b = OccupancyMapper(0.1, initial_half_size_m=4.0).update(LaserScan2D(clean, -math.pi, 2 * math.pi / n, 0.1, 8.0), pose).grid
+    np.testing.assert_array_equal(a.log_odds, b.log_odds)
+    assert np.isfinite(a.log_odds).all()
