@@ -77,8 +77,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--refine-samples", type=int, default=40000, help="word resamples per frame (deterministic)")
     p.add_argument("--budget-ms", type=float, default=None, help="refine for this long per frame instead")
     p.add_argument("--warmup-s", type=float, default=1.0)
-    p.add_argument("--k-lo", type=float, default=1.0)
-    p.add_argument("--k-hi", type=float, default=math.inf)
+    p.add_argument("--preset", choices=("novelty", "thesis"), default="novelty", help="bottom-up preset (default novelty, the library default)")
+    p.add_argument("--k-lo", type=float, default=1.0, help="thesis band (--preset thesis only)")
+    p.add_argument("--k-hi", type=float, default=math.inf, help="thesis band (--preset thesis only)")
     p.add_argument("--detect-every", type=int, default=3)
     p.add_argument("--motion", choices=("visual", "truth"), default="visual", help="ego-motion source for the hybrid focus")
     p.add_argument("--dilate-px", type=float, default=16.0)
@@ -97,8 +98,7 @@ def run_sequence(scene: MixedScene, detector, args: argparse.Namespace) -> dict:
         motion=motion,
         n_topics=args.topics,
         warmup_s=args.warmup_s,
-        k_lo=args.k_lo,
-        k_hi=args.k_hi,
+        **({"preset": "thesis", "k_lo": args.k_lo, "k_hi": args.k_hi} if args.preset == "thesis" else {}),
         random_state=args.seed,
         **kw,
     )

@@ -169,3 +169,15 @@ def test_real_stages_are_deterministic_with_a_fixed_amount_of_work():
         if ra.focus.has_focus:
             np.testing.assert_array_equal(ra.focus.xy_px, rb.focus.xy_px)
     assert any(r.focus.has_focus for r in a[3:])
+
+
+def test_options_of_the_other_interpreter_are_refused_not_ignored():
+    import pytest
+
+    from hybridfocus.pipeline import build_bottom_up_pipeline
+
+    with pytest.raises(ValueError, match="k_lo.*novelty interpreter.*preset='thesis'"):
+        build_bottom_up_pipeline(k_lo=2.0)
+    with pytest.raises(ValueError, match="gate_z.*thesis interpreter"):
+        build_bottom_up_pipeline(preset="thesis", gate_z=5.0)
+    assert build_bottom_up_pipeline(preset="thesis", k_lo=1.5).interpreter.k_lo == 1.5

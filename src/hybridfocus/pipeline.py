@@ -441,6 +441,13 @@ def build_bottom_up_pipeline(
     }
     opts.update({k: v for k, v in given.items() if v is not None})
     check_in("interpreter", opts["interpreter"], INTERPRETERS)
+    # options of the other interpreter would be silently ignored: refuse them
+    other = {"novelty": {"k_lo": k_lo, "k_hi": k_hi, "scoring": None if scoring == "mass" else scoring},
+             "thesis": {"gate_z": gate_z, "cell_z": cell_z}}[opts["interpreter"]]
+    if any(v is not None for v in other.values()):
+        names = ", ".join(k for k, v in other.items() if v is not None)
+        raise ValueError(f"{names} do(es) not apply to the {opts['interpreter']} interpreter (preset {preset!r}); "
+                         f"use preset={'thesis' if opts['interpreter'] == 'novelty' else 'novelty'!r} or leave it out")
     if extractor is None:
         from .words import default_extractor, parse_word_types
 

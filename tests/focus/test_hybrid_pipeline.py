@@ -206,7 +206,7 @@ def test_real_stages_on_a_mixed_scene():
     from hybridfocus.sim.mixed import MixedScene
 
     scene = MixedScene(n_frames=16, onset=8, seed=0)
-    pipe = build_hybrid_pipeline(NanoDetDetector(), detect_every=2, warmup_s=0.3, k_hi=math.inf, n_topics=8, refine_samples=5000, refine_budget_s=None)
+    pipe = build_hybrid_pipeline(NanoDetDetector(), detect_every=2, warmup_s=0.3, preset="thesis", k_hi=math.inf, n_topics=8, refine_samples=5000, refine_budget_s=None)
     steps = [pipe.step(f.image, f.stamp_ns) for f in scene]
     described = {s.perplexity_frame: s for s in steps if s.hybrid is not None}
     known_hits = 0
