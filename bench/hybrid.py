@@ -24,7 +24,10 @@ and is scored against that frame's masks):
   ``|f_t - (f_{t-1} + shift_t)|`` with the true scene shift, over consecutive post-onset frames
   that both have a focus (median, mean, p95); a focus held on a world-fixed object scores ~0;
 * ``ms_per_frame`` and ``fps`` - the method's compute per frame (``bottom_up``: its stages;
-  ``hybrid``: those plus ego-motion, detection and the hybrid decision), excluding rendering.
+  ``hybrid``: those plus ego-motion, detection and the hybrid decision), excluding rendering;
+* ``speed_640x480`` - wall-clock frames/s on a 640x480 survey of the bottom-up loop alone and of
+  the hybrid loop with the detector inline and beside the loop (``detect_beside``, a worker
+  thread on the second core), interleaved in two rounds (target: beside >= 40 frames/s).
 
 Also reported: the hybrid decisions' histogram, how often NanoDet found the known object, and the
 visual ego-motion error against the true shifts. Targets (hybrid): novel hit rate >= 0.9 and
@@ -81,6 +84,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--k-lo", type=float, default=1.0, help="thesis band (--preset thesis only)")
     p.add_argument("--k-hi", type=float, default=math.inf, help="thesis band (--preset thesis only)")
     p.add_argument("--detect-every", type=int, default=3)
+    p.add_argument("--detect-beside", action="store_true", help="score the hybrid focus with the detector beside the loop")
+    p.add_argument("--speed-frames", type=int, default=150, help="frames per method of the 640x480 speed run (0: skip it)")
     p.add_argument("--motion", choices=("visual", "truth"), default="visual", help="ego-motion source for the hybrid focus")
     p.add_argument("--dilate-px", type=float, default=16.0)
     p.add_argument("--seed", type=int, default=0, help="topic model seed")
@@ -95,6 +100,7 @@ def run_sequence(scene: MixedScene, detector, args: argparse.Namespace) -> dict:
     pipe = build_hybrid_pipeline(
         detector,
         detect_every=args.detect_every,
+        detect_beside=args.detect_beside,
         motion=motion,
         n_topics=args.topics,
         warmup_s=args.warmup_s,
@@ -133,6 +139,36 @@ def _stats(v: list[float]) -> dict:
         return {"median": None, "mean": None, "p95": None, "n": 0}
     a = np.asarray(v)
     return {"median": float(np.median(a)), "mean": float(a.mean()), "p95": float(np.percentile(a, 95)), "n": int(a.size)}
+
+
+def speed_report(n_frames: int, detector, detect_every: int, rounds: int = 2) -> dict:
+    """Wall-clock frames/s at 640x480 (an underwater survey) of the bottom-up loop alone and of the
+    hybrid loop with the detector inline and beside (a worker thread), interleaved in rounds."""
+    from hybridfocus.pipeline import build_bottom_up_pipeline
+    from hybridfocus.sim.underwater import make_survey
+
+    frames = list(make_survey(image_wh=(640, 480), n_frames=n_frames + 10, onset=n_frames // 3, seed=3))
+    builders = {
+        "bottom_up": lambda: build_bottom_up_pipeline(),
+        "hybrid_inline": lambda: build_hybrid_pipeline(detector, detect_every=detect_every),
+        "hybrid_beside": lambda: build_hybrid_pipeline(detector, detect_every=detect_every, detect_beside=True),
+    }
+    fps: dict[str, list[float]] = {k: [] for k in builders}
+    for _ in range(rounds):
+        for name, build in builders.items():
+            pipe = build()
+            for f in frames[:10]:  # kernels loaded, statistics warm
+                pipe.step(f.image, f.stamp_ns)
+            t0 = time.perf_counter()
+            for f in frames[10:]:
+                pipe.step(f.image, f.stamp_ns)
+            fps[name].append(n_frames / (time.perf_counter() - t0))
+            if hasattr(pipe, "close"):
+                pipe.close()
+    out = {k: {"fps_median": float(np.median(v)), "fps_rounds": [round(x, 1) for x in v]} for k, v in fps.items()}
+    out["beside_over_inline"] = out["hybrid_beside"]["fps_median"] / out["hybrid_inline"]["fps_median"]
+    out["image_wh"], out["frames"], out["detect_every"], out["cpu_count"] = [640, 480], n_frames, detect_every, os.cpu_count()
+    return out
 
 
 def main(argv: list[str] | None = None) -> dict:
@@ -213,6 +249,9 @@ def main(argv: list[str] | None = None) -> dict:
         targets["hybrid_novel_hit_rate_ge_0.9"] = hy["novel_hit_rate"] >= 0.9
     for v in variants:
         targets[f"hybrid_known_focus_rate_{v}_le_0.05"] = hy[f"known_focus_rate_{v}"] <= 0.05
+    if args.speed_frames > 0:
+        report["speed_640x480"] = speed_report(args.speed_frames, detector, args.detect_every)
+        targets["hybrid_beside_ge_40_fps"] = report["speed_640x480"]["hybrid_beside"]["fps_median"] >= 40
     report["targets"] = targets
     report["wall_s"] = time.perf_counter() - t_start
     return emit(report, args.out)

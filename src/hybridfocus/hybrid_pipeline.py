@@ -95,8 +95,16 @@ class HybridPipeline:
         target on a region the stored detections have not checked
         (:meth:`HybridFocus.wants_detection`), so that a known object just come into view is
         recognised before it is tracked (default True).
+    detect_beside : bool
+        Run the detector on a worker thread beside the loop (default False: inline). A request
+        made at described frame *i* is consumed at frame *i* + ``detect_every`` (waiting for it
+        there if it is not done), its boxes moved by the ego-motion from frame *i* to that frame;
+        the next request goes out at once. A new target on a region no detection has checked is
+        still checked at once, inline (``detect_new_targets``). Fixed frames in, fixed frames
+        out: file inputs stay deterministic.
     clock : callable returning float seconds
-        Times the added stages (default ``time.perf_counter``).
+        Times the added stages (default ``time.perf_counter``; ``detect`` is the time spent
+        waiting for the detector).
 
     Attributes
     ----------
@@ -113,6 +121,7 @@ class HybridPipeline:
         *,
         detect_every: int = 3,
         detect_new_targets: bool = True,
+        detect_beside: bool = False,
         clock: Callable[[], float] = time.perf_counter,
     ) -> None:
         if not callable(getattr(bottom_up, "step", None)):
@@ -129,6 +138,11 @@ class HybridPipeline:
             raise TypeError(f"motion must have update(stamp_ns, image_bgr) -> ImageMotion, got {type(self.motion).__name__}")
         self.detect_every = check_int("detect_every", detect_every, minimum=1)
         self.detect_new_targets = bool(detect_new_targets)
+        self.detect_beside = bool(detect_beside)
+        self._pool: Any = None
+        # a request on the worker: (future, frame it describes, motion since then, frame it is used at)
+        self._pending: tuple[Any, int, ImageMotion, int] | None = None
+        self._latest_detected = -1  # described frame of the newest detections handed to the hybrid focus
         if not callable(clock):
             raise TypeError("clock must be a callable returning seconds")
         self.clock = clock
@@ -180,7 +194,9 @@ class HybridPipeline:
         t1 = clock()
         dets = None
         candidates = r.interpretation if r.interpretation is not None else r.perplexity
-        if self.detector is not None:
+        if self.detector is not None and self.detect_beside:
+            dets = self._detect_beside(described, int(r.perplexity_frame), motion, candidates)
+        elif self.detector is not None:
             due = self._since_detection is None or self._since_detection + 1 >= self.detect_every
             if due or (self.detect_new_targets and self.hybrid.wants_detection(candidates, motion)):
                 dets = self.detector.detect(described)
@@ -197,6 +213,55 @@ class HybridPipeline:
         timings["total"] = timings.get("total", 0.0) + (t3 - t0) * 1e3
         return _result(r, decision.focus, timings, bottom_up_focus=r.focus, hybrid=decision, detections=dets, motion=motion)
 
+    def _detect_beside(self, image: np.ndarray, frame: int, motion: ImageMotion, candidates: Any) -> Detections | None:
+        """Collect the worker's detections when they are due here, check a new target at once
+        (inline: it must be recognised before it is tracked), and send the next periodic request."""
+        dets = None
+        if self._pending is not None:
+            fut, asked_at, since, use_at = self._pending
+            since = since.then(motion)
+            if frame >= use_at:
+                found = fut.result()
+                self._pending = None
+                if asked_at > self._latest_detected:  # not superseded by a newer inline check
+                    dets = _moved(found, since, self.hybrid.image_wh)
+                    self._latest_detected = asked_at
+            else:
+                self._pending = (fut, asked_at, since, use_at)
+        # the collected detections are older than this frame: a new target is checked on this one
+        if self.detect_new_targets and self.hybrid.wants_detection(candidates, motion):
+            dets = self.detector.detect(image)
+            self.n_detections_ += 1
+            self._latest_detected = frame
+            self._since_detection = 0
+            return dets
+        due = self._since_detection is None or self._since_detection + 1 >= self.detect_every
+        if self._pending is None and due:
+            if self._pool is None:
+                from concurrent.futures import ThreadPoolExecutor
+
+                self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="hybridfocus-detector")
+            # the image is the caller's: the worker gets its own copy
+            self._pending = (self._pool.submit(self.detector.detect, image.copy()), frame,
+                             ImageMotion.identity(motion.source, 1.0), frame + self.detect_every)
+            self.n_detections_ += 1
+            self._since_detection = 0
+        else:
+            self._since_detection = 0 if self._since_detection is None else self._since_detection + 1
+        return dets
+
+    def close(self) -> None:
+        """Stop the detector worker (waiting for a request in flight); the pipeline can still step."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
+            self._pool = None
+        self._pending = None
+
+    def __del__(self) -> None:
+        pool = getattr(self, "_pool", None)
+        if pool is not None:
+            pool.shutdown(wait=False)
+
     def _described_image(self, r: StepResult, image_bgr: np.ndarray) -> np.ndarray | None:
         if r.perplexity_frame is None:
             return None
@@ -209,6 +274,19 @@ class HybridPipeline:
     def __repr__(self) -> str:
         det = "none" if self.detector is None else type(self.detector).__name__
         return f"HybridPipeline({self.bottom_up!r}, {self.hybrid!r}, detector={det}, motion={self.motion!r}, detect_every={self.detect_every})"
+
+
+def _moved(dets: Detections, motion: ImageMotion, image_wh: tuple[int, int] | None) -> Detections:
+    """Detections of an earlier frame moved by the ego-motion since (clipped to the image; boxes moved out are dropped)."""
+    if len(dets) == 0 or motion.is_identity:
+        return dets
+    box = motion.apply_box(dets.xyxy.astype(np.float64))
+    if image_wh is not None:
+        w, h = image_wh
+        box[:, [0, 2]] = np.clip(box[:, [0, 2]], 0, w)
+        box[:, [1, 3]] = np.clip(box[:, [1, 3]], 0, h)
+    keep = (box[:, 2] > box[:, 0]) & (box[:, 3] > box[:, 1])
+    return Detections(box[keep].astype(np.float32), dets.confidence[keep], dets.class_id[keep], dets.class_names)
 
 
 def _result(r: StepResult, focus: FocusPoint, timings: dict[str, float], **extra: Any) -> HybridStepResult:
@@ -234,6 +312,7 @@ def build_hybrid_pipeline(
     classes: Any = None,
     detect_every: int = 3,
     detect_new_targets: bool = True,
+    detect_beside: bool = False,
     motion: EgoMotionSource | None = None,
     hybrid_kwargs: dict[str, Any] | None = None,
     clock: Callable[[], float] = time.perf_counter,
@@ -251,6 +330,8 @@ def build_hybrid_pipeline(
         Detector period in described frames.
     detect_new_targets : bool
         Run the detector at once before a new target starts (see :class:`HybridPipeline`).
+    detect_beside : bool
+        Run the detector on a worker thread beside the loop (see :class:`HybridPipeline`).
     motion : EgoMotionSource, optional
         Default: phase correlation of the images.
     hybrid_kwargs : dict, optional
@@ -281,4 +362,5 @@ def build_hybrid_pipeline(
             match_class_ids(names, classes)
         if hk.get("known_classes") is not None:
             match_class_ids(names, hk["known_classes"])
-    return HybridPipeline(bottom_up, hybrid, detector, motion, detect_every=detect_every, detect_new_targets=detect_new_targets, clock=clock)
+    return HybridPipeline(bottom_up, hybrid, detector, motion, detect_every=detect_every, detect_new_targets=detect_new_targets,
+                          detect_beside=detect_beside, clock=clock)

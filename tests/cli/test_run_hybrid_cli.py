@@ -104,3 +104,15 @@ def test_bad_hybrid_options_exit_2(scene_folder, tmp_path, caplog):
         assert msg in caplog.text
     assert run_cli("run", folder, "--out", tmp_path / "o", *FAST, "--model", tmp_path / "none.onnx") == 2
     assert "none.onnx" in caplog.text
+
+
+def test_detector_beside_the_loop_gives_the_same_outputs_twice(scene_folder, tmp_path):
+    folder, _ = scene_folder
+    outs = [tmp_path / "a", tmp_path / "b"]
+    for out in outs:
+        assert run_cli("run", folder, "--out", out, "--refine-samples", "3000", "--topics", "8", "--warmup-s", "0.3",
+                       "--fps", "10", "--detect-beside", "--no-video") == 0
+    assert (outs[0] / "focus.csv").read_bytes() == (outs[1] / "focus.csv").read_bytes()
+    summary = json.loads((outs[0] / "summary.json").read_text())
+    assert "detect_every=3" in summary["pipeline"] and summary["detector_runs"] >= N // 3
+    assert summary["parameters"]["detect_beside"] is True

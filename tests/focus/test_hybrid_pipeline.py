@@ -221,3 +221,64 @@ def test_real_stages_on_a_mixed_scene():
         # the visual ego-motion is the scene's true shift
         np.testing.assert_allclose(s.motion.shift_px, scene.image_shift(j), atol=1.0)
     assert known_hits == 0
+
+
+class ThreadRecordingDetector(RedDetector):
+    """RedDetector that is slow and records the thread it ran on."""
+
+    def __init__(self, delay_s=0.02):
+        super().__init__()
+        self.delay_s = delay_s
+        self.threads = []
+
+    def detect(self, image_bgr):
+        import threading
+        import time
+
+        self.threads.append(threading.get_ident())
+        time.sleep(self.delay_s)
+        return super().detect(image_bgr)
+
+
+def test_detector_beside_the_loop_consumes_fixed_frames_and_moves_the_boxes():
+    import threading
+
+    det = ThreadRecordingDetector()
+    shifts = {t * SEC // 10: (-8.0, 0.0) for t in range(4, 14)}
+    motion = ScriptedMotion(shifts)
+    pipe = make(det, motion)
+    pipe.detect_every, pipe.detect_new_targets, pipe.detect_beside = 3, False, True
+    steps = [pipe.step(frame(t, shift_px=8), t * SEC // 10) for t in range(14)]
+    pipe.close()
+    assert det.threads and threading.get_ident() not in det.threads  # it ran on the worker
+    # requests at described frames 0, 3, 6, 9, 12 (steps 1, 4, 7, 10, 13), each used 3 frames later
+    ran = [s.detections is not None for s in steps]
+    assert [i for i, r in enumerate(ran) if r] == [4, 7, 10, 13]
+    assert pipe.n_detections_ == 5 and len(det.threads) == 5
+    # detections of described frame 6 (the known object at x 192-8*3..) used at frame 9, moved by 3 x -8 px
+    s = steps[10]
+    box = s.detections.xyxy[0]
+    dx = -8 * (9 - 3)
+    np.testing.assert_allclose(box, [192 + dx, 64, 256 + dx, 96], atol=0.5)
+    # so the known object stays suppressed and the unknown one is the target
+    for s in steps[8:]:
+        assert s.hybrid.suppressed.any() and s.focus.has_focus and abs(s.focus.xy_px[1] - 176) < 1
+
+
+def test_detector_beside_the_loop_is_deterministic_with_the_real_detector():
+    from hybridfocus.detect import NanoDetDetector
+    from hybridfocus.sim.mixed import MixedScene
+
+    scene = MixedScene(n_frames=14, onset=6, seed=1)
+    runs = []
+    for _ in range(2):
+        pipe = build_hybrid_pipeline(NanoDetDetector(), detect_every=2, detect_beside=True, warmup_s=0.3, n_topics=8,
+                                     refine_samples=3000)
+        steps = [pipe.step(f.image, f.stamp_ns) for f in scene]
+        pipe.close()
+        runs.append([(s.decision, None if s.focus.xy_px is None else tuple(np.round(s.focus.xy_px, 6)),
+                      None if s.detections is None else (s.detections.labels, s.detections.xyxy.round(4).tolist()))
+                     for s in steps])
+    assert runs[0] == runs[1]
+    assert sum(r[2] is not None for r in runs[0]) >= 5
+    assert any(r[2] is not None and "person" in r[2][0] for r in runs[0])

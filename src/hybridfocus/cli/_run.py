@@ -144,6 +144,7 @@ def _build_hybrid(args: argparse.Namespace) -> Any:
         detector,
         classes=args.classes,
         detect_every=args.detect_every,
+        detect_beside=args.detect_beside,
         motion=motion,
         hybrid_kwargs={"overlap": args.overlap, "confirm_frames": args.confirm_frames},
         **_curiosity_kwargs(args),
@@ -203,6 +204,8 @@ def add_pipeline_arguments(p: argparse.ArgumentParser, focus: str | None = None,
     g.add_argument("--max-frames", type=int, default=None, help="stop after this many frames")
     h = p.add_argument_group("hybrid focus (--focus hybrid)")
     h.add_argument("--detect-every", type=int, default=3, metavar="N", help="run the detector at least every N frames, and before a new target starts (default 3)")
+    h.add_argument("--detect-beside", action="store_true", help="run the detector on a second core beside the loop (about twice the frames/s on two cores); "
+                   "its detections are then --detect-every frames old, moved by the ego-motion, so a known object or an object of interest just come into view can be missed for that long")
     h.add_argument("--classes", default=None, help="objects of interest (top-down task), e.g. bottle,cup: when detected they are the focus")
     h.add_argument("--model", default=None, metavar="PATH", help="detector model (.onnx NanoDet/YOLO, .pt ultralytics); default: the shipped NanoDet-m COCO")
     h.add_argument("--conf", type=float, default=0.35, help="detector confidence threshold (default 0.35)")
@@ -489,7 +492,7 @@ def execute_run(
             "resamples_per_frame": n_res.mean if n else None,
             "parameters": params or {},
             "pipeline": repr(pipeline),
-            **({"decisions": decisions, "detector_runs": n_detect} if decisions else {}),
+            **({"decisions": decisions, "detector_runs": int(getattr(pipeline, "n_detections_", n_detect))} if decisions else {}),
             "outputs": {k: str(v) for k, v in outputs.items()},
         }
         write_json_atomic(outputs["summary"], summary)
