@@ -14,7 +14,7 @@ from typing import Sequence
 __all__ = ["main", "build_parser"]
 
 # Subcommand modules, in help order. Each defines register(subparsers).
-_COMMANDS = ("_run", "_demo", "_vocab", "_detect", "_sim", "_ros1", "_ros2")
+_COMMANDS = ("_run", "_batch", "_demo", "_vocab", "_detect", "_sim", "_ros1", "_ros2")
 
 
 class CLIError(Exception):
@@ -54,6 +54,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 def _main(argv: Sequence[str] | None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    args._argv = list(sys.argv[1:] if argv is None else argv)  # the command line as given (batch passes it on)
     level = logging.WARNING - 10 * min(args.verbose, 2) if args.verbose else logging.INFO
     logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
     if not getattr(args, "func", None):

@@ -1,0 +1,273 @@
+"""``hybridfocus batch``: many inputs, one ``run`` each, spread over Dask workers (L3).
+
+Every input (video, image folder, bag) is one task; each writes ``DIR/<name>/`` exactly as
+``hybridfocus run`` would (with the same options, the same files: file inputs replay
+deterministically). ``DIR/index.json`` and ``DIR/index.csv`` list every input with its status,
+frames, frames with a focus, novel targets and wall time; they are rewritten (atomically) as
+tasks finish, so an interrupted batch leaves a correct index of what is done.
+
+A ``LocalCluster`` on 127.0.0.1 with ``--workers`` processes of one thread each (numba and BLAS
+pinned to one thread: N workers use N cores) is started unless ``--scheduler`` names an
+existing Dask scheduler. Inputs whose outputs are complete are skipped (``--force`` redoes
+them); an input that fails is reported in the index and does not stop the others; a worker that
+dies is replaced and its task retried by Dask.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import json
+import logging
+import os
+import time
+from pathlib import Path
+from typing import Any
+
+from . import CLIError
+
+__all__ = ["register", "run_input", "plan_outputs", "INDEX_COLUMNS"]
+
+log = logging.getLogger("hybridfocus.batch")
+
+#: columns of index.csv (index.json holds the same records)
+INDEX_COLUMNS = ("input", "output", "status", "frames", "frames_with_focus", "novel_targets", "wall_s", "skipped", "error")
+
+#: one thread per worker process: N workers use N cores
+WORKER_ENV = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    from ._run import add_pipeline_arguments
+
+    p = subparsers.add_parser(
+        "batch",
+        help="run the curiosity loop on many inputs, in parallel on Dask workers",
+        description="Run `hybridfocus run` on every input (video, image folder, ROS bag, MCAP), one Dask task each: "
+                    "a local cluster on this machine (--workers) or an existing scheduler (--scheduler). "
+                    "Outputs: DIR/<input name>/ as `run` writes them, plus DIR/index.json and DIR/index.csv.",
+    )
+    p.add_argument("inputs", nargs="+", help="videos, image folders, ROS 1/2 bags or MCAP files")
+    p.add_argument("--out", required=True, help="output folder")
+    w = p.add_argument_group("workers")
+    w.add_argument("--workers", type=int, default=None, help="local worker processes, one core each (default: the cores of this machine)")
+    w.add_argument("--scheduler", default=None, metavar="ADDRESS", help="use an existing Dask scheduler, e.g. tcp://10.0.0.5:8786, instead of a local cluster")
+    w.add_argument("--force", action="store_true", help="redo inputs whose outputs are already complete")
+    w.add_argument("--progress", dest="progress", action="store_true", default=None, help="progress bar over the inputs (default: on a terminal)")
+    w.add_argument("--quiet", dest="progress", action="store_false", help="no progress bar")
+    add_pipeline_arguments(p)
+    p.add_argument("--fps", type=float, default=None, help="frame rate for inputs without timestamps (image folders)")
+    p.add_argument("--topic", default=None, help="image topic of bags / MCAP files (default: their only image topic)")
+    p.set_defaults(func=_main)
+
+
+def plan_outputs(inputs: list[str], out: Path) -> list[tuple[str, Path]]:
+    """One output folder per input, named after it (``-2``, ``-3``, ... where names repeat), in input order."""
+    seen: dict[str, int] = {}
+    plan = []
+    for spec in inputs:
+        p = Path(spec)
+        stem = p.stem if p.suffix else p.name
+        stem = stem or "input"
+        n = seen.get(stem, 0) + 1
+        seen[stem] = n
+        plan.append((spec, out / (stem if n == 1 else f"{stem}-{n}")))
+    return plan
+
+
+def _run_options(args: argparse.Namespace, argv: list[str]) -> list[str]:
+    """The options of the batch command line that `run` takes (everything but the inputs and batch's own)."""
+    own_flags = {"--workers": 1, "--scheduler": 1, "--out": 1, "--force": 0, "--progress": 0, "--quiet": 0}
+    out, i = [], 0
+    inputs = set(args.inputs)
+    while i < len(argv):
+        a = argv[i]
+        key = a.split("=", 1)[0]
+        if key in own_flags:
+            i += 1 + (own_flags[key] if "=" not in a else 0)
+            continue
+        if a in inputs:
+            i += 1
+            continue
+        out.append(a)
+        i += 1
+    return out
+
+
+def run_input(spec: str, out_dir: str, run_argv: list[str]) -> dict[str, Any]:
+    """Run one input as `hybridfocus run SPEC --out OUT_DIR RUN_ARGV...` would, on a worker.
+
+    Returns the index record; an error becomes ``status = "error: ..."`` (the task succeeds), so one
+    bad input never stops the batch.
+    """
+    from pathlib import Path
+
+    from ..io import open_source
+    from . import build_parser
+    from ._run import FOCUS_BUILDERS, _check_args, _params, execute_run
+
+    for k, v in WORKER_ENV.items():
+        os.environ.setdefault(k, v)
+    t0 = time.perf_counter()
+    rec: dict[str, Any] = {"input": spec, "output": out_dir, "status": "error", "frames": 0, "frames_with_focus": 0,
+                           "novel_targets": None, "wall_s": None, "skipped": False, "error": ""}
+    try:
+        args = build_parser().parse_args(["run", spec, "--out", out_dir, *run_argv])
+        _check_args(args)
+        source = open_source(args.input, fps=args.fps, max_frames=args.max_frames, topic=args.topic)
+        if getattr(source, "is_live", False):
+            raise CLIError(f"{spec} is a live source (a camera); batch takes recorded inputs")
+        with source:
+            pipeline = FOCUS_BUILDERS[args.focus](args)
+            try:
+                summary = execute_run(source, Path(out_dir), pipeline, video=not args.no_video, params=_params(args),
+                                      progress=False)
+            finally:
+                close = getattr(pipeline, "close", None)
+                if callable(close):
+                    close()
+        goals = getattr(getattr(pipeline, "hybrid", None), "goals_", None)
+        rec.update(status=summary["status"], frames=summary["frames"], frames_with_focus=summary["frames_with_focus"],
+                   novel_targets=None if goals is None else len(goals))
+    except SystemExit as exc:  # argparse
+        rec["error"] = f"bad options ({exc})"
+    except Exception as exc:  # reported in the index; the batch goes on
+        rec["status"] = "error"
+        rec["error"] = f"{type(exc).__name__}: {exc}"
+    rec["wall_s"] = time.perf_counter() - t0
+    return rec
+
+
+def _complete(spec: str, out_dir: Path) -> dict[str, Any] | None:
+    """The index record of an input whose outputs are complete (summary says so), else None."""
+    try:
+        summary = json.loads((out_dir / "summary.json").read_text())
+    except (OSError, ValueError):
+        return None
+    if summary.get("status") != "complete" or not (out_dir / "focus.csv").exists() or not (out_dir / "perplexity.npz").exists():
+        return None
+    return {"input": spec, "output": str(out_dir), "status": "complete", "frames": summary.get("frames", 0),
+            "frames_with_focus": summary.get("frames_with_focus", 0), "novel_targets": summary.get("novel_targets"),
+            "wall_s": summary.get("wall_s"), "skipped": True, "error": ""}
+
+
+def write_index(out: Path, records: list[dict[str, Any]]) -> None:
+    """index.json and index.csv, atomically."""
+    from ..io import write_json_atomic
+    from ..io.writers import atomic_path
+
+    done = [r for r in records if r.get("status") is not None]
+    write_json_atomic(out / "index.json", {
+        "inputs": len(records),
+        "complete": sum(r["status"] == "complete" for r in done),
+        "failed": sum(r["status"] != "complete" for r in done),
+        "records": records,
+    })
+    buf = io.StringIO()
+    w = csv.writer(buf)
+    w.writerow(INDEX_COLUMNS)
+    for r in records:
+        w.writerow(["" if r.get(k) is None else (f"{r[k]:.3f}" if isinstance(r.get(k), float) else r.get(k)) for k in INDEX_COLUMNS])
+    with atomic_path(out / "index.csv") as tmp:
+        tmp.write_text(buf.getvalue())
+
+
+def _warm() -> float:
+    """Load (or compile once into numba's cache) the loop's kernels on a worker before its first task."""
+    import numpy as np
+
+    from ..pipeline import build_bottom_up_pipeline
+
+    for k, v in WORKER_ENV.items():
+        os.environ.setdefault(k, v)
+    t0 = time.perf_counter()
+    pipe = build_bottom_up_pipeline(refine_samples=2000)
+    rng = np.random.default_rng(0)
+    for i in range(3):
+        pipe.step(rng.integers(0, 256, (120, 160, 3), dtype=np.uint8), i * 100_000_000)
+    return time.perf_counter() - t0
+
+
+def _main(args: argparse.Namespace) -> int:
+    try:
+        from dask.distributed import Client, LocalCluster, as_completed
+    except ImportError as exc:
+        raise CLIError("batch needs Dask: pip install 'hybridfocus[batch]'") from exc
+    from tqdm import tqdm
+
+    argv = list(getattr(args, "_argv", []))
+    argv = argv[argv.index("batch") + 1:] if "batch" in argv else argv
+    run_argv = _run_options(args, argv)
+    out = Path(args.out)
+    missing = [s for s in args.inputs if not Path(s).exists()]
+    if missing:
+        raise CLIError(f"input(s) not found: {', '.join(missing)}")
+    if args.workers is not None and args.workers < 1:
+        raise CLIError(f"--workers must be >= 1, got {args.workers}")
+    if args.workers is not None and args.scheduler:
+        raise CLIError("give --workers (a local cluster) or --scheduler (an existing one), not both")
+    # the options are checked once here, as `run` would, before any worker starts
+    from . import build_parser
+    from ._run import _check_args
+
+    try:
+        _check_args(build_parser().parse_args(["run", args.inputs[0], "--out", str(out), *run_argv]))
+    except SystemExit as exc:
+        raise CLIError(f"bad run options: {' '.join(run_argv)}") from exc
+    out.mkdir(parents=True, exist_ok=True)
+    plan = plan_outputs(list(args.inputs), out)
+    records: list[dict[str, Any]] = [{"input": s, "output": str(d), "status": None, "frames": None, "frames_with_focus": None,
+                                      "novel_targets": None, "wall_s": None, "skipped": False, "error": ""} for s, d in plan]
+    todo = []
+    for i, (spec, d) in enumerate(plan):
+        done = None if args.force else _complete(spec, d)
+        if done is not None:
+            records[i] = done
+        else:
+            todo.append(i)
+    write_index(out, records)
+    log.info("%d inputs: %d to run, %d complete already (--force redoes them)", len(plan), len(todo), len(plan) - len(todo))
+    if not todo:
+        return 0
+    cluster = None
+    n_workers = args.workers or os.cpu_count() or 1
+    if args.scheduler:
+        client = Client(args.scheduler)
+    else:
+        cluster = LocalCluster(n_workers=min(n_workers, len(todo)), threads_per_worker=1, processes=True, host="127.0.0.1",
+                               dashboard_address=None, env=dict(WORKER_ENV), silence_logs=logging.WARNING)
+        logging.getLogger("distributed").setLevel(logging.WARNING)
+        client = Client(cluster)
+    bar = tqdm(total=len(todo), unit="input", disable=(None if args.progress is None else not args.progress))
+    t0 = time.perf_counter()
+    try:
+        client.run(_warm)
+        futures = {client.submit(run_input, plan[i][0], str(plan[i][1]), run_argv, key=f"hybridfocus-run-{i}-{plan[i][1].name}",
+                                 pure=False): i for i in todo}
+        for fut in as_completed(futures):
+            i = futures[fut]
+            try:
+                records[i] = fut.result()
+            except Exception as exc:  # the task itself failed (e.g. its worker died too often)
+                records[i].update(status="error", error=f"{type(exc).__name__}: {exc}")
+            write_index(out, records)
+            r = records[i]
+            if r["status"] == "complete":
+                log.info("%s: complete, %s frames", r["input"], r["frames"])
+            else:
+                log.error("%s: %s", r["input"], r["error"] or r["status"])
+            bar.update(1)
+    except KeyboardInterrupt:
+        log.error("interrupted: the index lists what is complete; run the same command again to go on")
+        raise
+    finally:
+        bar.close()
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    failed = [r for r in records if r["status"] != "complete"]
+    log.info("batch done in %.1f s: %d complete, %d failed; index %s", time.perf_counter() - t0,
+             sum(r["status"] == "complete" for r in records), len(failed), out / "index.json")
+    return 1 if failed else 0
+
