@@ -257,6 +257,15 @@ class HybridPipeline:
             self._pool = None
         self._pending = None
 
+    def __getstate__(self) -> dict:
+        # for a checkpoint: no worker thread; a request in flight is waited for and kept as done
+        state = dict(self.__dict__)
+        state["_pool"] = None
+        if self._pending is not None:
+            fut, asked_at, since, use_at = self._pending
+            state["_pending"] = (_Done(fut.result()), asked_at, since, use_at)
+        return state
+
     def __del__(self) -> None:
         pool = getattr(self, "_pool", None)
         if pool is not None:
@@ -274,6 +283,16 @@ class HybridPipeline:
     def __repr__(self) -> str:
         det = "none" if self.detector is None else type(self.detector).__name__
         return f"HybridPipeline({self.bottom_up!r}, {self.hybrid!r}, detector={det}, motion={self.motion!r}, detect_every={self.detect_every})"
+
+
+class _Done:
+    """A finished detector request (what a checkpoint keeps of a future)."""
+
+    def __init__(self, value: Detections) -> None:
+        self.value = value
+
+    def result(self) -> Detections:
+        return self.value
 
 
 def _moved(dets: Detections, motion: ImageMotion, image_wh: tuple[int, int] | None) -> Detections:

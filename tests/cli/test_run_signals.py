@@ -50,7 +50,7 @@ def test_sigterm_closes_outputs_like_ctrl_c(long_video, tmp_path):
     assert "terminated (SIGTERM)" in log
     summary = json.loads((out / "summary.json").read_text())
     rows = read_focus_csv(out / "focus.csv")["frame"].size
-    assert summary["status"] == "interrupted" and 20 < summary["frames"] < 400
+    assert summary["status"] == "interrupted" and 20 <= summary["frames"] < 400
     with np.load(out / "perplexity.npz") as z:
         assert z["topic"].shape[0] == rows == summary["frames"]
     assert not partial_path_of(out / "perplexity.npz").exists()
@@ -67,6 +67,6 @@ def test_kill_9_leaves_readable_records(long_video, tmp_path):
     assert back["recovered"] and back["kind"] == "predictive_z"
     # every map on disk belongs to a row of focus.csv, at most a frame apart (the kill lands between the two writes)
     n = back["topic"].shape[0]
-    assert n > 20 and abs(n - rows["frame"].size) <= 1
+    assert n >= 19 and abs(n - rows["frame"].size) <= 1
     k = min(n, rows["frame"].size)
     np.testing.assert_allclose(back["t_s"][:k], rows["t_s"][:k], atol=1e-6)

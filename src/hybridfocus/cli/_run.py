@@ -230,6 +230,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--topic", default=None, help="image topic of a bag or MCAP input (default: its only image topic)")
     p.add_argument("--fps", type=float, default=None, help="frame rate for inputs without timestamps (required for image folders)")
     add_pipeline_arguments(p)
+    c = p.add_argument_group("checkpoints (file inputs, with --no-video)")
+    c.add_argument("--checkpoint-every", type=int, default=None, metavar="N",
+                   help="save the run's whole state to DIR/checkpoint.pkl every N frames (removed when the run completes)")
+    c.add_argument("--resume", action="store_true",
+                   help="go on from DIR/checkpoint.pkl (same input and options): the outputs are cut back to it and the run continues; "
+                        "the result is byte-identical to an uninterrupted run")
     p.set_defaults(func=_main)
 
 
@@ -315,15 +321,29 @@ def _main(args: argparse.Namespace) -> int:
     if getattr(source, "is_live", False) and args.budget_ms is None:
         # a camera does not wait: refine in the time budget (files replay identically instead)
         args.budget_ms = _preset_value(args, "budget_ms")
+    every = getattr(args, "checkpoint_every", None)
+    resume = None
+    if every is not None and every < 1:
+        raise CLIError(f"--checkpoint-every must be >= 1, got {every}")
+    if (every is not None or getattr(args, "resume", False)) and (not args.no_video or getattr(source, "is_live", False)):
+        raise CLIError("--checkpoint-every and --resume need a file input and --no-video (an overlay video cannot be continued)")
     with source:
-        pipeline = FOCUS_BUILDERS[args.focus](args)
-        summary = execute_run(source, Path(args.out), pipeline, video=not args.no_video, params=_params(args))
+        if getattr(args, "resume", False):
+            from ._checkpoint import load_checkpoint
+
+            resume = load_checkpoint(Path(args.out), getattr(source, "name", str(source)), _params(args))
+            pipeline = resume["pipeline"]
+            log.info("resuming %s at frame %d", args.out, resume["counters"].next_frame)
+        else:
+            pipeline = FOCUS_BUILDERS[args.focus](args)
+        summary = execute_run(source, Path(args.out), pipeline, video=not args.no_video, params=_params(args),
+                              checkpoint_every=every, resume=resume)
     _report(Path(args.out), summary)
     return 0
 
 
 def _params(args: argparse.Namespace) -> dict[str, Any]:
-    skip = {"func", "verbose", "command"}
+    skip = {"func", "verbose", "command", "_argv"}
     return {k: v for k, v in vars(args).items() if k not in skip}
 
 
@@ -364,6 +384,8 @@ def execute_run(
     params: dict[str, Any] | None = None,
     progress: bool | None = None,
     on_step: Callable[[Any, Any], None] | None = None,
+    checkpoint_every: int | None = None,
+    resume: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Run ``pipeline`` over ``source`` and write the outputs into ``out``.
 
@@ -382,6 +404,12 @@ def execute_run(
         Show a tqdm bar (default: only on a terminal).
     on_step : callable(frame, step), optional
         Called after every frame (e.g. to collect results).
+    checkpoint_every : int, optional
+        Write ``out/checkpoint.pkl`` every this many frames (:mod:`hybridfocus.cli._checkpoint`;
+        not with ``video``). It is removed when the run completes.
+    resume : dict, optional
+        A checkpoint (``load_checkpoint``) to go on from: ``pipeline`` must be its pipeline, the
+        outputs are cut back to its positions and the frames it has done are skipped.
 
     Returns
     -------
@@ -393,7 +421,10 @@ def execute_run(
     from tqdm import tqdm
 
     from ..io import FocusCsvWriter, H264Writer, PerplexityNpzWriter, write_json_atomic
+    from ._checkpoint import CHECKPOINT_NAME, RunCounters, save_checkpoint
 
+    if (checkpoint_every is not None or resume is not None) and video:
+        raise CLIError("--checkpoint-every and --resume need --no-video: an overlay video cannot be continued")
     out = Path(out)
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -402,43 +433,39 @@ def execute_run(
     outputs = {"focus": out / "focus.csv", "perplexity": out / "perplexity.npz", "summary": out / "summary.json"}
     if video:
         outputs["overlay"] = out / "overlay.mp4"
-    csv_w = FocusCsvWriter(outputs["focus"])
+    csv_w = FocusCsvWriter(outputs["focus"], resume_at=None if resume is None else resume["csv_pos"])
     bottom = getattr(pipeline, "bottom_up", pipeline)
-    npz_w = PerplexityNpzWriter(outputs["perplexity"], kind=str(getattr(bottom, "score", "topic")))
+    npz_w = PerplexityNpzWriter(outputs["perplexity"], kind=str(getattr(bottom, "score", "topic")),
+                                resume_at=None if resume is None else resume["part_pos"])
     vid_w = None
     # bounded per-run statistics: nothing here grows with the number of frames
-    timings = StageStats(skip_first=2)
-    n_focus = 0
+    c: RunCounters = RunCounters() if resume is None else resume["counters"]
     gate = getattr(getattr(getattr(pipeline, "bottom_up", pipeline), "interpreter", None), "gate_z", None)
-    novelties = StreamStats()
-    n_above_gate = 0
-    n_words = StreamStats()
-    n_res = StreamStats()
-    decisions: dict[str, int] = {}
-    n_detect = 0
     status = "running"
-    grid: tuple[int, int] | None = None
     t_wall0 = time.perf_counter()
     prev_image = None
-    t_span = [math.inf, -math.inf]  # first and last stream time, s
     bar = tqdm(total=getattr(source, "frame_count", None), unit="frame", disable=(None if progress is None else not progress), leave=False)
+    resume_from = c.next_frame
+    bar.update(resume_from)
     try:
         for frame in source:
+            if frame.index < c.next_frame:  # done before the checkpoint
+                continue
             step = pipeline.step(frame.image, frame.stamp_ns)
             t_s = frame.stamp_ns * 1e-9
-            t_span = [min(t_span[0], t_s), max(t_span[1], t_s)]
+            c.t_span = [min(c.t_span[0], t_s), max(c.t_span[1], t_s)]
             novelty = float(getattr(step, "novelty", math.nan))
             csv_w.write(frame.index, t_s, step.focus, novelty=novelty)
             if math.isfinite(novelty):
-                novelties.add(novelty)
-                n_above_gate += int(gate is not None and novelty >= gate)
+                c.novelties.add(novelty)
+                c.n_above_gate += int(gate is not None and novelty >= gate)
             if step.perplexity is not None:
-                grid = step.perplexity.shape
+                c.grid = step.perplexity.shape
                 npz_w.append(step.perplexity.values, t_s, novelty=novelty)
             else:
-                if grid is None:
-                    grid = _grid_of(pipeline, frame.image)
-                npz_w.append(np.full(grid, np.nan, np.float32), t_s, novelty=novelty)
+                if c.grid is None:
+                    c.grid = _grid_of(pipeline, frame.image)
+                npz_w.append(np.full(c.grid, np.nan, np.float32), t_s, novelty=novelty)
             if video:
                 if vid_w is None:
                     vid_w = H264Writer(outputs["overlay"], fps=_video_fps(source))
@@ -446,18 +473,23 @@ def execute_run(
                 shown = prev_image if (described is not None and described != frame.index and prev_image is not None) else frame.image
                 vid_w.write(_overlay(shown, step))
                 prev_image = frame.image
-            timings.add(step.timings_ms)
-            n_words.add(step.n_words)
-            n_res.add(step.n_resamples)
-            n_focus += int(step.focus.has_focus)
+            c.timings.add(step.timings_ms)
+            c.n_words.add(step.n_words)
+            c.n_res.add(step.n_resamples)
+            c.n_focus += int(step.focus.has_focus)
             if getattr(step, "hybrid", None) is not None:
-                decisions[step.hybrid.decision] = decisions.get(step.hybrid.decision, 0) + 1
-                n_detect += int(step.detections is not None)
+                c.decisions[step.hybrid.decision] = c.decisions.get(step.hybrid.decision, 0) + 1
+                c.n_detect += int(step.detections is not None)
+            c.next_frame = frame.index + 1
+            if checkpoint_every is not None and c.next_frame % int(checkpoint_every) == 0:
+                npz_w.flush()
+                save_checkpoint(out, pipeline, c, (csv_w.tell(), csv_w.n_rows), npz_w.tell(), params,
+                                getattr(source, "name", str(source)))
             if on_step is not None:
                 on_step(frame, step)
             bar.update(1)
-            if timings.count % 10 == 0:
-                bar.set_postfix(ms=f"{step.timings_ms['total']:.1f}", focus=n_focus)
+            if c.timings.count % 10 == 0:
+                bar.set_postfix(ms=f"{step.timings_ms['total']:.1f}", focus=c.n_focus)
         status = "complete"
     except KeyboardInterrupt:
         status = "interrupted"
@@ -469,9 +501,13 @@ def execute_run(
         bar.close()
         wall = time.perf_counter() - t_wall0
         csv_w.close()
-        npz_w.close()
+        checkpointed = (checkpoint_every is not None or resume is not None) and status != "complete"
+        npz_w.close(keep_records=checkpointed)  # a checkpoint points into the records: keep them to resume
+        if status == "complete":
+            (out / CHECKPOINT_NAME).unlink(missing_ok=True)
         if vid_w is not None:
             vid_w.close()
+        timings, n_focus, decisions, t_span = c.timings, c.n_focus, c.decisions, c.t_span
         n = timings.count
         ms = timings.summary() if n else {}
         summary = {
@@ -487,12 +523,13 @@ def execute_run(
             "fps_pipeline": (1e3 / ms["total"]["mean"]) if n else None,
             "ms_per_frame": ms,
             "first_frames_ms": timings.first,
-            "novelty": _novelty_summary(novelties, gate, n_above_gate),
-            "words_per_frame": n_words.mean if n else None,
-            "resamples_per_frame": n_res.mean if n else None,
+            "novelty": _novelty_summary(c.novelties, gate, c.n_above_gate),
+            "words_per_frame": c.n_words.mean if n else None,
+            "resamples_per_frame": c.n_res.mean if n else None,
             "parameters": params or {},
             "pipeline": repr(pipeline),
-            **({"decisions": decisions, "detector_runs": int(getattr(pipeline, "n_detections_", n_detect))} if decisions else {}),
+            **({"decisions": decisions, "detector_runs": int(getattr(pipeline, "n_detections_", c.n_detect))} if decisions else {}),
+            **({"resumed_at_frame": resume_from} if resume is not None else {}),
             "outputs": {k: str(v) for k, v in outputs.items()},
         }
         write_json_atomic(outputs["summary"], summary)

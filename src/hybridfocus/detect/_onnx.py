@@ -100,3 +100,20 @@ def model_metadata(session: Any) -> dict[str, str]:
         return dict(session.get_modelmeta().custom_metadata_map)
     except Exception:  # pragma: no cover - defensive: metadata is optional
         return {}
+
+
+class PicklableSession:
+    """Mixin for detectors holding an onnxruntime session in ``_session``: pickled without it
+    (sessions cannot be pickled) and reopened from ``model_path`` on unpickling, so that a run's
+    checkpoint can hold the detector."""
+
+    def __getstate__(self) -> dict:
+        state = dict(self.__dict__)
+        state.pop("_session", None)
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._session = open_session(self.model_path, intra_op_num_threads=getattr(self, "intra_op_num_threads", 1),
+                                     providers=getattr(self, "_providers", None))
+

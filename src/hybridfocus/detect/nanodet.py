@@ -27,7 +27,7 @@ from typing import Any, Iterable, Sequence
 import numpy as np
 
 from ..types import Detections
-from ._onnx import open_session, output_shapes
+from ._onnx import PicklableSession, open_session, output_shapes
 from .base import DetectorBase
 from .coco import COCO_CLASSES
 
@@ -65,7 +65,7 @@ def is_nanodet_layout(shapes: Sequence[Sequence[Any]]) -> bool:
     return all(v == 2 for v in by_n.values())
 
 
-class NanoDetDetector(DetectorBase):
+class NanoDetDetector(PicklableSession, DetectorBase):
     """NanoDet ONNX detector on onnxruntime (default: the shipped NanoDet-m COCO model).
 
     Parameters
@@ -117,6 +117,7 @@ class NanoDetDetector(DetectorBase):
         )
         self.model_path = Path(model_path) if model_path is not None else default_model_path()
         self.intra_op_num_threads = intra_op_num_threads
+        self._providers = None if providers is None else list(providers)
         if _session is None:
             _session = open_session(self.model_path, intra_op_num_threads=intra_op_num_threads, providers=providers)
         self._session = _session

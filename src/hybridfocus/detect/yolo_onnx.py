@@ -28,7 +28,7 @@ import numpy as np
 
 from .._fileerrors import reading
 from ..types import Detections
-from ._onnx import check_model_file, model_metadata, open_session
+from ._onnx import PicklableSession, check_model_file, model_metadata, open_session
 from .base import DetectorBase
 from .coco import COCO_CLASSES
 
@@ -192,7 +192,7 @@ def _imgsz(value: Any) -> tuple[int, int] | None:
     return None
 
 
-class YoloOnnxDetector(DetectorBase):
+class YoloOnnxDetector(PicklableSession, DetectorBase):
     """YOLOv8 / YOLO11 (and end-to-end) ONNX exports on onnxruntime.
 
     Parameters
@@ -249,6 +249,7 @@ class YoloOnnxDetector(DetectorBase):
             raise ValueError(f"layout must be one of {list(LAYOUTS)}, got {layout!r}")
         self.model_path = Path(model_path)
         self.intra_op_num_threads = intra_op_num_threads
+        self._providers = None if providers is None else list(providers)
         if _session is None:
             _session = open_session(self.model_path, intra_op_num_threads=intra_op_num_threads, providers=providers)
         self._session = _session

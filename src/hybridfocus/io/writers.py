@@ -90,16 +90,33 @@ class FocusCsvWriter:
     ----------
     path : str or Path
         Output file (overwritten).
+    resume_at : (bytes, rows), optional
+        Continue an existing file from a checkpoint: it is cut back to ``bytes`` (which hold
+        ``rows`` rows) and appended to.
     """
 
-    def __init__(self, path: str | os.PathLike) -> None:
+    def __init__(self, path: str | os.PathLike, resume_at: tuple[int, int] | None = None) -> None:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
+        if resume_at is not None:
+            size, rows = int(resume_at[0]), int(resume_at[1])
+            if not self.path.is_file() or self.path.stat().st_size < size:
+                raise ValueError(f"cannot resume {self.path}: it is missing or shorter than the checkpoint says ({size} bytes)")
+            self._fh = open(self.path, "r+", newline="", encoding="utf-8")
+            self._fh.truncate(size)
+            self._fh.seek(size)
+            self._csv = csv.writer(self._fh, lineterminator="\n")
+            self.n_rows = rows
+            return
         self._fh = open(self.path, "w", newline="", encoding="utf-8")
         self._csv = csv.writer(self._fh, lineterminator="\n")
         self._csv.writerow(FOCUS_CSV_HEADER)
         self._fh.flush()
         self.n_rows = 0
+
+    def tell(self) -> int:
+        """Bytes written so far (a checkpoint's position)."""
+        return self._fh.tell()
 
     def write(self, frame: int, t_s: float, focus: FocusPoint, novelty: float | None = None) -> None:
         """Append the row of one frame and flush."""
@@ -183,9 +200,13 @@ class PerplexityNpzWriter:
         Flush the record file every this many frames (default 1).
     kind : str
         The map kind stored with the maps (settable until the first frame).
+    resume_at : int, optional
+        Continue the record file from a checkpoint: it is cut back to this many bytes and
+        appended to.
     """
 
-    def __init__(self, path: str | os.PathLike, flush_every: int = 1, kind: str = "topic") -> None:
+    def __init__(self, path: str | os.PathLike, flush_every: int = 1, kind: str = "topic",
+                 resume_at: int | None = None) -> None:
         if int(flush_every) < 1:
             raise ValueError(f"flush_every must be >= 1, got {flush_every}")
         self.path = Path(path)
@@ -197,6 +218,18 @@ class PerplexityNpzWriter:
         self._dirty = 0
         self._closed = False
         self.path.parent.mkdir(parents=True, exist_ok=True)
+        if resume_at is not None:
+            size = int(resume_at)
+            if not self.part_path.is_file() or self.part_path.stat().st_size < size:
+                raise ValueError(f"cannot resume {self.part_path}: it is missing or shorter than the checkpoint says ({size} bytes)")
+            shape, kind_on_disk, _, rec = _read_part(self.part_path)
+            self._fh = open(self.part_path, "r+b")
+            self._fh.truncate(size)
+            self._fh.seek(size)
+            if size:
+                self._shape, self.kind = shape, kind_on_disk or kind
+                self._n = (size - _PART_HEADER.size) // rec
+            return
         self._fh = open(self.part_path, "wb")
 
     def append(self, values: np.ndarray, t_s: float, novelty: float = math.nan) -> None:
@@ -230,14 +263,20 @@ class PerplexityNpzWriter:
             self._fh.flush()
             self._dirty = 0
 
-    def close(self) -> None:
-        """Write the ``.npz`` from the records (streamed, atomically) and remove the record file."""
+    def tell(self) -> int:
+        """Bytes of the record file so far (a checkpoint's position)."""
+        return self._fh.tell()
+
+    def close(self, keep_records: bool = False) -> None:
+        """Write the ``.npz`` from the records (streamed, atomically) and remove the record file
+        (kept with ``keep_records``: a checkpoint still points into it)."""
         if self._closed:
             return
         self._fh.close()
         self._closed = True
         _write_npz_from_part(self.part_path, self.path, self.kind)
-        self.part_path.unlink(missing_ok=True)
+        if not keep_records:
+            self.part_path.unlink(missing_ok=True)
 
     def __enter__(self) -> "PerplexityNpzWriter":
         return self
