@@ -31,9 +31,11 @@ $(VENV2)/.installed: pyproject.toml
 install: $(VENV)/.installed
 install-test: $(VENV)/.installed-test
 
-# ROS 1 master and rospy for the ROS node tests (apt, when root or passwordless sudo)
+# ROS 1 master and rospy for the ROS node tests, chromium for the report test (apt, when root
+# or passwordless sudo)
 system-deps:
 	@bash tools/install_ros1.sh
+	@bash tools/install_browser.sh
 
 demo: $(VENV)/.installed
 	$(VENV)/bin/hybridfocus demo --out demo_out

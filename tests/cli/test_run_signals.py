@@ -54,6 +54,7 @@ def test_sigterm_closes_outputs_like_ctrl_c(long_video, tmp_path):
     with np.load(out / "perplexity.npz") as z:
         assert z["topic"].shape[0] == rows == summary["frames"]
     assert not partial_path_of(out / "perplexity.npz").exists()
+    assert "interrupted" in (out / "report.html").read_text()  # the report of what it did
 
 
 def test_kill_9_leaves_readable_records(long_video, tmp_path):

@@ -14,7 +14,7 @@ from typing import Sequence
 __all__ = ["main", "build_parser"]
 
 # Subcommand modules, in help order. Each defines register(subparsers).
-_COMMANDS = ("_run", "_batch", "_demo", "_vocab", "_detect", "_sim", "_ros1", "_ros2")
+_COMMANDS = ("_run", "_batch", "_report", "_demo", "_vocab", "_detect", "_sim", "_ros1", "_ros2")
 
 
 class CLIError(Exception):

@@ -230,6 +230,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--topic", default=None, help="image topic of a bag or MCAP input (default: its only image topic)")
     p.add_argument("--fps", type=float, default=None, help="frame rate for inputs without timestamps (required for image folders)")
     add_pipeline_arguments(p)
+    p.add_argument("--no-report", action="store_true", help="do not write DIR/report.html (a self-contained page of the run)")
     c = p.add_argument_group("checkpoints (file inputs, with --no-video)")
     c.add_argument("--checkpoint-every", type=int, default=None, metavar="N",
                    help="save the run's whole state to DIR/checkpoint.pkl every N frames (removed when the run completes)")
@@ -336,10 +337,24 @@ def _main(args: argparse.Namespace) -> int:
             log.info("resuming %s at frame %d", args.out, resume["counters"].next_frame)
         else:
             pipeline = FOCUS_BUILDERS[args.focus](args)
-        summary = execute_run(source, Path(args.out), pipeline, video=not args.no_video, params=_params(args),
-                              checkpoint_every=every, resume=resume)
+        try:
+            summary = execute_run(source, Path(args.out), pipeline, video=not args.no_video, params=_params(args),
+                                  checkpoint_every=every, resume=resume)
+        finally:
+            if not getattr(args, "no_report", False) and (Path(args.out) / "summary.json").exists():
+                _write_report(Path(args.out))
     _report(Path(args.out), summary)
     return 0
+
+
+def _write_report(out: Path) -> None:
+    """report.html of the run; a failure here never costs the run's outputs."""
+    from ._report import write_report
+
+    try:
+        write_report(out)
+    except Exception as exc:  # the outputs are written; the page is a view of them
+        log.warning("report.html could not be written: %s: %s (run `hybridfocus report %s` to retry)", type(exc).__name__, exc, out)
 
 
 def _params(args: argparse.Namespace) -> dict[str, Any]:

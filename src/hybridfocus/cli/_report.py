@@ -1,0 +1,112 @@
+"""``hybridfocus report DIR``: the self-contained ``report.html`` of a run folder (L3).
+
+``run`` writes it at its end too (unless ``--no-report``), also after Ctrl-C or an error, from
+what the folder holds: ``summary.json``, ``focus.csv``, the perplexity maps (or the records of a
+killed run) and thumbnails from ``overlay.mp4`` (or, without one, from the input video with the
+focus drawn).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import CLIError
+
+__all__ = ["register", "write_report", "N_THUMBNAILS"]
+
+log = logging.getLogger("hybridfocus.report")
+
+#: thumbnails in the report, spread evenly over the run
+N_THUMBNAILS = 12
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser("report", help="write report.html for a run folder",
+                              description="Write DIR/report.html, a self-contained page (plots and thumbnails inline) of the run in DIR.")
+    p.add_argument("dir", metavar="DIR", help="a folder written by `hybridfocus run` (or batch)")
+    p.add_argument("--out", default=None, help="where to write the page (default DIR/report.html)")
+    p.set_defaults(func=_main)
+
+
+def _main(args: argparse.Namespace) -> int:
+    d = Path(args.dir)
+    if not (d / "summary.json").is_file() and not (d / "focus.csv").is_file():
+        raise CLIError(f"{str(d)!r} holds no summary.json or focus.csv: give a folder written by `hybridfocus run`")
+    path = write_report(d, Path(args.out) if args.out else None)
+    log.info("report %s", path)
+    return 0
+
+
+def _thumbnails(d: Path, summary: dict[str, Any], focus: dict[str, np.ndarray] | None) -> list[tuple[int, float, np.ndarray]]:
+    """Evenly spread frames of the overlay video, or of the input video with the focus drawn."""
+    import cv2
+
+    overlay = d / "overlay.mp4"
+    src = overlay if overlay.is_file() else None
+    draw = False
+    if src is None:
+        name = str(summary.get("input") or "")
+        cand = Path(name.split("'")[1]) if name.count("'") >= 2 else Path(name)
+        if cand.is_file():
+            src, draw = cand, True
+    if src is None:
+        return []
+    cap = cv2.VideoCapture(str(src))
+    try:
+        n = int(cap.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
+        if n <= 0 and focus is not None:
+            n = len(focus["frame"])
+        if n <= 0:
+            return []
+        want = sorted(set(np.linspace(0, n - 1, min(N_THUMBNAILS, n)).round().astype(int).tolist()))
+        out, i = [], 0
+        for target in want:
+            while i <= target:
+                ok, img = cap.read()
+                if not ok:
+                    return out
+                i += 1
+            if draw and focus is not None and target < len(focus["frame"]) and np.isfinite(focus["x_px"][target]):
+                img = img.copy()
+                c = (int(focus["x_px"][target]), int(focus["y_px"][target]))
+                cv2.circle(img, c, max(6, img.shape[1] // 40), (0, 255, 255), 2, cv2.LINE_AA)
+            t = float(focus["t_s"][target]) if focus is not None and target < len(focus["t_s"]) else float(target)
+            out.append((int(target), t, img))
+        return out
+    finally:
+        cap.release()
+
+
+def write_report(d: Path, path: Path | None = None) -> Path:
+    """Write the report of run folder ``d`` (atomically) and return its path."""
+    from ..io import read_focus_csv, read_perplexity
+    from ..io.writers import atomic_path
+    from ..viz.report import build_report_html
+
+    d = Path(d)
+    try:
+        summary = json.loads((d / "summary.json").read_text())
+    except (OSError, ValueError):
+        summary = {"status": "unknown (no readable summary.json)"}
+    focus = None
+    if (d / "focus.csv").is_file():
+        try:
+            focus = read_focus_csv(d / "focus.csv")
+        except ValueError as exc:
+            log.warning("report: %s", exc)
+    try:
+        pplx = read_perplexity(d)
+    except (ValueError, FileNotFoundError) as exc:
+        log.warning("report: no perplexity maps (%s)", exc)
+        pplx = None
+    page = build_report_html(summary, focus, pplx, _thumbnails(d, summary, focus), title=f"hybridfocus run: {d.name}")
+    path = d / "report.html" if path is None else Path(path)
+    with atomic_path(path) as tmp:
+        tmp.write_text(page, encoding="utf-8")
+    return path

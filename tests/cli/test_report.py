@@ -1,0 +1,103 @@
+"""report.html: written by `run` (also when interrupted) and by `hybridfocus report`, self-contained,
+and checked in a real headless browser (Debian's chromium driven by Playwright)."""
+
+from __future__ import annotations
+
+import json
+import re
+import shutil
+
+import numpy as np
+import pytest
+
+from hybridfocus.cli import main
+from hybridfocus.cli._run import execute_run
+from hybridfocus.io import open_source, write_video
+from hybridfocus.pipeline import build_bottom_up_pipeline
+from hybridfocus.sim.mixed import MixedScene
+from hybridfocus.sim.underwater import make_survey
+
+SECTIONS = ("run", "thumbnails", "novelty", "track", "score-map", "timings", "parameters")
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    d = tmp_path_factory.mktemp("run")
+    clip = d / "dive.mp4"
+    s = make_survey(image_wh=(256, 192), n_frames=40, onset=12, object_size_px=64, drift_px=(2.0, 1.0), seed=4)
+    write_video(clip, (f.image for f in s), fps=10)
+    out = d / "out"
+    assert main(["run", str(clip), "--out", str(out), "--focus", "bottom-up", "--refine-samples", "5000"]) == 0
+    return out
+
+
+def test_run_writes_a_self_contained_report(run_dir):
+    page = (run_dir / "report.html").read_text()
+    for sid in SECTIONS:
+        assert f"id='{sid}'" in page, sid
+    # nothing to fetch: every image is a data: URI, no script, no external style sheet or font
+    assert not re.search(r"(src|href)\s*=\s*['\"](?!data:)", page)
+    assert "<script" not in page and "@import" not in page and "url(" not in page
+    assert page.count("data:image/jpeg;base64,") == 12  # the thumbnails
+    assert "complete" in page and "predictive_z" in page
+
+
+def test_report_command_and_an_interrupted_run(tmp_path, run_dir, caplog):
+    copy = tmp_path / "copy"
+    shutil.copytree(run_dir, copy)
+    (copy / "report.html").unlink()
+    assert main(["report", str(copy)]) == 0 and (copy / "report.html").exists()
+    assert main(["report", str(tmp_path / "empty")]) == 2
+    assert "no summary.json" in caplog.text
+    # a hybrid run stopped by Ctrl-C: `run` writes the report of what it did
+    scene = MixedScene(n_frames=20, onset=6, seed=0)
+    clip = tmp_path / "mixed.mp4"
+    write_video(clip, (f.image for f in scene), fps=10)
+    out = tmp_path / "stopped"
+    from hybridfocus.cli._report import write_report
+
+    calls = []
+
+    def stop(frame, step):
+        calls.append(frame.index)
+        if frame.index == 12:
+            raise KeyboardInterrupt
+
+    with open_source(clip) as src, pytest.raises(KeyboardInterrupt):
+        execute_run(src, out, build_bottom_up_pipeline(refine_samples=3000, warmup_s=0.3), video=True, progress=False,
+                    on_step=stop)
+    write_report(out)
+    page = (out / "report.html").read_text()
+    assert "interrupted" in page and page.count("data:image/jpeg;base64,") == 12
+    assert json.loads((out / "summary.json").read_text())["frames"] == 13
+
+
+def test_report_in_a_headless_browser(run_dir, tmp_path):
+    from playwright.sync_api import sync_playwright
+
+    chromium = shutil.which("chromium")
+    assert chromium, "no chromium: `make test` installs it (tools/install_browser.sh)"
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=chromium, args=["--no-sandbox"])
+        try:
+            page = browser.new_page(viewport={"width": 1200, "height": 900})
+            errors, requests = [], []
+            page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+            page.on("pageerror", lambda e: errors.append(str(e)))
+            page.on("request", lambda r: requests.append(r.url))
+            page.goto((run_dir / "report.html").as_uri())
+            page.wait_for_load_state("load")
+            assert errors == []
+            assert [u for u in requests if not u.startswith(("data:", "file:"))] == []
+            assert [s.get_attribute("id") for s in page.query_selector_all("section")] == list(SECTIONS)
+            # every image decoded (a broken data: URI has naturalWidth 0)
+            widths = page.eval_on_selector_all("img", "els => els.map(e => e.naturalWidth)")
+            assert len(widths) >= 16 and min(widths) > 0
+            shot = tmp_path / "report.png"
+            page.screenshot(path=str(shot))
+        finally:
+            browser.close()
+    import cv2
+
+    img = cv2.imread(str(shot))
+    assert img is not None and img.std() > 20  # not blank
