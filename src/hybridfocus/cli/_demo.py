@@ -45,6 +45,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     g.add_argument("--survey-seed", type=int, default=2, help="seed of the survey (default 2)")
     g.add_argument("--size", default="640x480", help="frame size WxH (default 640x480)")
     add_pipeline_arguments(p)
+    p.add_argument("--no-report", action="store_true", help="do not write DIR/report.html")
     p.set_defaults(func=_main)
 
 
@@ -128,10 +129,15 @@ def _main(args: argparse.Namespace) -> int:
     from ..io import write_json_atomic
 
     write_json_atomic(out / "summary.json", summary)
+    if not getattr(args, "no_report", False):
+        from ._run import _write_report
+
+        _write_report(out)
     _report(out, summary)
     log.info("survey     %s", video)
     log.info("truth      %s", truth)
     if hits:
         log.info("the focus was on the new object in %d of the %d frames it was in view (%.0f%%)", sum(hits), len(hits), 100 * np.mean(hits))
-    print(f"demo outputs in {out.resolve()}: survey.mp4, truth.csv, focus.csv, perplexity.npz, summary.json" + ("" if args.no_video else ", overlay.mp4"))
+    print(f"demo outputs in {out.resolve()}: survey.mp4, truth.csv, focus.csv, perplexity.npz, summary.json"
+          + ("" if args.no_video else ", overlay.mp4") + ("" if getattr(args, "no_report", False) else ", report.html"))
     return 0

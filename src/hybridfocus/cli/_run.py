@@ -352,7 +352,7 @@ def _write_report(out: Path) -> None:
     from ._report import write_report
 
     try:
-        write_report(out)
+        log.info("%-10s %s", "report", write_report(out))
     except Exception as exc:  # the outputs are written; the page is a view of them
         log.warning("report.html could not be written: %s: %s (run `hybridfocus report %s` to retry)", type(exc).__name__, exc, out)
 
