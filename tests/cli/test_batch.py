@@ -65,3 +65,40 @@ def test_batch_refuses_bad_options_and_missing_inputs_before_starting(inputs, tm
 def test_output_names_follow_the_inputs(tmp_path):
     plan = plan_outputs(["a/dive.mp4", "b/dive.mp4", "c/folder"], tmp_path)
     assert [p.name for _, p in plan] == ["dive", "dive-2", "folder"]
+
+
+def test_a_worker_killed_mid_task_is_replaced_and_the_task_redone(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    long = tmp_path / "long.mp4"
+    s = make_survey(image_wh=(192, 128), n_frames=300, onset=50, object_size_px=40, seed=21)
+    write_video(long, (f.image for f in s), fps=10)
+    out = tmp_path / "batch"
+    proc = subprocess.Popen([sys.executable, "-m", "hybridfocus", "batch", str(long), "--out", str(out), "--workers", "1",
+                             "--quiet", *OPTS, "--refine-samples", "20000"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    csv = out / "long" / "focus.csv"
+    killed = None
+    end = time.monotonic() + 180
+    while time.monotonic() < end and proc.poll() is None and killed is None:
+        if csv.exists() and len(csv.read_text().splitlines()) > 30:
+            for pid in os.listdir("/proc"):
+                if pid.isdigit():
+                    try:
+                        cmd = Path(f"/proc/{pid}/cmdline").read_bytes()
+                        ppid = int(Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[1])
+                    except (OSError, ValueError, IndexError):
+                        continue
+                    if b"spawn" in cmd and ppid == proc.pid:
+                        os.kill(int(pid), signal.SIGKILL)
+                        killed = int(pid)
+        time.sleep(0.05)
+    log, _ = proc.communicate(timeout=240)
+    assert killed is not None, "found no worker to kill"
+    assert proc.returncode == 0, log[-3000:]
+    index = json.loads((out / "index.json").read_text())
+    assert index["records"][0]["status"] == "complete" and index["records"][0]["frames"] == 300
