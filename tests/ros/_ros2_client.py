@@ -27,7 +27,7 @@ survey = list(make_survey(image_wh=(256, 192), n_frames=n_frames, onset=n_frames
                           drift_px=(2.0, 1.0), seed=2, distractors=0))
 rclpy.init()
 node = rclpy.create_node("hybridfocus_test_client")
-got = {"focus": [], "perplexity": [], "goal": []}
+got = {"focus": [], "perplexity": [], "goal": [], "diagnostics": []}
 node.create_subscription(PointStamped, f"/{node_name}/focus",
                          lambda m: got["focus"].append([stamp_ns_of(m.header), m.point.x, m.point.y, m.point.z, m.header.frame_id]), 50)
 node.create_subscription(Image, f"/{node_name}/perplexity",
@@ -35,6 +35,13 @@ node.create_subscription(Image, f"/{node_name}/perplexity",
 node.create_subscription(PoseStamped, f"/{node_name}/goal", lambda m: got["goal"].append(
     [stamp_ns_of(m.header), *(lambda p: (p.x_m, p.y_m, p.yaw_rad))(pose_from_pose_stamped(m)), m.header.frame_id]),
     QoSProfile(depth=5, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+try:
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    node.create_subscription(DiagnosticArray, "/diagnostics", lambda m: got["diagnostics"].extend(
+        {kv.key: kv.value for kv in st.values} for st in m.status if node_name in st.name), 10)
+except ImportError:  # the test then fails on the missing diagnostics, with this hint
+    got["diagnostics_error"] = "no diagnostic_msgs in the ROS 2 environment (pip install ros-diagnostic-msgs)"
 pub = node.create_publisher(Image, topic, 10)
 pub_odom = node.create_publisher(Odometry, "/odom", 5)
 pub_scan = node.create_publisher(LaserScan, "/scan", 5)

@@ -146,7 +146,7 @@ def test_node_on_compressed_images_stops_after_max_frames(ros_env, tmp_path):
     got, log = _run_node_and_client(ros_env, tmp_path, "curious_png", 8, compressed=True, extra=("--max-frames", "4"))
     # the node quits after 4 frames by itself: 3 maps (frames 0-2), nothing after
     assert [p[0] for p in got["perplexity"]] == got["sent"][:3]
-    assert "4 frames (0 skipped)" in log
+    assert "4 frames (0 skipped, 0 dropped)" in log
 
 
 def test_node_publishes_goals_toward_the_new_object(ros_env, tmp_path):
@@ -211,3 +211,44 @@ def test_both_node_commands_default_to_the_same_focus_mode():
         _check_args(args)
         modes.add(args.focus)
     assert modes == {"hybrid" if detector_available() else "bottom-up"}
+
+
+def test_node_under_load_drops_frames_keeps_latency_bounded_and_picks_up_a_returning_publisher(ros_env, tmp_path):
+    """Frames at 60 Hz while the loop runs far slower: the newest frame wins, the latency stays
+    bounded, drops are counted on /diagnostics; a publisher that dies and comes back is heard."""
+    node = "loaded"
+    args = [sys.executable, "-m", "hybridfocus", "ros1", "--image", "/camera/image_raw", "--node-name", node,
+            "--focus", "bottom-up", "--refine-samples", "1200000"]
+    node_proc = subprocess.Popen(args, env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    runs = []
+    try:
+        for k, seconds in enumerate((6.0, 3.0)):  # the first publisher dies, a second one comes
+            out = tmp_path / f"load{k}.json"
+            c = subprocess.run([sys.executable, str(HERE / "_ros1_load_client.py"), str(out), "/camera/image_raw", node,
+                                str(seconds), "60"], env=ros_env, capture_output=True, text=True, timeout=180)
+            assert c.returncode == 0, c.stderr[-3000:]
+            runs.append(json.loads(out.read_text()))
+        node_proc.send_signal(signal.SIGINT)
+        log, _ = node_proc.communicate(timeout=60)
+    finally:
+        node_proc.kill()
+        node_proc.wait()
+    first, second = runs
+    assert first["rate_hz_sent"] > 50
+    arrivals = np.array([r for _, r in first["perplexity"]], dtype=np.int64)
+    assert len(arrivals) > 20
+    period_ms = float(np.median(np.diff(arrivals))) * 1e-6
+    assert period_ms > 1.5 * 1000 / 60, "the loop was not slower than the camera: nothing was tested"
+    # latency from the described image's stamp to the map's arrival, after the first second
+    lat_ms = np.array([(r - s) * 1e-6 for s, r in first["perplexity"]])[len(arrivals) // 5:]
+    assert np.percentile(lat_ms, 95) < 3 * period_ms, (np.percentile(lat_ms, 95), period_ms)
+    # drops are counted and published; a WARN when most frames are dropped
+    diag = first["diagnostics"]
+    assert diag, log[-2000:]
+    last = diag[-1]["values"]
+    assert int(last["frames dropped"]) > 0 and int(last["frames processed"]) > 0
+    assert any(d["level"] == 1 for d in diag), [(d["level"], d["message"]) for d in diag]
+    # the second publisher is picked up
+    assert len(second["perplexity"]) > 10
+    m = [line for line in log.splitlines() if "frames (0 skipped," in line]
+    assert m and int(m[-1].split("skipped, ")[1].split(" dropped")[0]) > 0, log[-2000:]

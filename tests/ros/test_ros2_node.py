@@ -70,7 +70,10 @@ def test_ros2_node_publishes_focus_perplexity_and_goals(ros2_env, tmp_path):
     for stamp, gx, gy, _yaw, frame in got["goal"]:
         assert frame == "odom" and np.hypot(gx, gy) == pytest.approx(1.5, abs=0.08)
         assert abs(np.arctan2(gy, gx) - np.arctan2(128 - focus_at[stamp], f_px)) < np.radians(10)
-    assert f"{len(pp) + 1} frames (0 skipped)" in log
+    assert f"{len(pp) + 1} frames (0 skipped, 0 dropped)" in log
+    # the node's diagnostics (one a second): frames processed, nothing dropped in lock-step
+    assert got["diagnostics"], got.get("diagnostics_error", log[-2000:])
+    assert int(got["diagnostics"][-1]["frames processed"]) > 0 and got["diagnostics"][-1]["frames dropped"] == "0"
 
 
 def test_ros2_node_stops_after_max_frames(ros2_env, tmp_path):
@@ -79,4 +82,4 @@ def test_ros2_node_stops_after_max_frames(ros2_env, tmp_path):
     pp, sent = [p[0] for p in got["perplexity"]], got["sent"]
     k = sent.index(pp[0])
     assert k <= 2 and pp == sent[k : k + 3]  # 4 frames taken: 3 maps, then the node is gone
-    assert "4 frames (0 skipped)" in log
+    assert "4 frames (0 skipped, 0 dropped)" in log

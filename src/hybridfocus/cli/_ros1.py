@@ -102,13 +102,18 @@ def _main(args: argparse.Namespace) -> int:
                          odom_topic=args.odom, hfov_deg=args.hfov_deg, goals=node_goals(args))
     log.info("listening on %s (%s focus); publishing %s, %s", args.image, args.focus,
              node.pub_focus.resolved_name, node.pub_perplexity.resolved_name)
+    node.max_frames = args.max_frames
+    node.start_worker()  # the newest frame whenever the loop is free: bounded latency under load
     t0 = time.monotonic()
-    while not rospy.is_shutdown():
-        if args.max_frames is not None and node.n_frames >= args.max_frames:
-            rospy.signal_shutdown(f"{args.max_frames} frames done")
-            break
-        time.sleep(0.01)
+    try:
+        while not rospy.is_shutdown():
+            if args.max_frames is not None and node.n_frames >= args.max_frames:
+                rospy.signal_shutdown(f"{args.max_frames} frames done")
+                break
+            time.sleep(0.01)
+    finally:
+        node.stop_worker()
     dt = time.monotonic() - t0
-    log.info("%d frames (%d skipped) in %.1f s%s", node.n_frames, node.n_skipped, dt,
+    log.info("%d frames (%d skipped, %d dropped) in %.1f s%s", node.n_frames, node.n_skipped, node.n_dropped, dt,
              f", {node.n_goals} goals" if node.goals is not None else "")
     return 0

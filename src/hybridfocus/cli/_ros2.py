@@ -50,6 +50,8 @@ def _main(args: argparse.Namespace) -> int:
                                odom_topic=args.odom, hfov_deg=args.hfov_deg, goals=node_goals(args))
         log.info("listening on %s (%s focus); publishing %s, %s", args.image, args.focus,
                  shell.pub_focus.topic_name, shell.pub_perplexity.topic_name)
+        shell.max_frames = args.max_frames
+        shell.start_worker()  # the newest frame whenever the loop is free: bounded latency under load
         while rclpy.ok():
             rclpy.spin_once(node, timeout_sec=0.05)
             if args.max_frames is not None and shell.n_frames >= args.max_frames:
@@ -59,9 +61,11 @@ def _main(args: argparse.Namespace) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        if "shell" in locals():
+            shell.stop_worker()
         node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
-    log.info("%d frames (%d skipped) in %.1f s%s", shell.n_frames, shell.n_skipped, time.monotonic() - t0,
+    log.info("%d frames (%d skipped, %d dropped) in %.1f s%s", shell.n_frames, shell.n_skipped, shell.n_dropped, time.monotonic() - t0,
              f", {shell.n_goals} goals" if shell.goals is not None else "")
     return 0

@@ -8,6 +8,7 @@ tell the time.
 from __future__ import annotations
 
 import threading
+import time
 from dataclasses import dataclass
 from typing import Any
 
@@ -19,6 +20,7 @@ from ..mapping import CameraIntrinsics, OccupancyMapper
 from ..mapping.semantic import locate_focus
 from ..navigate import CuriosityGoals, GoalDecision
 from ..types import LaserScan2D, Pose2D
+from ._load import DIAGNOSTICS_PERIOD_S, LatestOnly, LoadStats
 from .convert import focus_to_msg, goal_to_msg, perplexity_to_msg, pose_from_odom, scan_from_msg, stamp_ns_of
 
 __all__ = ["CuriosityCore", "CoreOutput", "NodeShell", "GOAL_DECISIONS"]
@@ -156,6 +158,60 @@ class NodeShell:
     def _now_ns(self) -> int:  # pragma: no cover - implemented by the nodes
         raise NotImplementedError
 
+    def _publish_diagnostics(self, status: dict[str, Any]) -> None:
+        """Publish one ``diagnostic_msgs/DiagnosticArray`` (the nodes implement it; default: nothing)."""
+
+    # ---- live under load: a mailbox and a worker (see hybridfocus.ros._load)
+    _mailbox: LatestOnly | None = None
+    _worker: threading.Thread | None = None
+    #: the worker processes at most this many frames (``--max-frames``); later ones are ignored
+    max_frames: int | None = None
+
+    @property
+    def n_dropped(self) -> int:
+        """Frames received but overwritten before the loop was free for them."""
+        return self._mailbox.dropped if self._mailbox is not None else 0
+
+    @property
+    def load(self) -> LoadStats:
+        if getattr(self, "_load", None) is None:
+            self._load = LoadStats()
+        return self._load
+
+    def start_worker(self) -> None:
+        """From now on the image callback only queues the newest frame; a thread runs the loop."""
+        if self._worker is not None:
+            return
+        self._mailbox = LatestOnly()
+        self._worker = threading.Thread(target=self._work, name="hybridfocus-loop", daemon=True)
+        self._worker.start()
+
+    def stop_worker(self, timeout_s: float = 10.0) -> None:
+        """Let the frame in progress finish, then stop the worker."""
+        if self._mailbox is not None:
+            self._mailbox.close()
+        if self._worker is not None:
+            self._worker.join(timeout_s)
+            self._worker = None
+
+    def _work(self) -> None:
+        last = time.monotonic()
+        while self._mailbox is not None and not self._mailbox.closed:
+            msg = self._mailbox.get(DIAGNOSTICS_PERIOD_S / 2)
+            if msg is not None and self.max_frames is not None and self.n_frames >= self.max_frames:
+                msg = None
+            if msg is not None:
+                try:
+                    self._process(msg)
+                except Exception as exc:  # a bad frame must not end the loop
+                    self._log_error(f"hybridfocus: frame failed: {type(exc).__name__}: {exc}")
+            if time.monotonic() - last >= DIAGNOSTICS_PERIOD_S:
+                last = time.monotonic()
+                try:
+                    self._publish_diagnostics(self.load.status(self._mailbox, self.n_skipped))
+                except Exception as exc:  # diagnostics never stop the loop
+                    self._log_error(f"hybridfocus: diagnostics not published: {exc}")
+
     @property
     def n_frames(self) -> int:
         return self.core.n_frames
@@ -184,7 +240,15 @@ class NodeShell:
             self._log_error(f"hybridfocus: skipping a scan: {exc}")
 
     def on_image(self, msg: Any) -> None:
-        """Image callback: decode, step the pipeline, publish."""
+        """Image callback: with the worker started, queue the frame (the newest wins); else process it here."""
+        if self._mailbox is not None:
+            self._mailbox.put(msg)
+        else:
+            self._process(msg)
+
+    def _process(self, msg: Any) -> None:
+        """Decode, step the pipeline, publish."""
+        t_start = time.monotonic()
         what = f"{self.image_topic}, frame {self.n_frames + self.n_skipped}"
         try:
             raw = image_from_compressed(msg, what) if hasattr(msg, "format") else image_from_msg(msg, what)
@@ -202,6 +266,9 @@ class NodeShell:
             self.pub_perplexity.publish(perplexity_to_msg(step.perplexity, out.frame_id, self._Image))
         if step.focus.has_focus:
             self.pub_focus.publish(focus_to_msg(step.focus, out.frame_id, self._PointStamped))
+        # latency: from the stamp of the image the results describe to their publication
+        described = step.perplexity.stamp_ns if step.perplexity is not None else None
+        self.load.record((time.monotonic() - t_start) * 1e3, None if described is None else (self._now_ns() - described) * 1e-6)
         if out.decision is not None and step.perplexity is not None:
             self.pub_decision.publish(self._String(data=out.decision))
         d = out.goal

@@ -104,8 +104,16 @@ class CuriosityNode(NodeShell):
         self.pub_focus = r.Publisher("~focus", PointStamped, queue_size=10)
         self.pub_perplexity = r.Publisher("~perplexity", Image, queue_size=2)
         self.pub_decision = r.Publisher("~decision", String, queue_size=10)
-        self.sub = r.Subscriber(image_topic, CompressedImage if compressed else Image, self.on_image, queue_size=1,
+        self.sub = r.Subscriber(image_topic, CompressedImage if compressed else Image, self.on_image, queue_size=2,
                                 buff_size=1 << 26)
+        try:
+            from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+            self._diag = (DiagnosticArray, DiagnosticStatus, KeyValue)
+            self.pub_diagnostics = r.Publisher("/diagnostics", DiagnosticArray, queue_size=2)
+        except ImportError:
+            self._diag = None
+            r.logwarn("hybridfocus: no diagnostic_msgs (apt install python3-diagnostic-msgs): no /diagnostics")
         if scan_topic is not None:
             from geometry_msgs.msg import PoseStamped
             from nav_msgs.msg import Odometry
@@ -124,3 +132,14 @@ class CuriosityNode(NodeShell):
 
     def _now_ns(self) -> int:
         return self.rospy.Time.now().to_nsec()
+
+    def _publish_diagnostics(self, status: dict) -> None:
+        if self._diag is None:
+            return
+        Array, Status, KeyValue = self._diag
+        st = Status(level=bytes([status["level"]]) if isinstance(Status().level, bytes) else status["level"],
+                    name=f"hybridfocus: {self.rospy.get_name()} curiosity loop", message=status["message"],
+                    hardware_id="", values=[KeyValue(key=k, value=str(v)) for k, v in status["values"].items()])
+        arr = Array(status=[st])
+        arr.header.stamp = self.rospy.Time.now()
+        self.pub_diagnostics.publish(arr)

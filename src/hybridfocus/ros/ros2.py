@@ -67,6 +67,14 @@ class CuriosityNode2(NodeShell):
         self.pub_decision = node.create_publisher(String, "~/decision", 10)
         image_qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT)
         node.create_subscription(CompressedImage if compressed else Image, image_topic, self.on_image, image_qos)
+        try:
+            from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+            self._diag = (DiagnosticArray, DiagnosticStatus, KeyValue)
+            self.pub_diagnostics = node.create_publisher(DiagnosticArray, "/diagnostics", 2)
+        except ImportError:
+            self._diag = None
+            node.get_logger().warning("hybridfocus: no diagnostic_msgs (pip install ros-diagnostic-msgs): no /diagnostics")
         if scan_topic is not None:
             from geometry_msgs.msg import PoseStamped
             from nav_msgs.msg import Odometry
@@ -87,10 +95,23 @@ class CuriosityNode2(NodeShell):
     def _now_ns(self) -> int:
         return self.node.get_clock().now().nanoseconds
 
+    def _publish_diagnostics(self, status: dict) -> None:
+        if self._diag is None:
+            return
+        Array, Status, KeyValue = self._diag
+        st = Status(level=bytes([status["level"]]), name=f"hybridfocus: {self.node.get_fully_qualified_name()} curiosity loop",
+                    message=status["message"], hardware_id="",
+                    values=[KeyValue(key=k, value=str(v)) for k, v in status["values"].items()])
+        arr = Array(status=[st])
+        arr.header.stamp = self.node.get_clock().now().to_msg()
+        self.pub_diagnostics.publish(arr)
+
     def flush(self, timeout_s: float = 2.0) -> bool:
         """Wait until every subscriber has acknowledged what was published (reliable QoS), so that
         the last messages are not lost when the node stops; ``False`` if ``timeout_s`` ran out."""
         from rclpy.duration import Duration
 
         pubs = [self.pub_focus, self.pub_perplexity, self.pub_decision] + ([self.pub_goal] if hasattr(self, "pub_goal") else [])
+        if getattr(self, "pub_diagnostics", None) is not None:
+            pubs.append(self.pub_diagnostics)
         return all(p.wait_for_all_acked(Duration(nanoseconds=int(timeout_s * 1e9))) for p in pubs)
