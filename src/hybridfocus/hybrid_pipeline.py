@@ -370,6 +370,11 @@ def build_hybrid_pipeline(
         If a class of interest is unknown to the detector (with close matches).
     """
     hk = dict(hybrid_kwargs or {})
+    # the detector's spellings for the user's (COCO's "tvmonitor" is NanoDet's "tv"), once, here
+    aliases = dict(getattr(detector, "class_aliases", None) or {})
+    classes = _spelled_as_detector(classes, aliases)
+    if hk.get("known_classes") is not None:
+        hk["known_classes"] = _spelled_as_detector(hk["known_classes"], aliases)
     bottom_up = build_bottom_up_pipeline(clock=clock, **bottom_up_kwargs)
     hk.setdefault("cell_size_px", int(bottom_up.model.cell_size_px))
     hybrid = HybridFocus(classes=classes, **hk)
@@ -383,3 +388,14 @@ def build_hybrid_pipeline(
             match_class_ids(names, hk["known_classes"])
     return HybridPipeline(bottom_up, hybrid, detector, motion, detect_every=detect_every, detect_new_targets=detect_new_targets,
                           detect_beside=detect_beside, clock=clock)
+
+
+def _spelled_as_detector(classes: Any, aliases: dict[str, str]) -> Any:
+    """A class specification with each alias replaced by the detector's name for it."""
+    if classes is None or not aliases:
+        return classes
+    from .focus.top_down import normalize_class_name, parse_class_list
+
+    norm = {normalize_class_name(k): v for k, v in aliases.items()}
+    return [norm.get(normalize_class_name(c), c) if isinstance(c, str) else c for c in parse_class_list(classes) or []]
+

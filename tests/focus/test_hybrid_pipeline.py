@@ -282,3 +282,13 @@ def test_detector_beside_the_loop_is_deterministic_with_the_real_detector():
     assert runs[0] == runs[1]
     assert sum(r[2] is not None for r in runs[0]) >= 5
     assert any(r[2] is not None and "person" in r[2][0] for r in runs[0])
+
+
+def test_coco_aliases_name_the_classes_of_interest():
+    from hybridfocus.detect import NanoDetDetector
+
+    pipe = build_hybrid_pipeline(NanoDetDetector(), classes="tvmonitor,Person", refine_samples=1000,
+                                 hybrid_kwargs={"known_classes": ["aeroplane"]})
+    assert list(pipe.hybrid.classes) == ["tv", "Person"] and list(pipe.hybrid.known_classes) == ["airplane"]
+    with pytest.raises(ValueError, match="unknown class 'tvmonitr'"):
+        build_hybrid_pipeline(NanoDetDetector(), classes="tvmonitr", refine_samples=1000)

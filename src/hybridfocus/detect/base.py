@@ -83,6 +83,9 @@ class DetectorBase:
         Suppress across classes instead of within each class.
     """
 
+    #: other spellings of class names, understood wherever classes are named (COCO's old names)
+    class_aliases = COCO_ALIASES
+
     def __init__(
         self,
         *,
