@@ -12,7 +12,9 @@ Measured, interleaved in rounds so that a change of machine load hits both alike
   budget, perplexity, interpreter; what ``hybridfocus run --no-video`` does per frame), with
   per-stage milliseconds;
 * ``run_no_video`` - the whole ``hybridfocus run --no-video`` on the survey encoded as H.264
-  (decoding, the loop, focus.csv / perplexity.npz writing), frames per second.
+  (decoding, the loop, focus.csv / perplexity.npz writing), frames per second; the same with
+  ``--mcap`` (``mcap_cost_fraction``, target <= 0.10) and the time ``report.html`` takes at the end
+  (``report_cost_fraction`` of the run).
 
 Targets (issue 4): loop <= 3 x orb, and >= 30 frames/s. Prints one JSON document.
 """
@@ -110,11 +112,24 @@ def main(argv: list[str] | None = None) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         video = Path(tmp) / "survey.mp4"
         write_video(video, frames, fps=10, crf=18)
-        pipe = build()
-        with open_source(video) as src:
-            t0 = time.perf_counter()
-            summary = execute_run(src, Path(tmp) / "out", pipe, video=False, progress=False)
-            run_s = time.perf_counter() - t0
+        # the whole run without and with the viewers' outputs, interleaved (report.html: once at the end)
+        from hybridfocus.cli._report import write_report
+
+        run_s: dict[str, list[float]] = {"plain": [], "mcap": [], "report": []}
+        for r in range(2):
+            for kind in ("plain", "mcap"):
+                pipe = build()
+                out = Path(tmp) / f"out-{kind}-{r}"
+                with open_source(video) as src:
+                    t0 = time.perf_counter()
+                    summary = execute_run(src, out, pipe, video=False, progress=False,
+                                          mcap=out / "run.mcap" if kind == "mcap" else None)
+                    run_s[kind].append(time.perf_counter() - t0)
+                if kind == "plain":
+                    t0 = time.perf_counter()
+                    write_report(out)
+                    run_s["report"].append(time.perf_counter() - t0)
+        plain, with_mcap, report_s = (float(np.median(run_s[k])) for k in ("plain", "mcap", "report"))
 
     orb_med = float(np.median(orb_ms))
     loop_med = float(np.median(loop_ms))
@@ -135,8 +150,13 @@ def main(argv: list[str] | None = None) -> dict:
         "resamples_per_frame_mean": float(np.mean(resamples)),
         "loop_over_orb": loop_med / orb_med,
         "loop_fps": 1e3 / loop_med,
-        "run_no_video_fps": summary["frames"] / run_s,
-        "targets": {"loop_le_3x_orb": loop_med <= 3 * orb_med, "loop_ge_30_fps": 1e3 / loop_med >= 30},
+        "run_no_video_fps": summary["frames"] / plain,
+        "run_mcap_fps": summary["frames"] / with_mcap,
+        "mcap_cost_fraction": (with_mcap - plain) / plain,
+        "report_s": report_s,
+        "report_cost_fraction": report_s / plain,
+        "targets": {"loop_le_3x_orb": loop_med <= 3 * orb_med, "loop_ge_30_fps": 1e3 / loop_med >= 30,
+                    "mcap_le_10pct": (with_mcap - plain) / plain <= 0.10},
         "machine": machine_info(pinned_cpu=cpu, opencv=cv2.__version__),
     }
     return emit(report, args.out)

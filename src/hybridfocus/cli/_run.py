@@ -231,6 +231,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--fps", type=float, default=None, help="frame rate for inputs without timestamps (required for image folders)")
     add_pipeline_arguments(p)
     p.add_argument("--no-report", action="store_true", help="do not write DIR/report.html (a self-contained page of the run)")
+    p.add_argument("--mcap", default=None, metavar="FILE", help="also write the run as an MCAP file that Foxglove opens as it is "
+                   "(frames, score heat map, focus and detections as image annotations; docs/report.md)")
     c = p.add_argument_group("checkpoints (file inputs, with --no-video)")
     c.add_argument("--checkpoint-every", type=int, default=None, metavar="N",
                    help="save the run's whole state to DIR/checkpoint.pkl every N frames (removed when the run completes)")
@@ -339,7 +341,7 @@ def _main(args: argparse.Namespace) -> int:
             pipeline = FOCUS_BUILDERS[args.focus](args)
         try:
             summary = execute_run(source, Path(args.out), pipeline, video=not args.no_video, params=_params(args),
-                                  checkpoint_every=every, resume=resume)
+                                  checkpoint_every=every, resume=resume, mcap=None if args.mcap is None else Path(args.mcap))
         finally:
             if not getattr(args, "no_report", False) and (Path(args.out) / "summary.json").exists():
                 _write_report(Path(args.out))
@@ -401,6 +403,7 @@ def execute_run(
     on_step: Callable[[Any, Any], None] | None = None,
     checkpoint_every: int | None = None,
     resume: dict[str, Any] | None = None,
+    mcap: Path | None = None,
 ) -> dict[str, Any]:
     """Run ``pipeline`` over ``source`` and write the outputs into ``out``.
 
@@ -422,6 +425,8 @@ def execute_run(
     checkpoint_every : int, optional
         Write ``out/checkpoint.pkl`` every this many frames (:mod:`hybridfocus.cli._checkpoint`;
         not with ``video``). It is removed when the run completes.
+    mcap : Path, optional
+        Also write the run as an MCAP file for Foxglove (:mod:`hybridfocus.io.foxglove_mcap`).
     resume : dict, optional
         A checkpoint (``load_checkpoint``) to go on from: ``pipeline`` must be its pipeline, the
         outputs are cut back to its positions and the frames it has done are skipped.
@@ -438,8 +443,8 @@ def execute_run(
     from ..io import FocusCsvWriter, H264Writer, PerplexityNpzWriter, write_json_atomic
     from ._checkpoint import CHECKPOINT_NAME, RunCounters, save_checkpoint
 
-    if (checkpoint_every is not None or resume is not None) and video:
-        raise CLIError("--checkpoint-every and --resume need --no-video: an overlay video cannot be continued")
+    if (checkpoint_every is not None or resume is not None) and (video or mcap is not None):
+        raise CLIError("--checkpoint-every and --resume need --no-video and no --mcap: a video or MCAP being written cannot be continued")
     out = Path(out)
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -453,6 +458,12 @@ def execute_run(
     npz_w = PerplexityNpzWriter(outputs["perplexity"], kind=str(getattr(bottom, "score", "topic")),
                                 resume_at=None if resume is None else resume["part_pos"])
     vid_w = None
+    mcap_w = None
+    if mcap is not None:
+        from ..io.foxglove_mcap import FoxgloveMcapWriter
+
+        mcap_w = FoxgloveMcapWriter(mcap)
+        outputs["mcap"] = Path(mcap)
     # bounded per-run statistics: nothing here grows with the number of frames
     c: RunCounters = RunCounters() if resume is None else resume["counters"]
     gate = getattr(getattr(getattr(pipeline, "bottom_up", pipeline), "interpreter", None), "gate_z", None)
@@ -481,12 +492,15 @@ def execute_run(
                 if c.grid is None:
                     c.grid = _grid_of(pipeline, frame.image)
                 npz_w.append(np.full(c.grid, np.nan, np.float32), t_s, novelty=novelty)
-            if video:
-                if vid_w is None:
-                    vid_w = H264Writer(outputs["overlay"], fps=_video_fps(source))
+            if video or mcap_w is not None:
                 described = step.perplexity_frame
                 shown = prev_image if (described is not None and described != frame.index and prev_image is not None) else frame.image
-                vid_w.write(_overlay(shown, step))
+                if video:
+                    if vid_w is None:
+                        vid_w = H264Writer(outputs["overlay"], fps=_video_fps(source))
+                    vid_w.write(_overlay(shown, step))
+                if mcap_w is not None:
+                    mcap_w.write(frame.index, shown, step)
                 prev_image = frame.image
             c.timings.add(step.timings_ms)
             c.n_words.add(step.n_words)
@@ -522,6 +536,8 @@ def execute_run(
             (out / CHECKPOINT_NAME).unlink(missing_ok=True)
         if vid_w is not None:
             vid_w.close()
+        if mcap_w is not None:
+            mcap_w.close()
         timings, n_focus, decisions, t_span = c.timings, c.n_focus, c.decisions, c.t_span
         n = timings.count
         ms = timings.summary() if n else {}

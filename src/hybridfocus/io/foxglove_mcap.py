@@ -1,0 +1,152 @@
+"""``run --mcap FILE``: the run as an MCAP file that Foxglove opens as it is (L3, foxglove-sdk).
+
+Per frame, stamped with the time of the frame the analysis describes (the previous one, see
+docs/running.md), on the Foxglove SDK's own schemas (protobuf), so no converter is needed:
+
+========================== ================================ ==========================================
+topic                      schema                           content
+========================== ================================ ==========================================
+``/camera/image``          ``foxglove.CompressedImage``     the described frame, JPEG (scaled by ``scale``)
+``/hybridfocus/heatmap``   ``foxglove.RawImage`` (rgb8)     the score map, one pixel a cell (magma)
+``/hybridfocus/annotations`` ``foxglove.ImageAnnotations``  the focus (circle and region box), the
+                                                            detections (boxes and labels), the decision
+``/hybridfocus/focus``     JSON                             frame, focus x/y (px, full size), score,
+                                                            novelty, source, decision (for Plot panels)
+========================== ================================ ==========================================
+
+The annotations are in the JPEG's pixels, so they line up in Foxglove's Image panel with
+``/camera/image`` selected and ``/hybridfocus/annotations`` ticked. The default ``scale=0.5``
+keeps the JPEG encoding to about a tenth of the loop's time at 640x480 (``bench/pipeline.py``).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["FoxgloveMcapWriter", "MCAP_TOPICS"]
+
+MCAP_TOPICS = ("/camera/image", "/hybridfocus/heatmap", "/hybridfocus/annotations", "/hybridfocus/focus")
+
+_FOCUS_SCHEMA = {
+    "type": "object",
+    "properties": {
+        "frame": {"type": "integer"}, "x_px": {"type": ["number", "null"]}, "y_px": {"type": ["number", "null"]},
+        "score": {"type": "number"}, "novelty": {"type": ["number", "null"]}, "source": {"type": "string"},
+        "decision": {"type": "string"},
+    },
+}
+
+
+def _foxglove() -> Any:
+    try:
+        import foxglove
+    except ImportError as exc:
+        raise ImportError("--mcap needs the Foxglove SDK: pip install 'hybridfocus[foxglove]'") from exc
+    return foxglove
+
+
+class FoxgloveMcapWriter:
+    """Write a run's frames, score maps, focus and detections to an MCAP file for Foxglove.
+
+    Parameters
+    ----------
+    path : str or Path
+        The ``.mcap`` file (overwritten).
+    scale : float
+        Size of the camera JPEG relative to the frame, in (0, 1] (default 0.5).
+    jpeg_quality : int
+        JPEG quality (default 80).
+    """
+
+    def __init__(self, path: str | os.PathLike, scale: float = 0.5, jpeg_quality: int = 80) -> None:
+        if not (0 < float(scale) <= 1):
+            raise ValueError(f"scale must be in (0, 1], got {scale}")
+        fg = _foxglove()
+        from foxglove.channels import CompressedImageChannel, ImageAnnotationsChannel, RawImageChannel
+
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.scale = float(scale)
+        self.jpeg_quality = int(jpeg_quality)
+        self._ctx = fg.Context()
+        self._writer = fg.open_mcap(str(self.path), context=self._ctx, allow_overwrite=True)
+        self._image = CompressedImageChannel(MCAP_TOPICS[0], context=self._ctx)
+        self._heat = RawImageChannel(MCAP_TOPICS[1], context=self._ctx)
+        self._ann = ImageAnnotationsChannel(MCAP_TOPICS[2], context=self._ctx)
+        self._focus = fg.Channel(MCAP_TOPICS[3], schema=_FOCUS_SCHEMA, message_encoding="json", context=self._ctx)
+        self.n_frames = 0
+        self._closed = False
+
+    def write(self, frame_index: int, image_bgr: np.ndarray, step: Any, frame_id: str = "camera") -> None:
+        """One step: the described image (H, W, 3) uint8 and the pipeline's result for it."""
+        import cv2
+        from foxglove.messages import (CircleAnnotation, Color, CompressedImage, ImageAnnotations, Point2, PointsAnnotation,
+                                       PointsAnnotationType, RawImage, TextAnnotation, Timestamp)
+
+        stamp = int(step.perplexity.stamp_ns) if step.perplexity is not None else int(step.stamp_ns)
+        ts = Timestamp(stamp // 1_000_000_000, stamp % 1_000_000_000)
+        s = self.scale
+        img = image_bgr if s == 1.0 else cv2.resize(image_bgr, None, fx=s, fy=s, interpolation=cv2.INTER_AREA)
+        ok, jpg = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, self.jpeg_quality])
+        self._image.log(CompressedImage(timestamp=ts, frame_id=frame_id, data=jpg.tobytes(), format="jpeg"), log_time=stamp)
+        if step.perplexity is not None:
+            v = step.perplexity.values.astype(np.float64)
+            ok_cells = np.isfinite(v)
+            u8 = np.zeros(v.shape, np.uint8)
+            if ok_cells.any():
+                lo, hi = np.nanpercentile(v, 2), np.nanpercentile(v, 98)
+                u8[ok_cells] = np.clip((v[ok_cells] - lo) / max(hi - lo, 1e-9) * 255, 0, 255).astype(np.uint8)
+            rgb = cv2.cvtColor(cv2.applyColorMap(u8, cv2.COLORMAP_MAGMA), cv2.COLOR_BGR2RGB)
+            rgb[~ok_cells] = 0
+            h, w = rgb.shape[:2]
+            self._heat.log(RawImage(timestamp=ts, frame_id=frame_id, width=w, height=h, encoding="rgb8", step=3 * w,
+                                    data=np.ascontiguousarray(rgb).tobytes()), log_time=stamp)
+        yellow, white = Color(r=1.0, g=0.85, b=0.0, a=1.0), Color(r=1.0, g=1.0, b=1.0, a=1.0)
+        circles, points, texts = [], [], []
+        f = step.focus
+        if f.has_focus:
+            x, y = float(f.xy_px[0]) * s, float(f.xy_px[1]) * s
+            circles.append(CircleAnnotation(timestamp=ts, position=Point2(x=x, y=y), diameter=24.0, thickness=2.0,
+                                            outline_color=yellow))
+            if f.box_xyxy_px is not None:
+                points.append(self._box(f.box_xyxy_px, s, ts, yellow, Point2, PointsAnnotation, PointsAnnotationType))
+        dets = getattr(step, "detections", None)
+        if dets is not None:
+            blue = Color(r=0.3, g=0.6, b=1.0, a=1.0)
+            for box, label, conf in zip(dets.xyxy, dets.labels, dets.confidence):
+                points.append(self._box(box, s, ts, blue, Point2, PointsAnnotation, PointsAnnotationType))
+                texts.append(TextAnnotation(timestamp=ts, position=Point2(x=float(box[0]) * s, y=float(box[1]) * s),
+                                            text=f"{label} {conf:.2f}", font_size=12.0, text_color=white))
+        novelty = float(getattr(step, "novelty", math.nan))
+        decision = getattr(step, "decision", None)
+        label = ("" if not isinstance(decision, str) else decision + "  ") + (f"novelty {novelty:.1f}" if math.isfinite(novelty) else "")
+        if label:
+            texts.append(TextAnnotation(timestamp=ts, position=Point2(x=4.0, y=14.0), text=label, font_size=12.0, text_color=white))
+        self._ann.log(ImageAnnotations(circles=circles, points=points, texts=texts), log_time=stamp)
+        self._focus.log({"frame": int(frame_index), "x_px": float(f.xy_px[0]) if f.has_focus else None,
+                         "y_px": float(f.xy_px[1]) if f.has_focus else None, "score": float(f.score),
+                         "novelty": novelty if math.isfinite(novelty) else None, "source": f.source,
+                         "decision": decision if isinstance(decision, str) else ""}, log_time=stamp)
+        self.n_frames += 1
+
+    @staticmethod
+    def _box(box: Any, s: float, ts: Any, colour: Any, Point2: Any, PointsAnnotation: Any, kind: Any) -> Any:
+        x0, y0, x1, y1 = (float(v) * s for v in box)
+        return PointsAnnotation(timestamp=ts, type=kind.LineLoop, thickness=2.0, outline_color=colour,
+                                points=[Point2(x=x0, y=y0), Point2(x=x1, y=y0), Point2(x=x1, y=y1), Point2(x=x0, y=y1)])
+
+    def close(self) -> None:
+        if not self._closed:
+            self._writer.close()
+            self._closed = True
+
+    def __enter__(self) -> "FoxgloveMcapWriter":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
