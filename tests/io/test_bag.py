@@ -273,3 +273,27 @@ def test_run_on_a_cut_bag_exits_0_and_says_what_was_lost(tmp_path):
     assert summary["status"] == "complete" and 0 < summary["frames"] < 12
     assert summary["input_losses"]["skipped"] >= 1
     assert any("index" in x["what"] for x in summary["input_losses"]["items"])
+
+
+def test_an_mcap_cut_off_while_recording_is_read_up_to_the_cut(tmp_path):
+    imgs, st = frames_bgr(30, seed=7), stamps(30)
+    path = tmp_path / "whole.mcap"
+    with open(path, "wb") as fh:
+        w = McapWriter(fh, chunk_size=40_000)  # several chunks
+        w.start()
+        msgdef = TS2.generate_msgdef(IMG, ros_version=2)[0]
+        sid = w.register_schema(name=IMG, encoding="ros2msg", data=msgdef.encode())
+        cid = w.register_channel(topic="/cam", message_encoding="cdr", schema_id=sid)
+        for im, s in zip(imgs, st):
+            w.add_message(cid, log_time=s, data=bytes(TS2.serialize_cdr(image_msg(TS2, im, s), IMG)), publish_time=s)
+        w.finish()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(path.read_bytes()[: int(0.6 * path.stat().st_size)])  # no summary, no footer, a torn chunk
+    src = open_source(cut)
+    got = read_all(src)
+    assert 10 <= len(got) < 30
+    for i, stamp, im in got:
+        np.testing.assert_array_equal(im, imgs[i])
+        assert stamp == st[i] - st[0]
+    what = [x["what"] for x in src.losses["items"]]
+    assert "the MCAP summary and index" in what and "the end of the MCAP file" in what

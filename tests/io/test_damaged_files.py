@@ -183,3 +183,28 @@ def test_damaged_ros1_bag(tmp_path_factory, how):
                         encoding="bgr8", is_bigendian=0, step=144, data=np.full(32 * 144, i, np.uint8))
             w.write(conn, 1_000_000_000 + i * 1000, ts.serialize_ros1(msg, "sensor_msgs/msg/Image"))
     check_reader(_read_video, d / "damaged.bag", good.read_bytes(), how)
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(how=DAMAGE)
+def test_damaged_mcap(tmp_path_factory, how):
+    from mcap.writer import Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    d = tmp_path_factory.mktemp("mcap")
+    ts = get_typestore(Stores.LATEST)
+    img_t, hdr_t, time_t = (ts.types[k] for k in ("sensor_msgs/msg/Image", "std_msgs/msg/Header", "builtin_interfaces/msg/Time"))
+    good = d / "good.mcap"
+    with open(good, "wb") as fh:
+        w = Writer(fh, chunk_size=8_000)
+        w.start()
+        sid = w.register_schema(name="sensor_msgs/msg/Image", encoding="ros2msg",
+                                data=ts.generate_msgdef("sensor_msgs/msg/Image", ros_version=2)[0].encode())
+        cid = w.register_channel(topic="/cam", message_encoding="cdr", schema_id=sid)
+        for i in range(8):
+            msg = img_t(header=hdr_t(stamp=time_t(sec=1, nanosec=i * 1000), frame_id="c"), height=32, width=48,
+                        encoding="bgr8", is_bigendian=0, step=144, data=np.full(32 * 144, i, np.uint8))
+            w.add_message(cid, log_time=1_000_000_000 + i * 1000, data=bytes(ts.serialize_cdr(msg, "sensor_msgs/msg/Image")),
+                          publish_time=0)
+        w.finish()
+    check_reader(_read_video, d / "damaged.mcap", good.read_bytes(), how)

@@ -239,11 +239,9 @@ class BagSource(FrameSource):
             with open(self.path, "rb") as fh:
                 summary = reader_mod.make_reader(fh).get_summary()
         except Exception as exc:
-            raise FrameSourceError(f"{self.name} cannot be read ({type(exc).__name__}: {exc}); "
-                                   "check that it is a complete MCAP file (mcap recover can repair a cut one)") from None
+            return self._mcap_scan_topics(f"{type(exc).__name__}: {exc}")
         if summary is None:
-            raise FrameSourceError(f"{self.name} has no summary section (an unfinished recording?); "
-                                   "repair it with `mcap recover`")
+            return self._mcap_scan_topics("no summary section (an unfinished recording?)")
         counts = summary.statistics.channel_message_counts if summary.statistics else {}
         self._all_topics = sorted({ch.topic for ch in summary.channels.values()})
         out: dict[str, tuple[str, int | None]] = {}
@@ -283,10 +281,68 @@ class BagSource(FrameSource):
             for conn, log_ns, raw in reader.messages(connections=conns):
                 yield reader.deserialize(raw, conn.msgtype), log_ns
 
+    def _mcap_records(self) -> Iterator[Any]:
+        """The records of an MCAP file from its start, up to the first damaged or missing byte
+        (``mcap``'s stream reader; chunks come decompressed); the damage is recorded in losses."""
+        from mcap.stream_reader import StreamReader
+
+        with open(self.path, "rb") as fh:
+            try:
+                yield from StreamReader(fh).records
+            except Exception as exc:  # a cut-off or damaged record ends what can be read
+                if not getattr(self, "_mcap_end_lost", False):
+                    self._mcap_end_lost = True
+                    self._lose("the end of the MCAP file", f"unreadable after the last whole record ({type(exc).__name__}: {exc})")
+
+    def _mcap_scan_topics(self, why: str) -> dict[str, tuple[str, int | None]]:
+        """List an MCAP file without a usable summary by reading its records (as `mcap recover` does)."""
+        from mcap.records import Channel, Message, Schema
+
+        schemas: dict[int, Any] = {}
+        channels: dict[int, Any] = {}
+        counts: dict[int, int] = {}
+        try:
+            for rec in self._mcap_records():
+                if isinstance(rec, Schema):
+                    schemas[rec.id] = rec
+                elif isinstance(rec, Channel):
+                    channels[rec.id] = rec
+                elif isinstance(rec, Message):
+                    counts[rec.channel_id] = counts.get(rec.channel_id, 0) + 1
+        except Exception as exc:
+            raise FrameSourceError(f"{self.name} cannot be read ({why}; scanning it: {type(exc).__name__}: {exc}); "
+                                   "check that it is an MCAP file") from None
+        if not channels:
+            raise FrameSourceError(f"{self.name} cannot be read ({why}) and holds no whole channel record; "
+                                   "nothing in it can be recovered")
+        self._mcap_scanned = {cid: ch for cid, ch in channels.items()}
+        log.warning("%s: %s; read by scanning its records", self.name, why)
+        self._lose("the MCAP summary and index", f"{why}; the messages were found by scanning the file")
+        self._all_topics = sorted({ch.topic for ch in channels.values()})
+        out: dict[str, tuple[str, int | None]] = {}
+        for cid, ch in channels.items():
+            schema = schemas.get(ch.schema_id)
+            t = _normalise_type(schema.name) if schema else ""
+            if t in IMAGE_MSGTYPES and ch.message_encoding in ("cdr", "ros1"):
+                out[ch.topic] = (t, out.get(ch.topic, (t, 0))[1] + counts.get(cid, 0))
+        return out
+
     def _mcap_messages(self) -> Iterator[tuple[Any, int]]:
         reader_mod = _mcap()
         ros2 = _typestore()
         ros1 = _typestore(ros1=True)
+        scanned = getattr(self, "_mcap_scanned", None)
+        if scanned is not None:
+            from mcap.records import Message
+
+            ids = {cid for cid, ch in scanned.items() if ch.topic == self.topic}
+            for rec in self._mcap_records():
+                if isinstance(rec, Message) and rec.channel_id in ids:
+                    ch = scanned[rec.channel_id]
+                    msg = ros1.deserialize_ros1(rec.data, self.msgtype) if ch.message_encoding == "ros1" \
+                        else ros2.deserialize_cdr(rec.data, self.msgtype)
+                    yield msg, rec.log_time
+            return
         with open(self.path, "rb") as fh:
             for _schema, channel, message in reader_mod.make_reader(fh).iter_messages(topics=[self.topic]):
                 if channel.message_encoding == "ros1":
