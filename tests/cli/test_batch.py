@@ -40,6 +40,8 @@ def test_batch_runs_every_input_like_run_and_reports_a_broken_one(inputs, tmp_pa
     broken = next(r for r in index["records"] if r["input"] == str(bad))
     assert "broken.mp4" in broken["error"] and "OpenCV could not open it" in broken["error"]
     assert (out / "index.csv").read_text().splitlines()[0].startswith("input,output,status,frames")
+    page = (out / "index.html").read_text()
+    assert page.count("report.html") == 3 and "broken.mp4" in page and (out / "dive0" / "report.html").exists()
     # each output is what a single `run` with the same options writes, byte for byte
     single = tmp_path / "single"
     assert main(["run", str(good[1]), "--out", str(single), *OPTS]) == 0

@@ -46,7 +46,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="run the curiosity loop on many inputs, in parallel on Dask workers",
         description="Run `hybridfocus run` on every input (video, image folder, ROS bag, MCAP), one Dask task each: "
                     "a local cluster on this machine (--workers) or an existing scheduler (--scheduler). "
-                    "Outputs: DIR/<input name>/ as `run` writes them, plus DIR/index.json and DIR/index.csv.",
+                    "Outputs: DIR/<input name>/ as `run` writes them (with its report.html), plus DIR/index.json, DIR/index.csv "
+                    "and DIR/index.html (a page linking every input's report).",
     )
     p.add_argument("inputs", nargs="+", help="videos, image folders, ROS 1/2 bags or MCAP files")
     p.add_argument("--out", required=True, help="output folder")
@@ -59,6 +60,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_pipeline_arguments(p)
     p.add_argument("--fps", type=float, default=None, help="frame rate for inputs without timestamps (image folders)")
     p.add_argument("--topic", default=None, help="image topic of bags / MCAP files (default: their only image topic)")
+    p.add_argument("--no-report", action="store_true", help="no report.html per input")
     p.set_defaults(func=_main)
 
 
@@ -127,6 +129,10 @@ def run_input(spec: str, out_dir: str, run_argv: list[str]) -> dict[str, Any]:
                 close = getattr(pipeline, "close", None)
                 if callable(close):
                     close()
+        if not args.no_report:
+            from ._run import _write_report
+
+            _write_report(Path(out_dir))
         goals = getattr(getattr(pipeline, "hybrid", None), "goals_", None)
         rec.update(status=summary["status"], frames=summary["frames"], frames_with_focus=summary["frames_with_focus"],
                    novel_targets=None if goals is None else len(goals))
@@ -171,6 +177,28 @@ def write_index(out: Path, records: list[dict[str, Any]]) -> None:
         w.writerow(["" if r.get(k) is None else (f"{r[k]:.3f}" if isinstance(r.get(k), float) else r.get(k)) for k in INDEX_COLUMNS])
     with atomic_path(out / "index.csv") as tmp:
         tmp.write_text(buf.getvalue())
+    with atomic_path(out / "index.html") as tmp:
+        tmp.write_text(_index_html(out, records), encoding="utf-8")
+
+
+def _index_html(out: Path, records: list[dict[str, Any]]) -> str:
+    """The batch's page: one row per input, linking to its report.html (self-contained, no script)."""
+    import html
+
+    rows = []
+    for r in records:
+        d = Path(r["output"])
+        rel = f"{d.name}/report.html"
+        link = f"<a href='{html.escape(rel)}'>report</a>" if (out / rel).exists() else ""
+        cells = [r["input"], r.get("status") or "pending", r.get("frames"), r.get("frames_with_focus"), r.get("novel_targets"),
+                 "" if r.get("wall_s") is None else f"{r['wall_s']:.1f} s", "skipped" if r.get("skipped") else "", r.get("error") or ""]
+        rows.append("<tr>" + "".join(f"<td>{html.escape('' if c is None else str(c))}</td>" for c in cells) + f"<td>{link}</td></tr>")
+    head = "".join(f"<th>{h}</th>" for h in ("input", "status", "frames", "frames with a focus", "novel targets", "wall",
+                                             "", "error", ""))
+    return ("<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>hybridfocus batch</title><style>"
+            "body{font-family:system-ui,sans-serif;margin:24px} table{border-collapse:collapse;font-size:0.9em}"
+            "td,th{border:1px solid #ddd;padding:3px 8px;text-align:left}</style></head><body>"
+            f"<h1>hybridfocus batch: {len(records)} inputs</h1><table><tr>{head}</tr>{''.join(rows)}</table></body></html>")
 
 
 def _warm() -> float:
