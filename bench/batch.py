@@ -1,7 +1,7 @@
 #!/usr/bin/env python
 """Benchmark: `hybridfocus batch` throughput with 1 and 2 Dask workers (issue 15).
 
-Eight synthetic dives (``hybridfocus.sim.underwater``, 320x240, ``--frames`` frames each,
+Eight synthetic dives (``hybridfocus.sim.underwater``, 320x240, ``--frames`` frames each (400),
 encoded as H.264 once) are processed by ``hybridfocus batch`` (bottom-up focus, no overlay
 video, fixed refinement) on a LocalCluster with 1 worker and with 2 workers, in separate
 output folders. Reported: wall time and inputs per minute for each, the throughput ratio
@@ -68,7 +68,7 @@ def run_batch(inputs: list[Path], out: Path, workers: int) -> dict:
 def main(argv: list[str] | None = None) -> dict:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--inputs", type=int, default=8)
-    p.add_argument("--frames", type=int, default=150, help="frames per dive (default 150)")
+    p.add_argument("--frames", type=int, default=400, help="frames per dive (default 400: 40 s at 10 frames/s)")
     p.add_argument("--out", default=None)
     args = p.parse_args(argv)
     from hybridfocus.io import write_video

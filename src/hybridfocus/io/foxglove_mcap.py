@@ -91,7 +91,9 @@ class FoxgloveMcapWriter:
         stamp = int(step.perplexity.stamp_ns) if step.perplexity is not None else int(step.stamp_ns)
         ts = Timestamp(stamp // 1_000_000_000, stamp % 1_000_000_000)
         s = self.scale
-        img = image_bgr if s == 1.0 else cv2.resize(image_bgr, None, fx=s, fy=s, interpolation=cv2.INTER_AREA)
+        # pyrDown for the default half size: a 5x5 Gaussian and decimation, cheaper than INTER_AREA
+        img = image_bgr if s == 1.0 else (cv2.pyrDown(image_bgr) if s == 0.5 else
+                                          cv2.resize(image_bgr, None, fx=s, fy=s, interpolation=cv2.INTER_AREA))
         ok, jpg = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, self.jpeg_quality])
         self._image.log(CompressedImage(timestamp=ts, frame_id=frame_id, data=jpg.tobytes(), format="jpeg"), log_time=stamp)
         if step.perplexity is not None:
@@ -99,7 +101,7 @@ class FoxgloveMcapWriter:
             ok_cells = np.isfinite(v)
             u8 = np.zeros(v.shape, np.uint8)
             if ok_cells.any():
-                lo, hi = np.nanpercentile(v, 2), np.nanpercentile(v, 98)
+                lo, hi = np.percentile(v[ok_cells], (2, 98))
                 u8[ok_cells] = np.clip((v[ok_cells] - lo) / max(hi - lo, 1e-9) * 255, 0, 255).astype(np.uint8)
             rgb = cv2.cvtColor(cv2.applyColorMap(u8, cv2.COLORMAP_MAGMA), cv2.COLOR_BGR2RGB)
             rgb[~ok_cells] = 0
