@@ -91,9 +91,7 @@ class FoxgloveMcapWriter:
         stamp = int(step.perplexity.stamp_ns) if step.perplexity is not None else int(step.stamp_ns)
         ts = Timestamp(stamp // 1_000_000_000, stamp % 1_000_000_000)
         s = self.scale
-        # pyrDown for the default half size: a 5x5 Gaussian and decimation, cheaper than INTER_AREA
-        img = image_bgr if s == 1.0 else (cv2.pyrDown(image_bgr) if s == 0.5 else
-                                          cv2.resize(image_bgr, None, fx=s, fy=s, interpolation=cv2.INTER_AREA))
+        img = image_bgr if s == 1.0 else cv2.resize(image_bgr, None, fx=s, fy=s, interpolation=cv2.INTER_AREA)
         ok, jpg = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, self.jpeg_quality])
         self._image.log(CompressedImage(timestamp=ts, frame_id=frame_id, data=jpg.tobytes(), format="jpeg"), log_time=stamp)
         if step.perplexity is not None:
