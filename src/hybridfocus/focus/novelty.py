@@ -58,7 +58,7 @@ class NoveltyInterpreter:
     Parameters
     ----------
     gate_z : float
-        A frame has a focus only when its largest cell z-score reaches this (default 4).
+        A frame has a focus only when its largest cell z-score reaches this (default 5, as the ``novelty`` preset).
     cell_z : float
         Cells above this z-score are accepted and grouped (default 2).
     memory_frames : float
@@ -84,7 +84,7 @@ class NoveltyInterpreter:
 
     def __init__(
         self,
-        gate_z: float = 4.0,
+        gate_z: float = 5.0,
         cell_z: float = 2.0,
         memory_frames: float = 50.0,
         warmup_s: float = 1.0,
