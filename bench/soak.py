@@ -4,7 +4,7 @@
 A synthetic 640x480 underwater stream (``hybridfocus.sim.underwater``: 300 distinct frames
 rendered once, then replayed with a growing drift so the camera keeps moving) is fed through
 the whole ``hybridfocus run`` path (``execute_run``: the default pipeline, focus.csv,
-perplexity records, summary; ``--no-video``) as fast as the machine goes. Timestamps are those
+perplexity records, summary; ``--no-video``) as fast as the machine goes, pinned to one CPU (numba and OpenCV single-threaded). Timestamps are those
 of a 30 frames/s camera, so ``--stream-minutes 60`` is one hour of stream (108 000 frames).
 
 Sampled every ``--sample-every`` frames: the resident set size (``/proc/self/statm``) and the
@@ -79,8 +79,21 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     return p.parse_args(argv)
 
 
+def _pin() -> int | None:
+    """Run on one CPU (the last allowed), as bench/pipeline.py does: no migrations between cores."""
+    if not hasattr(os, "sched_setaffinity"):
+        return None
+    c = sorted(os.sched_getaffinity(0))[-1]
+    os.sched_setaffinity(0, {c})
+    return c
+
+
 def main(argv: list[str] | None = None) -> dict:
     args = parse_args(argv)
+    cpu = _pin()
+    import cv2
+
+    cv2.setNumThreads(1)
     from hybridfocus.cli._run import execute_run
     from hybridfocus.pipeline import build_bottom_up_pipeline
     from hybridfocus.sim.underwater import make_survey
@@ -125,7 +138,7 @@ def main(argv: list[str] | None = None) -> dict:
         "output_bytes": sizes,
         "summary_status": summary["status"],
         "targets": {"rss_growth_lt_5pct": growth < 0.05, "p99_le_1.5x_median": p99 <= 1.5 * med},
-        "machine": machine_info(),
+        "machine": machine_info(pinned_cpu=cpu),
     }
     return emit(report, args.out)
 
