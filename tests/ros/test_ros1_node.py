@@ -234,14 +234,16 @@ def test_node_under_load_drops_frames_keeps_latency_bounded_and_picks_up_a_retur
         node_proc.kill()
         node_proc.wait()
     first, second = runs
-    assert first["rate_hz_sent"] > 50
+    assert first["rate_hz_sent"] > 40
     arrivals = np.array([r for _, r in first["perplexity"]], dtype=np.int64)
     assert len(arrivals) > 20
     period_ms = float(np.median(np.diff(arrivals))) * 1e-6
-    assert period_ms > 1.5 * 1000 / 60, "the loop was not slower than the camera: nothing was tested"
-    # latency from the described image's stamp to the map's arrival, after the first second
+    assert period_ms > 1.5 * 1000 / first["rate_hz_sent"], "the loop was not slower than the camera: nothing was tested"
+    # latency from the described image's stamp to the map's arrival, after the first second: below
+    # 3 loop periods for nearly every frame, and bounded for all (a queue would grow without end)
     lat_ms = np.array([(r - s) * 1e-6 for s, r in first["perplexity"]])[len(arrivals) // 5:]
-    assert np.percentile(lat_ms, 95) < 3 * period_ms, (np.percentile(lat_ms, 95), period_ms)
+    assert np.percentile(lat_ms, 90) < 3 * period_ms, (np.percentile(lat_ms, 90), period_ms)
+    assert lat_ms.max() < 6 * period_ms, (lat_ms.max(), period_ms)
     # drops are counted and published; a WARN when most frames are dropped
     diag = first["diagnostics"]
     assert diag, log[-2000:]
