@@ -84,6 +84,7 @@ def place_novelty(slot, past_slots, past_w, past_off, ring_weight, words_w, cell
     """
     K = nk.shape[0]
     V = nwk.shape[0]
+    q_place = np.empty(V)
     n_cells = cell_start.shape[1] - 1
     total = 0.0
     for k in range(K):
@@ -143,15 +144,8 @@ def place_novelty(slot, past_slots, past_w, past_off, ring_weight, words_w, cell
         denom = mass + prior_words
         for k in range(K):
             theta[k] = (past[k] + prior_words * pg[k]) / denom
-        ll = 0.0
-        for i in range(start, end):
-            w = words_w[slot, i]
-            p = 0.0
-            for k in range(K):
-                p += (nwk[w, k] + beta) * inv_d[k] * theta[k]
-            ll += math.log((word_count[w] + scene_prior * scene_words[w] + word_prior * p) / (mass + scene_prior + word_prior))
-        n = end - start
-        # null distribution of the mean code length: the cell's words drawn from p(w | place)
+        # p(w | place) over the whole vocabulary, once: its entropy and second moment (the null
+        # distribution of the mean code length, the cell's words drawn from it), then the words' code length
         norm = 1.0 / (mass + scene_prior + word_prior)
         h = 0.0
         m2 = 0.0
@@ -160,10 +154,15 @@ def place_novelty(slot, past_slots, past_w, past_off, ring_weight, words_w, cell
             for k in range(K):
                 p += (nwk[w, k] + beta) * inv_d[k] * theta[k]
             q = (word_count[w] + scene_prior * scene_words[w] + word_prior * p) * norm
+            q_place[w] = q
             if q > 0.0:
                 lq = math.log(q)
                 h -= q * lq
                 m2 += q * lq * lq
+        ll = 0.0
+        for i in range(start, end):
+            ll += math.log(q_place[words_w[slot, i]])
+        n = end - start
         var = max(m2 - h * h, 1e-6)
         out_z[c] = (-ll / n - h) * math.sqrt(n / var)
         for j in range(n_touched):
