@@ -33,11 +33,7 @@ def reading(path: str | os.PathLike, what: str, fix: str) -> Iterator[None]:
         yield
     except FileNotFoundError:
         raise
-    except ValueError as exc:
-        if name in str(exc):
+    except Exception as exc:  # zlib.error, struct.error, zipfile.BadZipFile, KeyError, a parser's ValueError ...
+        if isinstance(exc, ValueError) and name in str(exc):
             raise
-        raise ValueError(f"{what} {str(path)!r} is damaged or not a {what} ({type(exc).__name__}: {exc}); {fix}") from exc
-    except (OSError, LookupError, TypeError, AttributeError, ArithmeticError, EOFError, RuntimeError) as exc:
-        raise ValueError(f"{what} {str(path)!r} is damaged or not a {what} ({type(exc).__name__}: {exc}); {fix}") from exc
-    except Exception as exc:  # zlib.error, struct.error, zipfile.BadZipFile and the like
         raise ValueError(f"{what} {str(path)!r} is damaged or not a {what} ({type(exc).__name__}: {exc}); {fix}") from exc
