@@ -10,21 +10,6 @@ if command -v roscore >/dev/null 2>&1 && [ -d /usr/lib/python3/dist-packages/sen
     && [ -d /usr/lib/python3/dist-packages/diagnostic_msgs ]; then
     exit 0
 fi
-if ! command -v apt-get >/dev/null 2>&1; then
-    echo "install_ros1: no apt-get here; install ROS 1 (roscore, rospy, sensor_msgs, geometry_msgs) for the ROS tests" >&2
-    exit 0
-fi
-SUDO=""
-if [ "$(id -u)" != "0" ]; then
-    if sudo -n true 2>/dev/null; then SUDO="sudo -n"; else
-        echo "install_ros1: run as root or: sudo apt-get install -y $PKGS" >&2
-        exit 0
-    fi
-fi
-echo "install_ros1: apt-get install $PKGS"
-if ! $SUDO env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $PKGS >/dev/null; then
-    $SUDO apt-get update -qq || true
-    $SUDO env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $PKGS >/dev/null \
-        || echo "install_ros1: apt-get install failed; the ROS tests will fail" >&2
-fi
+. "$(dirname "$0")/_apt.sh"
+apt_install install_ros1 $PKGS
 exit 0
