@@ -218,7 +218,8 @@ class SemanticMapper:
 
     Parameters
     ----------
-    camera : CameraIntrinsics
+    camera : CameraIntrinsics or None
+        None: the grid only, until :attr:`camera` is set (boxes need it).
     mount : SensorMount, optional
     resolution_m : float
         Occupancy grid cell size.
@@ -240,7 +241,7 @@ class SemanticMapper:
         min_sightings: int = 1,
         locate_kwargs: dict | None = None,
     ) -> None:
-        if not isinstance(camera, CameraIntrinsics):
+        if camera is not None and not isinstance(camera, CameraIntrinsics):
             raise TypeError(f"camera must be CameraIntrinsics, got {type(camera).__name__}")
         self.camera = camera
         self.mount = mount or SensorMount()
@@ -270,13 +271,41 @@ class SemanticMapper:
         list of LocatedBox
             The per-box outcome (the focus, if given, last with ``index == -1``).
         """
+        self.integrate_scan(scan, pose)
+        return self.observe(scan, pose, detections, focus)
+
+    def integrate_scan(self, scan: LaserScan2D, pose: Pose2D) -> "SemanticMapper":
+        """The scan into the occupancy grid, taken at ``pose`` (the robot's at the scan's time)."""
         self.occupancy_.update(scan, pose, self.mount.lidar)
+        return self
+
+    def observe(
+        self,
+        scan: LaserScan2D,
+        pose: Pose2D,
+        detections: Detections | None = None,
+        focus: FocusPoint | None = None,
+        *,
+        camera_mount: Pose2D | None = None,
+        stamp_ns: int | None = None,
+    ) -> list[LocatedBox]:
+        """Place one image's boxes (and a curious focus) with ``scan`` taken at ``pose``; the grid is left alone.
+
+        ``camera_mount`` overrides the camera's pose in the base frame *at the scan's time*:
+        when the image was taken while the robot was elsewhere (another stamp than the scan's),
+        :class:`~hybridfocus.robot.RobotLoop` passes where the camera was then, seen from the
+        robot at the scan's time. ``stamp_ns``: the sightings' time (default: the scan's).
+        """
+        if self.camera is None:
+            raise ValueError("SemanticMapper.observe needs a camera: set SemanticMapper.camera (CameraIntrinsics) first")
+        mount = self.mount if camera_mount is None else SensorMount(camera=camera_mount, lidar=self.mount.lidar)
         located: list[LocatedBox] = []
         if detections is not None and len(detections):
-            located = locate_detections(detections, scan, pose, self.camera, mount=self.mount, **self.locate_kwargs)
+            located = locate_detections(detections, scan, pose, self.camera, mount=mount, stamp_ns=stamp_ns,
+                                        **self.locate_kwargs)
         if focus is not None and focus.has_focus and not focus.label:
             kw = {k: v for k, v in self.locate_kwargs.items() if k in ("bearing_model", "window_fraction", "min_beams")}
-            located.append(locate_focus(focus, scan, pose, self.camera, mount=self.mount, **kw))
+            located.append(locate_focus(focus, scan, pose, self.camera, mount=mount, **kw))
         self.landmarks_.update([lb.sighting for lb in located if lb.sighting is not None])
         self.last_located_ = located
         return located
