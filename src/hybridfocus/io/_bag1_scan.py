@@ -121,7 +121,7 @@ def _connection(fields: dict[str, bytes], data: bytes) -> ScannedConnection:
     return ScannedConnection(cid, topic, inner.get("type", b"").decode("ascii", "replace"))
 
 
-def scan_bag1(path: str | Path, topic: str | None = None, scan: BagScan | None = None
+def scan_bag1(path: str | Path, topic: str | set[str] | None = None, scan: BagScan | None = None
               ) -> Iterator[tuple[ScannedConnection, int, bytes]]:
     """Yield ``(connection, time_ns, raw message)`` of every whole message record of a bag, in file order.
 
@@ -130,7 +130,7 @@ def scan_bag1(path: str | Path, topic: str | None = None, scan: BagScan | None =
     path : path-like
         The ``.bag`` file.
     topic : str, optional
-        Only this topic's messages (connections are still all recorded in ``scan``).
+        Only this topic's (or these topics') messages (connections are still all recorded in ``scan``).
     scan : BagScan, optional
         Filled with the connections, message counts and lost bytes as the scan goes.
 
@@ -171,7 +171,7 @@ def scan_bag1(path: str | Path, topic: str | None = None, scan: BagScan | None =
                 yield from _inner(inner, topic, scan)
 
 
-def _inner(buf: bytes, topic: str | None, scan: BagScan) -> Iterator[tuple[ScannedConnection, int, bytes]]:
+def _inner(buf: bytes, topic: str | set[str] | None, scan: BagScan) -> Iterator[tuple[ScannedConnection, int, bytes]]:
     for fields, body, _ in _records(buf):
         op = fields.get("op", b"\xff")[:1]
         if op == bytes([_OP_CONNECTION]):
@@ -183,6 +183,6 @@ def _inner(buf: bytes, topic: str | None, scan: BagScan) -> Iterator[tuple[Scann
             if conn is None:
                 continue
             conn.count += 1
-            if topic is None or conn.topic == topic:
+            if topic is None or (conn.topic == topic if isinstance(topic, str) else conn.topic in topic):
                 sec, nsec = struct.unpack("<II", fields["time"])
                 yield conn, sec * 1_000_000_000 + nsec, body

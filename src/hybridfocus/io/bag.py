@@ -153,6 +153,9 @@ class BagSource(FrameSource):
         Stop after this many frames.
     """
 
+    #: False for a subclass that also reads logs without a camera (:class:`~hybridfocus.io.robot_log.RobotLogSource`)
+    requires_images = True
+
     def __init__(self, path: str | os.PathLike, topic: str | None = None, fps: float | None = None,
                  max_frames: int | None = None) -> None:
         super().__init__(fps, max_frames)
@@ -162,7 +165,11 @@ class BagSource(FrameSource):
             raise FileNotFoundError(f"{self.name} does not exist")
         self._mcap = self.path.is_file() and self.path.suffix.lower() == ".mcap"
         self._scanned = False  # a ROS 1 bag read by scanning its records (index missing or damaged)
+        self.topic_types: dict[str, str] = {}
         topics = self._image_topics()  # topic -> (msgtype, count)
+        self.topic, self.msgtype, self._count = None, "", 0
+        if not topics and not self.requires_images:
+            return
         if not topics:
             raise FrameSourceError(f"{self.name} holds no sensor_msgs/Image or CompressedImage topic "
                                    f"(topics: {', '.join(self._all_topics) or 'none'})")
@@ -196,6 +203,7 @@ class BagSource(FrameSource):
             raise FrameSourceError(f"{self.name} cannot be read ({type(exc).__name__}: {exc}); "
                                    "check that it is a complete ROS 1 bag or ROS 2 bag folder") from None
         self._all_topics = sorted({c.topic for c in conns})
+        self.topic_types = {c.topic: _normalise_type(c.msgtype) for c in conns}
         out: dict[str, tuple[str, int | None]] = {}
         for c in conns:
             t = _normalise_type(c.msgtype)
@@ -226,6 +234,7 @@ class BagSource(FrameSource):
             self._lose("the end of the bag", f"{scan.lost_bytes} bytes after the last whole record (cut off while "
                        "recording?); whole messages of a torn last chunk are kept")
         self._all_topics = sorted({c.topic for c in scan.connections.values()})
+        self.topic_types = {c.topic: _normalise_type(c.msgtype) for c in scan.connections.values()}
         out: dict[str, tuple[str, int | None]] = {}
         for c in scan.connections.values():
             t = _normalise_type(c.msgtype)
@@ -244,6 +253,8 @@ class BagSource(FrameSource):
             return self._mcap_scan_topics("no summary section (an unfinished recording?)")
         counts = summary.statistics.channel_message_counts if summary.statistics else {}
         self._all_topics = sorted({ch.topic for ch in summary.channels.values()})
+        self.topic_types = {ch.topic: _normalise_type(summary.schemas[ch.schema_id].name)
+                            for ch in summary.channels.values() if ch.schema_id in summary.schemas}
         out: dict[str, tuple[str, int | None]] = {}
         for cid, ch in summary.channels.items():
             schema = summary.schemas.get(ch.schema_id)
@@ -265,21 +276,27 @@ class BagSource(FrameSource):
         return ns if ns > 0 else int(log_ns)
 
     def _messages(self) -> Iterator[tuple[Any, int]]:
+        for _topic, msg, log_ns in self._topic_messages((self.topic,)):
+            yield msg, log_ns
+
+    def _topic_messages(self, topics: tuple[str, ...]) -> Iterator[tuple[str, Any, int]]:
+        """``(topic, message, log_ns)`` of the given topics, in the log's time order."""
+        wanted = set(topics)
         if self._mcap:
-            yield from self._mcap_messages()
+            yield from self._mcap_messages(wanted)
             return
         if self._scanned:
             from ._bag1_scan import scan_bag1
 
             ros1 = _typestore(ros1=True)
-            for conn, log_ns, raw in scan_bag1(self.path, topic=self.topic):
-                yield ros1.deserialize_ros1(raw, _normalise_type(conn.msgtype)), log_ns
+            for conn, log_ns, raw in scan_bag1(self.path, topic=wanted):
+                yield conn.topic, ros1.deserialize_ros1(raw, _normalise_type(conn.msgtype)), log_ns
             return
         hl = _rosbags()
         with hl.AnyReader([self.path], default_typestore=_typestore()) as reader:
-            conns = [c for c in reader.connections if c.topic == self.topic]
+            conns = [c for c in reader.connections if c.topic in wanted]
             for conn, log_ns, raw in reader.messages(connections=conns):
-                yield reader.deserialize(raw, conn.msgtype), log_ns
+                yield conn.topic, reader.deserialize(raw, conn.msgtype), log_ns
 
     def _mcap_records(self) -> Iterator[Any]:
         """The records of an MCAP file from its start, up to the first damaged or missing byte
@@ -316,9 +333,12 @@ class BagSource(FrameSource):
             raise FrameSourceError(f"{self.name} cannot be read ({why}) and holds no whole channel record; "
                                    "nothing in it can be recovered")
         self._mcap_scanned = {cid: ch for cid, ch in channels.items()}
+        self._mcap_schemas = schemas
         log.warning("%s: %s; read by scanning its records", self.name, why)
         self._lose("the MCAP summary and index", f"{why}; the messages were found by scanning the file")
         self._all_topics = sorted({ch.topic for ch in channels.values()})
+        self.topic_types = {ch.topic: _normalise_type(schemas[ch.schema_id].name)
+                            for ch in channels.values() if ch.schema_id in schemas}
         out: dict[str, tuple[str, int | None]] = {}
         for cid, ch in channels.items():
             schema = schemas.get(ch.schema_id)
@@ -327,29 +347,29 @@ class BagSource(FrameSource):
                 out[ch.topic] = (t, out.get(ch.topic, (t, 0))[1] + counts.get(cid, 0))
         return out
 
-    def _mcap_messages(self) -> Iterator[tuple[Any, int]]:
+    def _mcap_messages(self, topics: set[str]) -> Iterator[tuple[str, Any, int]]:
         reader_mod = _mcap()
         ros2 = _typestore()
         ros1 = _typestore(ros1=True)
+
+        def decode(encoding: str, schema_name: str, data: bytes) -> Any:
+            t = _normalise_type(schema_name)
+            return ros1.deserialize_ros1(data, t) if encoding == "ros1" else ros2.deserialize_cdr(data, t)
+
         scanned = getattr(self, "_mcap_scanned", None)
         if scanned is not None:
             from mcap.records import Message
 
-            ids = {cid for cid, ch in scanned.items() if ch.topic == self.topic}
+            schemas = self._mcap_schemas
+            ids = {cid for cid, ch in scanned.items() if ch.topic in topics and ch.schema_id in schemas}
             for rec in self._mcap_records():
                 if isinstance(rec, Message) and rec.channel_id in ids:
                     ch = scanned[rec.channel_id]
-                    msg = ros1.deserialize_ros1(rec.data, self.msgtype) if ch.message_encoding == "ros1" \
-                        else ros2.deserialize_cdr(rec.data, self.msgtype)
-                    yield msg, rec.log_time
+                    yield ch.topic, decode(ch.message_encoding, schemas[ch.schema_id].name, rec.data), rec.log_time
             return
         with open(self.path, "rb") as fh:
-            for _schema, channel, message in reader_mod.make_reader(fh).iter_messages(topics=[self.topic]):
-                if channel.message_encoding == "ros1":
-                    msg = ros1.deserialize_ros1(message.data, self.msgtype)
-                else:
-                    msg = ros2.deserialize_cdr(message.data, self.msgtype)
-                yield msg, message.log_time
+            for schema, channel, message in reader_mod.make_reader(fh).iter_messages(topics=sorted(topics)):
+                yield channel.topic, decode(channel.message_encoding, schema.name, message.data), message.log_time
 
     def _frames(self) -> Iterator[tuple[int | None, np.ndarray]]:
         t0: int | None = None
