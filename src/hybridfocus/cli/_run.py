@@ -5,9 +5,13 @@ Outputs (written as the run goes, so an interrupted run keeps everything up to t
 
 * ``DIR/focus.csv`` - one row per input frame (flushed per row);
 * ``DIR/perplexity.npz`` - ``topic`` float32 [frames, rows, cols], ``t_s`` float64 [frames]
-  (rewritten atomically every 25 frames and at the end);
+  (appended per frame to ``perplexity.npz.part``, streamed into the npz at the end);
 * ``DIR/overlay.mp4`` - H.264 overlay (unless ``--no-video``);
 * ``DIR/summary.json`` - parameters, frames, frames per second, per-stage milliseconds.
+
+With ``--scan TOPIC --odom TOPIC`` on a robot log the same loop runs inside a
+:class:`~hybridfocus.robot.RobotLoop` and the folder also gets the occupancy grid, the
+landmarks and goals.csv (:mod:`hybridfocus.cli._robot`).
 
 Focus modes (``--focus``): ``hybrid`` (the default when a detector is available: the shipped
 NanoDet needs onnxruntime) combines the curiosity loop with the detector, run every
@@ -229,6 +233,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--topic", default=None, help="image topic of a bag or MCAP input (default: its only image topic)")
     p.add_argument("--fps", type=float, default=None, help="frame rate for inputs without timestamps (required for image folders)")
     add_pipeline_arguments(p)
+    from ._robot import add_robot_arguments
+
+    add_robot_arguments(p)
     p.add_argument("--no-report", action="store_true", help="do not write DIR/report.html (a self-contained page of the run)")
     p.add_argument("--mcap", default=None, metavar="FILE", help="also write the run as an MCAP file that Foxglove opens as it is "
                    "(frames, score heat map, focus and detections as image annotations; docs/report.md)")
@@ -319,6 +326,8 @@ def _main(args: argparse.Namespace) -> int:
     from ..io import open_source
 
     _check_args(args)
+    if args.scan is not None or args.odom is not None:
+        return _main_robot(args)
     source = open_source(args.input, fps=args.fps, max_frames=args.max_frames, topic=args.topic)
     if getattr(source, "is_live", False) and args.budget_ms is None:
         # a camera does not wait: refine in the time budget (files replay identically instead)
@@ -345,6 +354,26 @@ def _main(args: argparse.Namespace) -> int:
             if not getattr(args, "no_report", False) and (Path(args.out) / "summary.json").exists():
                 _write_report(Path(args.out))
     _report(Path(args.out), summary)
+    return 0
+
+
+def _main_robot(args: argparse.Namespace) -> int:
+    """``run LOG --scan --odom``: the robot loop (:mod:`hybridfocus.cli._robot`)."""
+    from ._robot import run_robot_log
+
+    def run(source: Any, out: Path, loop: Any, sinks: list) -> dict[str, Any]:
+        return execute_run(source, out, loop, video=not args.no_video, params=_params(args),
+                           mcap=None if args.mcap is None else Path(args.mcap), sinks=sinks)
+
+    out = Path(args.out)
+    try:
+        summary = run_robot_log(args, FOCUS_BUILDERS[args.focus], run)
+    finally:
+        ran = (out / "perplexity.npz").exists() or (out / "perplexity.npz.part").exists()  # not for a laser-only log
+        if not args.no_report and ran and (out / "summary.json").exists():
+            _write_report(out)
+    if summary.get("frames"):
+        _report(Path(args.out), summary)
     return 0
 
 

@@ -23,6 +23,7 @@ import argparse
 import logging
 import time
 from pathlib import Path
+from typing import Any
 
 from . import CLIError
 
@@ -69,6 +70,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     t.add_argument("--dt", type=float, default=0.2, help="seconds between frames (default 0.2, the LDS-01's 5 Hz)")
     t.add_argument("--every", type=int, default=1, metavar="N", help="use every N-th frame (default 1)")
     t.add_argument("--max-frames", type=int, default=None, metavar="N", help="stop after N frames")
+    t.add_argument("--bag", default=None, metavar="FILE",
+                   help="also write the run as a ROS 1 bag (camera /camera/rgb/image_raw/compressed as lossless PNG, /scan, /odom, /tf, "
+                        "/tf_static), "
+                        "to replay with `hybridfocus run FILE --scan /scan --odom /odom --hfov-deg 62.2` or rosbag play")
     t.add_argument("--save-frames", type=int, default=0, metavar="N",
                    help="also write every N-th rendered frame with its boxes to OUT/frames/ (0: none)")
     t.set_defaults(func=run_turtlebot)
@@ -127,7 +132,7 @@ def run_turtlebot(args: argparse.Namespace) -> int:
     _check(args)
     out = Path(args.out).expanduser()
     out.mkdir(parents=True, exist_ok=True)
-    need_images = args.detector or args.save_frames > 0
+    need_images = args.detector or args.save_frames > 0 or args.bag is not None
     sim = TurtleBotSim(lidar=Lds01Model(noise_scale=args.noise), render=need_images, random_state=args.seed)
     detector, detectable = None, sim.class_names
     if args.detector:
@@ -146,8 +151,11 @@ def run_turtlebot(args: argparse.Namespace) -> int:
     n_boxes = 0
     t0 = time.perf_counter()
     frames_dir = out / "frames"
+    bag = _open_bag(args.bag, sim) if args.bag is not None else None
     for k, i in enumerate(tqdm(idx, desc="sim turtlebot", unit="frame", leave=False)):
-        f = sim.frame(poses[i], int(stamps[i]), i)
+        f = sim.frame(poses[i], int(stamps[i]) + BAG_EPOCH_NS, i)
+        if bag is not None:
+            _record(bag, f)
         for oi, vis, trunc, in_range in zip(f.object_index, f.visible_fraction, f.truncated, f.in_lidar_range):
             o = sim.world.objects[int(oi)]
             if vis >= args.min_visible and not trunc and in_range and o.label in detectable:
@@ -162,6 +170,8 @@ def run_turtlebot(args: argparse.Namespace) -> int:
         if args.save_frames and k % args.save_frames == 0 and f.image is not None:
             _save_frame(frames_dir / f"frame_{i:05d}.png", f.image, dets)
     elapsed = time.perf_counter() - t0
+    if bag is not None:
+        log.info("bag %s", bag.close())
 
     smap = mapper.semantic_map
     grid = smap.grid.cropped(0.5)
@@ -205,6 +215,37 @@ def run_turtlebot(args: argparse.Namespace) -> int:
         metrics["missed"] or "none", len(metrics["duplicates"]), len(metrics["false_positives"]), out,
     )
     return 0
+
+
+#: the simulated clock starts here (a ROS time of zero reads as "no stamp")
+BAG_EPOCH_NS = 1_000_000_000
+#: TurtleBot3 frame names
+BASE_FRAME, LIDAR_FRAME, CAMERA_FRAME = "base_footprint", "base_scan", "camera_rgb_optical_frame"
+
+
+def _open_bag(path: str, sim: Any) -> Any:
+    import math
+
+    from ..io.ros1_bag_writer import Ros1BagWriter
+    from ..sim.turtlebot import WAFFLE_PI_CAMERA_HEIGHT_M
+
+    try:
+        bag = Ros1BagWriter(path)
+    except (ValueError, ImportError) as exc:
+        raise CLIError(f"--bag: {exc}") from None
+    lid, cam = sim.mount.lidar, sim.mount.camera
+    bag.transforms("/tf_static", BAG_EPOCH_NS, [
+        (BASE_FRAME, LIDAR_FRAME, (lid.x_m, lid.y_m, 0.132), (0.0, 0.0, lid.yaw_rad)),
+        # an optical frame looks along its z axis, x to the right, y down (REP 103)
+        (BASE_FRAME, CAMERA_FRAME, (cam.x_m, cam.y_m, WAFFLE_PI_CAMERA_HEIGHT_M), (-math.pi / 2, 0.0, cam.yaw_rad - math.pi / 2)),
+    ])
+    return bag
+
+
+def _record(bag: Any, f: Any) -> None:
+    bag.odometry("/odom", f.stamp_ns, f.pose, "odom", BASE_FRAME)
+    bag.scan("/scan", f.scan, LIDAR_FRAME)
+    bag.compressed_image("/camera/rgb/image_raw/compressed", f.stamp_ns, CAMERA_FRAME, f.image)
 
 
 def _save_frame(path: Path, image, dets) -> None:

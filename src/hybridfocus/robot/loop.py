@@ -21,6 +21,7 @@ be matched is counted in :attr:`RobotLoop.counts`.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -30,7 +31,7 @@ from .._validation import check_int, check_nonneg
 from ..mapping.geometry import CameraIntrinsics, SensorMount
 from ..mapping.landmarks import Landmark
 from ..mapping.occupancy import OccupancyGrid
-from ..mapping.semantic import LocatedBox, SemanticMapper
+from ..mapping.semantic import LocatedBox, SemanticMapper, locate_focus
 from ..navigate import CuriosityGoals, GoalDecision
 from ..types import LaserScan2D, Pose2D
 from .sync import PoseTrack, ScanTrack, compose, inverse
@@ -100,6 +101,8 @@ class RobotLoop:
         grid is built from the scans alone.
     hfov_deg : float, optional
         Horizontal field of view: the camera is built from it and the first frame's size.
+    focal_px : float, optional
+        Or the focal length in pixels (square pixels, centred principal point).
     mount : SensorMount, optional
         Camera and LiDAR poses in the robot base frame (from TF or options; default: both at
         the base origin, looking forward).
@@ -113,6 +116,9 @@ class RobotLoop:
         Odometry is held this long past its newest (or before its oldest) message.
     min_sightings, gate_m, locate_kwargs
         Landmarks: see :class:`~hybridfocus.mapping.SemanticMapper`.
+    map_classes : str or iterable of str, optional
+        Only detections of these classes become landmarks, and a curious focus only when the list
+        holds ``curious`` (default: every class the detector reports, and curious landmarks).
     max_pending_scans : int
         Scans waiting for odometry to cover their stamp; beyond this the oldest is placed
         with the pose held, or counted as without pose.
@@ -124,6 +130,7 @@ class RobotLoop:
         *,
         camera: CameraIntrinsics | None = None,
         hfov_deg: float | None = None,
+        focal_px: float | None = None,
         mount: SensorMount | None = None,
         resolution_m: float = 0.05,
         goals: CuriosityGoals | bool = True,
@@ -133,6 +140,7 @@ class RobotLoop:
         gate_m: float = 0.4,
         locate_kwargs: dict | None = None,
         max_pending_scans: int = 64,
+        map_classes: Any = None,
     ) -> None:
         if pipeline is not None and not callable(getattr(pipeline, "step", None)):
             raise TypeError(f"pipeline must have step(image_bgr, stamp_ns), got {type(pipeline).__name__}")
@@ -140,10 +148,15 @@ class RobotLoop:
             raise TypeError(f"camera must be CameraIntrinsics, got {type(camera).__name__}")
         if hfov_deg is not None and not 0.0 < float(hfov_deg) < 180.0:
             raise ValueError(f"hfov_deg must be in (0, 180), got {hfov_deg}")
+        if focal_px is not None and not (math.isfinite(float(focal_px)) and float(focal_px) > 0):
+            raise ValueError(f"focal_px must be > 0, got {focal_px}")
+        if hfov_deg is not None and focal_px is not None:
+            raise ValueError("give hfov_deg or focal_px, not both")
         if mount is not None and not isinstance(mount, SensorMount):
             raise TypeError(f"mount must be SensorMount, got {type(mount).__name__}")
         self.pipeline = pipeline
         self.hfov_deg = None if hfov_deg is None else float(hfov_deg)
+        self.focal_px = None if focal_px is None else float(focal_px)
         self.mount = mount or SensorMount()
         if goals is True:
             goals = CuriosityGoals()
@@ -155,6 +168,9 @@ class RobotLoop:
         self.poses = PoseTrack(hold_s=pose_hold_s)
         self.scans = ScanTrack(tolerance_s=scan_tolerance_s)
         self.max_pending_scans = check_int("max_pending_scans", max_pending_scans, minimum=1)
+        if isinstance(map_classes, str):
+            map_classes = [c.strip() for c in map_classes.split(",") if c.strip()]
+        self.map_classes = None if map_classes is None else frozenset(str(c) for c in map_classes)
         check_nonneg("scan_tolerance_s", scan_tolerance_s)
         self.reset(pipeline=False)
 
@@ -258,9 +274,12 @@ class RobotLoop:
         r = self.pipeline.step(image_bgr, int(stamp_ns))
         self._index += 1
         self.counts["frames"] += 1
-        if self.mapper.camera is None and self.hfov_deg is not None:
+        if self.mapper.camera is None and (self.hfov_deg is not None or self.focal_px is not None):
             h, w = image_bgr.shape[:2]
-            self.mapper.camera = CameraIntrinsics.from_hfov(self.hfov_deg, w, h)
+            if self.hfov_deg is not None:
+                self.mapper.camera = CameraIntrinsics.from_hfov(self.hfov_deg, w, h)
+            else:
+                self.mapper.camera = CameraIntrinsics(w, h, self.focal_px, self.focal_px, w / 2.0, h / 2.0)
         described = r.perplexity_frame
         d_stamp = int(r.perplexity.stamp_ns) if (described is not None and r.perplexity is not None) else None
         d_image = None
@@ -286,21 +305,31 @@ class RobotLoop:
             p_scan = self.poses.at(matched.stamp_ns) or p_img
             # where the camera was at the image's time, in the robot frame of the scan's time
             cam = compose(compose(inverse(p_scan), p_img), self.mount.camera)
-            located = self.mapper.observe(matched, p_scan, getattr(r, "detections", None), r.focus,
-                                          camera_mount=cam, stamp_ns=d_stamp)
+            curious = self.map_classes is None or "curious" in self.map_classes
+            located = self.mapper.observe(matched, p_scan, self._mapped(getattr(r, "detections", None)),
+                                          r.focus if curious else None, camera_mount=cam, stamp_ns=d_stamp)
             self.counts["sightings"] += sum(lb.sighting is not None for lb in located)
             if self.goals is not None:
-                goal = self._seek(located, decision)
+                target = [lb for lb in located if lb.index == -1]
+                if not curious and r.focus.has_focus and not r.focus.label:  # a goal, though not a landmark
+                    target = [locate_focus(r.focus, matched, p_scan, self.mapper.camera,
+                                           mount=SensorMount(camera=cam, lidar=self.mount.lidar))]
+                goal = self._seek(target, decision)
         return LoopResult(**out, pose=p_img, scan=matched, located=located, goal=goal)
 
-    def _seek(self, located: list[LocatedBox], decision: str | None) -> GoalDecision | None:
+    def _mapped(self, dets: Any) -> Any:
+        if dets is None or self.map_classes is None or not len(dets):
+            return dets
+        return dets[np.flatnonzero([lb in self.map_classes for lb in dets.labels])]
+
+    def _seek(self, focus: list[LocatedBox], decision: str | None) -> GoalDecision | None:
         robot = self.latest_pose
         if robot is None:
             return None
         target = None
         if decision is None or decision in GOAL_DECISIONS:
-            curious = [lb for lb in located if lb.index == -1 and lb.sighting is not None]
-            target = curious[0].sighting.xy_m if curious else None
+            found = [lb for lb in focus if lb.sighting is not None]
+            target = found[0].sighting.xy_m if found else None
         d = self.goals.update(target, robot, self.grid)
         self.counts["goals_new"] += d.status == "new"
         return d

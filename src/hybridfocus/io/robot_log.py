@@ -1,0 +1,225 @@
+"""A recorded robot's camera, LiDAR, odometry and TF, replayed in time order (L3).
+
+:class:`RobotLogSource` is a :class:`~hybridfocus.io.bag.BagSource` (ROS 1 bag, ROS 2 bag
+folder, MCAP) that, besides the camera frames it yields, hands every ``sensor_msgs/LaserScan``
+and ``nav_msgs/Odometry`` message of the chosen topics to a *listener* (a
+:class:`~hybridfocus.robot.RobotLoop`: ``add_scan``, ``add_pose``) in the log's order, before the
+frames that follow them. A log with scans and odometry but no camera replays them alone
+(:meth:`RobotLogSource.replay_sensors`).
+
+Sensor geometry comes from the log's ``/tf_static`` when it holds the transforms from the robot
+base (the odometry's ``child_frame_id``) to the scan's and the camera's frames
+(:meth:`RobotLogSource.mount_from_tf`); a camera frame named ``*_optical_frame`` looks along
+its z axis (REP 103), any other along its x axis.
+
+Times: every stamp (header stamp, or the log time where it is zero) is made relative to the
+first message of the chosen topics, so frames, scans and poses share one clock.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+import os
+from typing import Any, Iterator
+
+import numpy as np
+
+from ..mapping.geometry import SensorMount
+from ..types import Pose2D
+from .bag import BagSource, stamp_ns_of
+from .frames import FrameSourceError
+
+__all__ = ["RobotLogSource", "SCAN_MSGTYPE", "ODOM_MSGTYPE", "TF_MSGTYPE"]
+
+log = logging.getLogger(__name__)
+
+SCAN_MSGTYPE = "sensor_msgs/msg/LaserScan"
+ODOM_MSGTYPE = "nav_msgs/msg/Odometry"
+TF_MSGTYPE = "tf2_msgs/msg/TFMessage"
+
+
+def _rot(q: Any) -> np.ndarray:
+    """3x3 rotation matrix of a geometry_msgs/Quaternion."""
+    x, y, z, w = float(q.x), float(q.y), float(q.z), float(q.w)
+    n = math.sqrt(x * x + y * y + z * z + w * w) or 1.0
+    x, y, z, w = x / n, y / n, z / n, w / n
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+class RobotLogSource(BagSource):
+    """Camera frames of a robot log, with its scans and poses handed to a listener.
+
+    Parameters
+    ----------
+    path : str or Path
+        ROS 1 bag, ROS 2 bag folder or MCAP file.
+    topic : str, optional
+        Image topic (default: the log's only one; none needed for a log without a camera).
+    scan_topic, odom_topic : str
+        ``sensor_msgs/LaserScan`` and ``nav_msgs/Odometry`` topics.
+    fps, max_frames
+        As :class:`~hybridfocus.io.bag.BagSource` (``fps`` is refused: the sensors need the log's times).
+    """
+
+    requires_images = False
+
+    def __init__(self, path: str | os.PathLike, topic: str | None = None, *, scan_topic: str, odom_topic: str,
+                 fps: float | None = None, max_frames: int | None = None) -> None:
+        if fps is not None:
+            raise ValueError("--fps cannot be used with --scan/--odom: frames, scans and poses are matched by the log's own times")
+        super().__init__(path, topic, None, max_frames)
+        for name, t, want in (("--scan", scan_topic, SCAN_MSGTYPE), ("--odom", odom_topic, ODOM_MSGTYPE)):
+            have = self.topic_types.get(t)
+            if have is None:
+                of = [k for k, v in self.topic_types.items() if v == want]
+                raise FrameSourceError(f"{self.name} has no topic {t!r} ({name}); its {want.split('/')[-1]} topics: "
+                                       f"{', '.join(sorted(of)) or 'none'}")
+            if have != want:
+                raise FrameSourceError(f"{self.name}: {name} {t!r} is {have}, not {want}")
+        self.scan_topic, self.odom_topic = scan_topic, odom_topic
+        self.has_images = self.topic is not None
+        self.name = f"bag {str(path)!r}" + (f", topics {self.topic}, {scan_topic}, {odom_topic}" if self.has_images
+                                           else f", topics {scan_topic}, {odom_topic} (no camera)")
+        self.listener: Any = None
+        self.t0_ns: int | None = None
+        self.n_scans = self.n_poses = 0
+        self.bad_scans = 0
+
+    @property
+    def frame_count(self) -> int | None:
+        return super().frame_count if self.has_images else 0
+
+    # ---- TF
+    def _first(self, topic: str) -> Any:
+        for _t, msg, _ns in self._topic_messages((topic,)):
+            return msg
+        return None
+
+    def mount_from_tf(self) -> tuple[SensorMount | None, dict[str, Any]]:
+        """The camera and LiDAR poses in the base frame from ``/tf_static``.
+
+        Returns
+        -------
+        mount : SensorMount or None
+            None when the log has no static transform to the scan's frame.
+        info : dict
+            The frames used and what was found (for summary.json).
+        """
+        odom = self._first(self.odom_topic)
+        base = getattr(odom, "child_frame_id", "") or "base_link"
+        scan_frame = getattr(getattr(self._first(self.scan_topic), "header", None), "frame_id", "")
+        cam_frame = getattr(getattr(self._first(self.topic), "header", None), "frame_id", "") if self.has_images else ""
+        edges: dict[str, tuple[str, np.ndarray, np.ndarray]] = {}  # child -> (parent, R, t)
+        for tf_topic in ("/tf_static", "tf_static"):
+            if self.topic_types.get(tf_topic) == TF_MSGTYPE:
+                for _t, msg, _ns in self._topic_messages((tf_topic,)):
+                    for tr in msg.transforms:
+                        v = tr.transform.translation
+                        edges[tr.child_frame_id.lstrip("/")] = (tr.header.frame_id.lstrip("/"), _rot(tr.transform.rotation),
+                                                                np.array([v.x, v.y, v.z], float))
+        info: dict[str, Any] = {"base_frame": base, "scan_frame": scan_frame, "camera_frame": cam_frame or None}
+
+        def chain(frame: str) -> tuple[np.ndarray, np.ndarray] | None:
+            R, t = np.eye(3), np.zeros(3)
+            f = frame.lstrip("/")
+            for _ in range(32):
+                if f == base.lstrip("/"):
+                    return R, t
+                if f not in edges:
+                    return None
+                parent, Rp, tp = edges[f]
+                R, t = Rp @ R, Rp @ t + tp
+                f = parent
+            return None
+
+        lid = chain(scan_frame) if scan_frame else None
+        if lid is None:
+            info["tf"] = "no static transform from the base to the scan's frame: LiDAR at the base origin"
+            lidar = Pose2D(0.0, 0.0, 0.0)
+        else:
+            lidar = Pose2D(float(lid[1][0]), float(lid[1][1]), math.atan2(lid[0][1, 0], lid[0][0, 0]))
+        camera = Pose2D(0.0, 0.0, 0.0)
+        if cam_frame:
+            c = chain(cam_frame)
+            if c is None:
+                info["camera_tf"] = "no static transform from the base to the camera's frame: camera at the base origin, looking forward"
+            else:
+                axis = c[0][:, 2] if cam_frame.endswith("optical_frame") else c[0][:, 0]
+                camera = Pose2D(float(c[1][0]), float(c[1][1]), math.atan2(axis[1], axis[0]))
+        info["lidar_pose"] = [lidar.x_m, lidar.y_m, lidar.yaw_rad]
+        info["camera_pose"] = [camera.x_m, camera.y_m, camera.yaw_rad]
+        return (SensorMount(camera=camera, lidar=lidar) if lid is not None or cam_frame else None), info
+
+    # ---- replay
+    def _rel(self, ns: int) -> int:
+        if self.t0_ns is None:
+            self.t0_ns = ns
+        return max(0, ns - self.t0_ns)
+
+    def _events(self, images: bool) -> Iterator[tuple[str, int, Any]]:
+        from ..ros.convert import pose_from_odom, scan_from_msg
+
+        topics = (self.scan_topic, self.odom_topic) + ((self.topic,) if images else ())
+        for topic, msg, log_ns in self._topic_messages(topics):
+            ns = self._rel(self._stamp(msg, log_ns))
+            if topic == self.scan_topic:
+                try:
+                    scan = scan_from_msg(msg)
+                except ValueError as exc:
+                    self.bad_scans += 1
+                    self._lose(f"scan at {ns * 1e-9:.3f} s", str(exc))
+                    continue
+                self.n_scans += 1
+                yield "scan", ns, dataclasses.replace(scan, stamp_ns=ns)
+            elif topic == self.odom_topic:
+                try:
+                    pose = pose_from_odom(msg)
+                except ValueError as exc:
+                    self._lose(f"odometry at {ns * 1e-9:.3f} s", str(exc))
+                    continue
+                self.n_poses += 1
+                yield "pose", ns, pose
+            else:
+                yield "image", ns, msg
+
+    def _feed(self, kind: str, ns: int, value: Any) -> None:
+        if self.listener is None:
+            return
+        if kind == "scan":
+            self.listener.add_scan(value)
+        else:
+            self.listener.add_pose(ns, value)
+
+    def replay_sensors(self) -> None:
+        """Hand every scan and pose to the listener (a log without a camera, or to build the map alone)."""
+        try:
+            for kind, ns, value in self._events(images=False):
+                self._feed(kind, ns, value)
+        except FrameSourceError:
+            raise
+        except Exception as exc:
+            raise FrameSourceError(f"{self.name}: reading failed ({type(exc).__name__}: {exc}); "
+                                   "the recording may be cut short or damaged") from None
+
+    def _frames(self) -> Iterator[tuple[int | None, np.ndarray]]:
+        if not self.has_images:
+            raise FrameSourceError(f"{self.name} holds no camera topic; replay its scans and odometry with replay_sensors()")
+        i = 0
+        try:
+            for kind, ns, value in self._events(images=True):
+                if kind == "image":
+                    yield ns, self._decode(value, i)
+                    i += 1
+                else:
+                    self._feed(kind, ns, value)
+        except FrameSourceError:
+            raise
+        except Exception as exc:
+            raise FrameSourceError(f"{self.name}: reading failed ({type(exc).__name__}: {exc}); "
+                                   "the recording may be cut short or damaged") from None

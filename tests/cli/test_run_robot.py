@@ -1,0 +1,145 @@
+"""`hybridfocus run LOG --scan --odom`: the robot loop over recordings (a real laser log, a
+simulated TurtleBot bag) and `hybridfocus sim turtlebot --bag`."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hybridfocus.cli import main
+from hybridfocus.io.maps import read_map_pgm_yaml
+from hybridfocus.io.robot_log import RobotLogSource
+from hybridfocus.mapping import CELL_FREE, CELL_OCCUPIED
+from hybridfocus.robot import PoseTrack
+
+UWB = Path(__file__).resolve().parents[1] / "fixtures" / "uwb_ro_2007.bag"
+
+
+def run_cli(*argv):
+    return main([str(a) for a in argv])
+
+
+def _sensors(path):
+    src = RobotLogSource(path, scan_topic="/scan", odom_topic="/odom")
+    mount, info = src.mount_from_tf()
+    scans, poses = [], PoseTrack(max_poses=100_000)
+
+    class L:
+        def add_scan(self, s):
+            scans.append(s)
+
+        def add_pose(self, t, p):
+            poses.add(t, p)
+
+    src.listener = L()
+    src.replay_sensors()
+    return mount, info, scans, poses
+
+
+def _points(scan, pose, lidar, fraction):
+    sx, sy = pose.transform_xy(np.array([lidar.x_m, lidar.y_m]))
+    ok = scan.valid_mask()
+    r = scan.ranges_m[ok].astype(np.float64) * fraction
+    a = scan.angles_rad[ok] + pose.yaw_rad + lidar.yaw_rad
+    return np.stack([sx + r * np.cos(a), sy + r * np.sin(a)], axis=1)
+
+
+@pytest.fixture(scope="module")
+def uwb_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("uwb") / "out"
+    assert run_cli("run", UWB, "--scan", "/scan", "--odom", "/odom", "--out", out) == 0
+    return out
+
+
+def test_laser_only_log_builds_the_grid(uwb_run):
+    s = json.loads((uwb_run / "summary.json").read_text())
+    assert s["status"] == "complete" and s["frames"] == 0 and "no camera" in s["note"]
+    r = s["robot"]
+    assert r["scans"] == r["scans_mapped"] == 343 and r["scans_without_pose"] == 0
+    assert r["sensors"]["lidar_pose"] == [0.095, 0.0, 0.0]  # from /tf_static base_link -> laser
+    for name in ("map.pgm", "map.yaml", "map.png", "landmarks.json"):
+        assert (uwb_run / name).stat().st_size > 0
+    assert json.loads((uwb_run / "landmarks.json").read_text()) == []
+
+
+def test_laser_only_grid_agrees_with_the_beams(uwb_run):
+    grid = read_map_pgm_yaml(uwb_run / "map.yaml")
+    st = grid.states()
+    mount, _, scans, poses = _sensors(UWB)
+    free = []
+    for s in scans:
+        free.append(np.mean(grid.state_at(_points(s, poses.at(s.stamp_ns), mount.lidar, 0.5)) == CELL_FREE))
+    assert np.mean(free) > 0.97  # mid-rays on free cells
+    # the last scans' endpoints on occupied cells (within one cell; odometry drift lets later
+    # scans clear what earlier ones saw, so the newest are the ones to check)
+    hits = []
+    for s in scans[-20:]:
+        rc = grid.world_to_cell(_points(s, poses.at(s.stamp_ns), mount.lidar, 1.0))
+        near = np.zeros(len(rc), bool)
+        for dr in (-1, 0, 1):
+            for dc in (-1, 0, 1):
+                near |= st[np.clip(rc[:, 0] + dr, 0, st.shape[0] - 1), np.clip(rc[:, 1] + dc, 0, st.shape[1] - 1)] == CELL_OCCUPIED
+        hits.append(near.mean())
+    assert np.mean(hits) > 0.8
+
+
+def test_same_log_in_a_ros2_bag_gives_the_same_map(uwb_run, tmp_path):
+    from rosbags.convert import convert
+
+    ros2 = tmp_path / "uwb_ros2"
+    convert([UWB], ros2, "mcap", 8, None, "file", None, None, [], [], [], [])
+    out = tmp_path / "out2"
+    assert run_cli("run", ros2, "--scan", "/scan", "--odom", "/odom", "--out", out, "--no-report") == 0
+    assert (out / "map.pgm").read_bytes() == (uwb_run / "map.pgm").read_bytes()
+
+
+@pytest.mark.parametrize("argv, message", [
+    (("--scan", "/scan"), "--scan and --odom go together"),
+    (("--scan", "/nope", "--odom", "/odom"), "no topic '/nope'"),
+    (("--scan", "/odom", "--odom", "/odom"), "is nav_msgs/msg/Odometry, not sensor_msgs/msg/LaserScan"),
+    (("--scan", "/scan", "--odom", "/odom", "--fps", "5"), "--fps cannot be used"),
+])
+def test_bad_robot_options_are_named(tmp_path, caplog, argv, message):
+    assert run_cli("run", UWB, "--out", tmp_path / "o", *argv) == 2
+    assert message in caplog.text
+
+
+@pytest.fixture(scope="module")
+def turtlebot_bag(tmp_path_factory):
+    d = tmp_path_factory.mktemp("tb")
+    assert run_cli("sim", "turtlebot", "--out", d / "sim", "--detector", "--bag", d / "tb.bag", "--max-frames", "200") == 0
+    return d
+
+
+def test_sim_bag_holds_camera_laser_odometry_and_tf(turtlebot_bag):
+    src = RobotLogSource(turtlebot_bag / "tb.bag", scan_topic="/scan", odom_topic="/odom")
+    assert src.topic == "/camera/rgb/image_raw/compressed" and src.frame_count == 200
+    mount, info = src.mount_from_tf()
+    assert info["camera_frame"] == "camera_rgb_optical_frame" and info["base_frame"] == "base_footprint"
+    # the optical frame's z axis points along the base's x axis: the camera looks forward
+    assert mount.camera.x_m == pytest.approx(0.076) and mount.camera.yaw_rad == pytest.approx(0.0, abs=1e-9)
+    assert mount.lidar.x_m == pytest.approx(-0.064)
+    assert not (turtlebot_bag / "tb.bag.part").exists()
+
+
+def test_replaying_the_sim_bag_gives_the_simulators_landmarks(turtlebot_bag, tmp_path):
+    out = tmp_path / "replay"
+    assert run_cli("run", turtlebot_bag / "tb.bag", "--scan", "/scan", "--odom", "/odom", "--hfov-deg", "62.2",
+                   "--focus", "hybrid", "--detect-every", "1", "--map-classes", "cat,cup,motorcycle,person",
+                   "--no-video", "--no-report", "--out", out) == 0
+    sim = json.loads((turtlebot_bag / "sim" / "landmarks.json").read_text())
+    got = json.loads((out / "landmarks.json").read_text())
+    assert len(sim) >= 2 and len(got) == len(sim)
+    for a, b in zip(sorted(sim, key=lambda r: r["class"]), sorted(got, key=lambda r: r["class"])):
+        assert a["class"] == b["class"] and a["n"] == b["n"]
+        assert np.hypot(a["x_m"] - b["x_m"], a["y_m"] - b["y_m"]) < 0.01
+    s = json.loads((out / "summary.json").read_text())
+    assert s["frames"] == 200 and s["robot"]["frames_without_scan"] == 0 and s["robot"]["scans_mapped"] == 200
+    assert (out / "map.yaml").exists() and (out / "goals.csv").read_text().startswith("frame,t_s,status")
+    # the grid agrees with the simulator's
+    g1, g2 = read_map_pgm_yaml(turtlebot_bag / "sim" / "map.yaml"), read_map_pgm_yaml(out / "map.yaml")
+    occ1 = g1.cell_centre_xy_m(*np.nonzero(g1.states() == CELL_OCCUPIED))
+    assert np.mean(g2.state_at(occ1) == CELL_OCCUPIED) > 0.95
