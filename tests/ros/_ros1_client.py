@@ -24,8 +24,14 @@ from nav_msgs.msg import Odometry  # noqa: E402
 from geometry_msgs.msg import PoseStamped  # noqa: E402
 from sensor_msgs.msg import LaserScan  # noqa: E402
 
+from nav_msgs.msg import OccupancyGrid  # noqa: E402
+from visualization_msgs.msg import MarkerArray  # noqa: E402
+
 from hybridfocus.ros.convert import (  # noqa: E402
+    grid_from_msg,
+    image_from_msg,
     image_to_msg,
+    landmarks_from_markers,
     odom_to_msg,
     perplexity_from_msg,
     pose_from_pose_stamped,
@@ -42,7 +48,7 @@ T0 = 1_700_000_000_000_000_000
 survey = list(make_survey(image_wh=(256, 192), n_frames=n_frames, onset=n_frames // 3, object_size_px=56,
                           drift_px=(2.0, 1.0), seed=2, distractors=0))
 rospy.init_node("hybridfocus_test_client", anonymous=True, disable_signals=True)
-got = {"focus": [], "perplexity": [], "decision": [], "goal": []}
+got = {"focus": [], "perplexity": [], "decision": [], "goal": [], "map": [], "landmarks": [], "overlay": []}
 rospy.Subscriber(f"/{node}/focus", PointStamped,
                  lambda m: got["focus"].append([stamp_ns_of(m.header), m.point.x, m.point.y, m.point.z, m.header.frame_id]))
 rospy.Subscriber(f"/{node}/perplexity", Image,
@@ -50,6 +56,17 @@ rospy.Subscriber(f"/{node}/perplexity", Image,
 rospy.Subscriber(f"/{node}/decision", String, lambda m: got["decision"].append(m.data))
 rospy.Subscriber(f"/{node}/goal", PoseStamped, lambda m: got["goal"].append(
     [stamp_ns_of(m.header), *(lambda p: (p.x_m, p.y_m, p.yaw_rad))(pose_from_pose_stamped(m)), m.header.frame_id]))
+rospy.Subscriber(f"/{node}/overlay", Image, lambda m: got["overlay"].append(
+    [stamp_ns_of(m.header), list(image_from_msg(m, "overlay").shape), m.encoding]))
+if goals:
+    def _grid(m):
+        st, res, origin = grid_from_msg(m)
+        got["map"].append({"frame": m.header.frame_id, "shape": list(st.shape), "resolution": res, "origin": list(origin),
+                           "occupied_xy": [[origin[0] + (c + 0.5) * res, origin[1] + (r + 0.5) * res]
+                                           for r, c in zip(*np.nonzero(st == 100))]})
+    rospy.Subscriber(f"/{node}/map", OccupancyGrid, _grid)
+    rospy.Subscriber(f"/{node}/landmarks", MarkerArray, lambda m: got["landmarks"].append(
+        {"frame": m.markers[0].header.frame_id, "landmarks": landmarks_from_markers(m)}))
 pub = rospy.Publisher(topic, CompressedImage if compressed else Image, queue_size=50)
 if goals:
     pub_odom = rospy.Publisher("/odom", Odometry, queue_size=5, latch=True)

@@ -13,11 +13,20 @@ import time
 import numpy as np
 import rclpy
 from geometry_msgs.msg import PointStamped, PoseStamped
-from nav_msgs.msg import Odometry
+from nav_msgs.msg import OccupancyGrid, Odometry
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from sensor_msgs.msg import Image, LaserScan
 
-from hybridfocus.ros.convert import image_to_msg, odom_to_msg, perplexity_from_msg, pose_from_pose_stamped, scan_to_msg, stamp_ns_of
+from hybridfocus.ros.convert import (
+    grid_from_msg,
+    image_to_msg,
+    landmarks_from_markers,
+    odom_to_msg,
+    perplexity_from_msg,
+    pose_from_pose_stamped,
+    scan_to_msg,
+    stamp_ns_of,
+)
 from hybridfocus.sim.underwater import make_survey
 from hybridfocus.types import LaserScan2D, Pose2D
 
@@ -27,7 +36,7 @@ survey = list(make_survey(image_wh=(256, 192), n_frames=n_frames, onset=n_frames
                           drift_px=(2.0, 1.0), seed=2, distractors=0))
 rclpy.init()
 node = rclpy.create_node("hybridfocus_test_client")
-got = {"focus": [], "perplexity": [], "goal": [], "diagnostics": []}
+got = {"focus": [], "perplexity": [], "goal": [], "diagnostics": [], "map": [], "landmarks": []}
 node.create_subscription(PointStamped, f"/{node_name}/focus",
                          lambda m: got["focus"].append([stamp_ns_of(m.header), m.point.x, m.point.y, m.point.z, m.header.frame_id]), 50)
 node.create_subscription(Image, f"/{node_name}/perplexity",
@@ -35,6 +44,16 @@ node.create_subscription(Image, f"/{node_name}/perplexity",
 node.create_subscription(PoseStamped, f"/{node_name}/goal", lambda m: got["goal"].append(
     [stamp_ns_of(m.header), *(lambda p: (p.x_m, p.y_m, p.yaw_rad))(pose_from_pose_stamped(m)), m.header.frame_id]),
     QoSProfile(depth=5, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+node.create_subscription(OccupancyGrid, f"/{node_name}/map", lambda m: got["map"].append(
+    (lambda g: {"frame": m.header.frame_id, "shape": list(g[0].shape), "occupied": int((g[0] == 100).sum())})(grid_from_msg(m))), latched)
+try:
+    from visualization_msgs.msg import MarkerArray
+
+    node.create_subscription(MarkerArray, f"/{node_name}/landmarks", lambda m: got["landmarks"].append(
+        landmarks_from_markers(m)), latched)
+except ImportError:
+    got["landmarks_error"] = "no visualization_msgs in the ROS 2 environment (pip install ros-visualization-msgs)"
 try:
     from diagnostic_msgs.msg import DiagnosticArray
 

@@ -166,6 +166,21 @@ def test_node_publishes_goals_toward_the_new_object(ros_env, tmp_path):
         bearing = np.arctan2(128 - focus_at[stamp], f_px)
         assert abs(np.arctan2(gy, gx) - bearing) < np.radians(10)
     assert "goals" in log
+    # the occupancy grid: the round room's wall, 2 m from the robot, in the odometry frame
+    assert got["map"], log[-3000:]
+    m = got["map"][-1]
+    assert m["frame"] == "odom" and m["resolution"] == pytest.approx(0.05)
+    r = np.hypot(*np.array(m["occupied_xy"]).T)
+    assert len(r) > 100 and np.all(np.abs(r - 2.0) < 0.1)
+    # the curious object as a landmark on that wall, where the goals point
+    assert got["landmarks"], log[-3000:]
+    last = got["landmarks"][-1]
+    assert last["frame"] == "odom" and last["landmarks"]
+    for lm in last["landmarks"]:
+        assert lm["class"] == "curious" and np.hypot(lm["x_m"], lm["y_m"]) == pytest.approx(2.0, abs=0.1)
+    # the overlay: the described frame, bgr8, at its stamp
+    assert got["overlay"] and all(o[1] == [192, 256, 3] and o[2] == "bgr8" for o in got["overlay"])
+    assert {o[0] for o in got["overlay"]} <= set(got["sent"])
 
 
 def test_node_without_master_fails_clearly(tmp_path):

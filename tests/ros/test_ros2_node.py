@@ -71,6 +71,11 @@ def test_ros2_node_publishes_focus_perplexity_and_goals(ros2_env, tmp_path):
         assert frame == "odom" and np.hypot(gx, gy) == pytest.approx(1.5, abs=0.08)
         assert abs(np.arctan2(gy, gx) - np.arctan2(128 - focus_at[stamp], f_px)) < np.radians(10)
     assert f"{len(pp) + 1} frames (0 skipped, 0 dropped)" in log
+    # the grid of the round room and the curious object on its wall
+    assert got["map"] and got["map"][-1]["frame"] == "odom" and got["map"][-1]["occupied"] > 100, log[-2000:]
+    assert got["landmarks"] and got["landmarks"][-1], got.get("landmarks_error", log[-2000:])
+    assert all(lm["class"] == "curious" and np.hypot(lm["x_m"], lm["y_m"]) == pytest.approx(2.0, abs=0.1)
+               for lm in got["landmarks"][-1])
     # the node's diagnostics (one a second): frames processed, nothing dropped in lock-step
     assert got["diagnostics"], got.get("diagnostics_error", log[-2000:])
     assert int(got["diagnostics"][-1]["frames processed"]) > 0 and got["diagnostics"][-1]["frames dropped"] == "0"

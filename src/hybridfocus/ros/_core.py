@@ -1,5 +1,5 @@
-"""What the ROS 1 and ROS 2 nodes share: the pipeline, the goal seeking and their state
-(:class:`CuriosityCore`), and the message callbacks (:class:`NodeShell`).
+"""What the ROS 1 and ROS 2 nodes share: the robot loop and its state (:class:`CuriosityCore`,
+around :class:`~hybridfocus.robot.RobotLoop`), and the message callbacks (:class:`NodeShell`).
 
 No ROS import here: the nodes create the subscriptions and publishers and say how to log and
 tell the time.
@@ -7,6 +7,7 @@ tell the time.
 
 from __future__ import annotations
 
+import dataclasses
 import threading
 import time
 from dataclasses import dataclass
@@ -16,17 +17,24 @@ import numpy as np
 
 from ..io.bag import image_from_compressed, image_from_msg
 from ..io.frames import _to_bgr
-from ..mapping import CameraIntrinsics, OccupancyMapper
-from ..mapping.semantic import locate_focus
+from ..mapping import SensorMount
 from ..navigate import CuriosityGoals, GoalDecision
+from ..robot import GOAL_DECISIONS, LoopResult, RobotLoop
 from ..types import LaserScan2D, Pose2D
 from ._load import DIAGNOSTICS_PERIOD_S, LatestOnly, LoadStats
-from .convert import focus_to_msg, goal_to_msg, perplexity_to_msg, pose_from_odom, scan_from_msg, stamp_ns_of
+from .convert import (
+    focus_to_msg,
+    goal_to_msg,
+    grid_to_msg,
+    image_to_msg,
+    landmarks_to_markers,
+    perplexity_to_msg,
+    pose_from_odom,
+    scan_from_msg,
+    stamp_ns_of,
+)
 
 __all__ = ["CuriosityCore", "CoreOutput", "NodeShell", "GOAL_DECISIONS"]
-
-#: hybrid decisions worth driving to
-GOAL_DECISIONS = ("novel_target", "object_of_interest")
 
 
 @dataclass(frozen=True)
@@ -43,43 +51,55 @@ class CoreOutput:
         The hybrid decision (None for a bottom-up pipeline).
     goal : GoalDecision or None
         The goal policy's decision (None without goal seeking or before a scan and a pose).
+    result : LoopResult or None
+        The robot loop's whole result (described frame, matched scan and pose, landmarks placed).
     """
 
     step: Any
     frame_id: str
     decision: str | None
     goal: GoalDecision | None
+    result: LoopResult | None = None
 
 
 class CuriosityCore:
-    """Pipeline plus optional goal seeking, fed by node callbacks (thread-safe).
+    """The :class:`~hybridfocus.robot.RobotLoop` of a node, fed by its callbacks (thread-safe).
 
     Parameters
     ----------
     pipeline : object
         ``step(image_bgr, stamp_ns)`` returning a :class:`~hybridfocus.pipeline.StepResult`.
     hfov_deg : float, optional
-        Camera field of view; given, goals are sought (once a scan and a pose have arrived).
+        Camera field of view; given, landmarks and goals are placed (once scans and poses arrive).
     goals : CuriosityGoals, optional
         Goal policy (default ``CuriosityGoals()``).
     map_resolution_m : float
         Occupancy grid cell size.
+    mount : SensorMount, optional
+        Camera and LiDAR poses in the robot base frame.
+    map_classes : str or iterable, optional
+        Only these classes become landmarks (see :class:`~hybridfocus.robot.RobotLoop`).
     """
 
     def __init__(self, pipeline: Any, *, hfov_deg: float | None = None, goals: CuriosityGoals | None = None,
-                 map_resolution_m: float = 0.05) -> None:
-        self.pipeline = pipeline
+                 map_resolution_m: float = 0.05, mount: SensorMount | None = None, map_classes: Any = None) -> None:
+        self.loop = RobotLoop(pipeline, hfov_deg=hfov_deg, mount=mount, resolution_m=map_resolution_m,
+                              goals=False if hfov_deg is None else (goals or CuriosityGoals()), map_classes=map_classes)
         self.hfov_deg = None if hfov_deg is None else float(hfov_deg)
-        self.goals = None if hfov_deg is None else (CuriosityGoals() if goals is None else goals)
-        self.mapper = OccupancyMapper(map_resolution_m)
-        self.scan: LaserScan2D | None = None
-        self.pose: Pose2D | None = None
         self.odom_frame = "odom"
         self.n_frames = 0
         self.n_skipped = 0
         self.n_goals = 0
         self._frame_ids: dict[int, str] = {}
         self._lock = threading.Lock()
+
+    @property
+    def pipeline(self) -> Any:
+        return self.loop.pipeline
+
+    @property
+    def goals(self) -> CuriosityGoals | None:
+        return self.loop.goals
 
     @classmethod
     def for_topics(cls, pipeline: Any, scan_topic: str | None, odom_topic: str | None, hfov_deg: float | None,
@@ -92,49 +112,35 @@ class CuriosityCore:
             raise ValueError("goals need the camera's horizontal field of view (hfov_deg)")
         return cls(pipeline, hfov_deg=hfov_deg if scan_topic else None, **kwargs)
 
-    def on_pose(self, pose: Pose2D, frame_id: str) -> None:
-        """The latest robot pose, in the odometry frame ``frame_id``."""
-        self.pose = pose
+    def on_pose(self, pose: Pose2D, frame_id: str, stamp_ns: int) -> None:
+        """A robot pose at ``stamp_ns``, in the odometry frame ``frame_id``."""
+        with self._lock:
+            self.loop.add_pose(stamp_ns, pose)
         self.odom_frame = frame_id or self.odom_frame
 
     def on_scan(self, scan: LaserScan2D) -> None:
-        """The latest scan, integrated into the occupancy grid at the latest pose."""
+        """A scan; it goes into the occupancy grid at the pose of its own stamp."""
         with self._lock:
-            self.scan = scan
-            if self.pose is not None and self.goals is not None:
-                self.mapper.update(scan, self.pose)
+            self.loop.add_scan(scan)
 
     def on_image(self, raw: np.ndarray, stamp_ns: int, frame_id: str, what: str) -> CoreOutput:
         """Run one decoded frame; raises ``ValueError`` (``FrameSourceError``) for an unusable one."""
         try:
             image = _to_bgr(raw, what)
             with self._lock:
-                step = self.pipeline.step(image, stamp_ns)
+                result = self.loop.step(image, stamp_ns)
         except ValueError:
             self.n_skipped += 1
             raise
+        step = result.step
         self.n_frames += 1
         self._frame_ids[step.frame_index] = frame_id
         described = self._frame_ids.get(step.perplexity_frame, frame_id) if step.perplexity_frame is not None else frame_id
         for k in [k for k in self._frame_ids if k < step.frame_index]:
             del self._frame_ids[k]
-        decision = getattr(step, "decision", None)
-        decision = decision if isinstance(decision, str) else None
-        goal = self._seek(step, decision, image.shape[1::-1]) if self.goals is not None else None
-        return CoreOutput(step, described, decision, goal)
-
-    def _seek(self, step: Any, decision: str | None, image_wh: tuple[int, int]) -> GoalDecision | None:
-        if self.scan is None or self.pose is None:
-            return None
-        target = None
-        if step.focus.has_focus and (decision is None or decision in GOAL_DECISIONS):
-            cam = CameraIntrinsics.from_hfov(self.hfov_deg, *image_wh)
-            located = locate_focus(step.focus, self.scan, self.pose, cam)
-            target = None if located.sighting is None else located.sighting.xy_m
-        with self._lock:
-            d = self.goals.update(target, self.pose, self.mapper.grid)
-        self.n_goals += d.status == "new"
-        return d
+        d = result.goal
+        self.n_goals += d is not None and d.status == "new"
+        return CoreOutput(step, described, result.decision, d, result)
 
 
 class NodeShell:
@@ -229,13 +235,16 @@ class NodeShell:
         return self.core.goals
 
     def on_odom(self, msg: Any) -> None:
-        """Odometry callback: the latest robot pose (in the odometry frame)."""
-        self.core.on_pose(pose_from_odom(msg), msg.header.frame_id)
+        """Odometry callback: a robot pose (in the odometry frame) at its stamp."""
+        self.core.on_pose(pose_from_odom(msg), msg.header.frame_id, stamp_ns_of(msg.header) or self._now_ns())
 
     def on_scan(self, msg: Any) -> None:
-        """Scan callback: the latest scan, integrated into the occupancy grid."""
+        """Scan callback: the scan, integrated into the occupancy grid at the pose of its stamp."""
         try:
-            self.core.on_scan(scan_from_msg(msg))
+            scan = scan_from_msg(msg)
+            if scan.stamp_ns == 0:  # an unstamped scan: its time of arrival
+                scan = dataclasses.replace(scan, stamp_ns=self._now_ns())
+            self.core.on_scan(scan)
         except ValueError as exc:
             self._log_error(f"hybridfocus: skipping a scan: {exc}")
 
@@ -245,6 +254,48 @@ class NodeShell:
             self._mailbox.put(msg)
         else:
             self._process(msg)
+
+    #: publishers the nodes create with a scan and an odometry topic (None: not published)
+    pub_landmarks: Any = None
+    pub_map: Any = None
+    pub_overlay: Any = None
+    #: the occupancy grid is published at most this often
+    map_period_s = 1.0
+
+    @staticmethod
+    def _subscribed(pub: Any) -> bool:
+        count = getattr(pub, "get_num_connections", None) or getattr(pub, "get_subscription_count", None)
+        return count is None or count() > 0
+
+    def _publish_robot(self, out: CoreOutput) -> None:
+        """The overlay (when someone listens), the landmarks (when the confirmed ones change) and the
+        occupancy grid (at most every ``map_period_s``)."""
+        res, step = out.result, out.step
+        if res is None:
+            return
+        if self.pub_overlay is not None and res.described_image is not None and self._subscribed(self.pub_overlay):
+            from ..viz import render_step
+
+            self.pub_overlay.publish(image_to_msg(render_step(res.described_image, step), res.described_stamp_ns,
+                                                  out.frame_id, self._Image))
+        now = time.monotonic()
+        loop = self.core.loop
+        frame = self.core.odom_frame
+        stamp = res.described_stamp_ns or res.stamp_ns
+        if self.pub_landmarks is not None and any(lb.sighting is not None for lb in res.located):
+            with self.core._lock:
+                lms = loop.landmarks
+            key = tuple((lm.landmark_id, lm.n) for lm in lms)
+            if key != getattr(self, "_landmarks_sent", ()):  # the confirmed landmarks changed
+                self._landmarks_sent = key
+                self.pub_landmarks.publish(landmarks_to_markers(lms, stamp, frame, self._MarkerArray, self._Marker))
+        mapped = loop.counts["scans_mapped"]
+        if self.pub_map is not None and mapped and mapped != getattr(self, "_mapped_sent", 0) \
+                and now - getattr(self, "_t_map", -1e9) >= self.map_period_s:
+            self._t_map, self._mapped_sent = now, mapped
+            with self.core._lock:
+                grid = loop.grid
+            self.pub_map.publish(grid_to_msg(grid, stamp, frame, self._OccupancyGrid))
 
     def _process(self, msg: Any) -> None:
         """Decode, step the pipeline, publish."""
@@ -271,6 +322,7 @@ class NodeShell:
         self.load.record((time.monotonic() - t_start) * 1e3, None if described is None else (self._now_ns() - described) * 1e-6)
         if out.decision is not None and step.perplexity is not None:
             self.pub_decision.publish(self._String(data=out.decision))
+        self._publish_robot(out)
         d = out.goal
         if d is not None and d.status == "new":
             self.pub_goal.publish(goal_to_msg(d.goal, step.focus.stamp_ns, self.core.odom_frame, self._PoseStamped))

@@ -17,6 +17,9 @@ message                     to ROS                           from ROS
 ``sensor_msgs/LaserScan``   :func:`scan_to_msg`              :func:`scan_from_msg`
 ``nav_msgs/Odometry``       :func:`odom_to_msg`              :func:`pose_from_odom`
 ``geometry_msgs/PoseStamped``   :func:`goal_to_msg`          :func:`pose_from_pose_stamped`
+``nav_msgs/OccupancyGrid``  :func:`grid_to_msg`              :func:`grid_from_msg` (states)
+``visualization_msgs/       :func:`landmarks_to_markers`     :func:`landmarks_from_markers`
+MarkerArray``
 ==========================  ===============================  ==================================
 """
 
@@ -29,11 +32,12 @@ from typing import Any, Callable
 import numpy as np
 
 from ..io.bag import image_from_msg, message_pixels, stamp_ns_of
+from ..mapping.occupancy import OccupancyGrid
 from ..types import FocusPoint, LaserScan2D, PerplexityMap, Pose2D
 
 __all__ = ["CONVERTERS", "image_to_msg", "perplexity_to_msg", "perplexity_from_msg", "focus_to_msg", "focus_from_msg",
            "scan_to_msg", "scan_from_msg", "odom_to_msg", "pose_from_odom", "goal_to_msg", "pose_from_pose_stamped",
-           "set_stamp", "stamp_ns_of"]
+           "set_stamp", "stamp_ns_of", "grid_to_msg", "grid_from_msg", "landmarks_to_markers", "landmarks_from_markers"]
 
 
 def _is_ros2(header: Any) -> bool:
@@ -168,6 +172,70 @@ def pose_from_pose_stamped(msg: Any) -> Pose2D:
     return Pose2D(float(msg.pose.position.x), float(msg.pose.position.y), _yaw_of(msg.pose.orientation))
 
 
+def grid_to_msg(grid: OccupancyGrid, stamp_ns: int, frame_id: str, grid_cls: Callable[[], Any]) -> Any:
+    """A ``nav_msgs/OccupancyGrid``: -1 unknown, 0 free, 100 occupied, row-major from the origin cell."""
+    msg = grid_cls()
+    set_stamp(msg.header, stamp_ns, frame_id)
+    rows, cols = grid.shape
+    info = msg.info
+    info.resolution = float(grid.resolution_m)
+    info.width, info.height = int(cols), int(rows)
+    info.origin.position.x, info.origin.position.y, info.origin.position.z = grid.origin_xy_m[0], grid.origin_xy_m[1], 0.0
+    _set_yaw(info.origin.orientation, 0.0)
+    st = np.ascontiguousarray(grid.states(), dtype=np.int8).reshape(-1)
+    msg.data = array.array("b", st.tobytes()) if _is_ros2(msg.header) else st.tolist()
+    return msg
+
+
+def grid_from_msg(msg: Any) -> tuple[np.ndarray, float, tuple[float, float]]:
+    """Cell states (rows, cols) int8, resolution and origin of a ``nav_msgs/OccupancyGrid``."""
+    info = msg.info
+    st = np.asarray(msg.data, dtype=np.int8).reshape(int(info.height), int(info.width))
+    return st, float(info.resolution), (float(info.origin.position.x), float(info.origin.position.y))
+
+
+#: Marker types and actions (visualization_msgs/Marker)
+_SPHERE, _TEXT, _ADD, _DELETEALL = 2, 9, 0, 3
+
+
+def landmarks_to_markers(landmarks: list, stamp_ns: int, frame_id: str, array_cls: Callable[[], Any],
+                         marker_cls: Callable[[], Any]) -> Any:
+    """A ``visualization_msgs/MarkerArray``: a DELETEALL, then per landmark a sphere in its class
+    colour (id 2k) and a text label ``class (sightings)`` above it (id 2k + 1), in ``frame_id``."""
+    from ..io.maps import class_colour_bgr, landmark_records
+
+    out = array_cls()
+    clear = marker_cls()
+    set_stamp(clear.header, stamp_ns, frame_id)
+    clear.ns, clear.action = "hybridfocus/landmarks", _DELETEALL
+    markers = [clear]
+    for k, rec in enumerate(landmark_records(landmarks)):
+        b, g, r = class_colour_bgr(rec["class"])
+        for j, (typ, z, scale) in enumerate(((_SPHERE, 0.15, 0.2), (_TEXT, 0.45, 0.15))):
+            m = marker_cls()
+            set_stamp(m.header, stamp_ns, frame_id)
+            m.ns, m.id, m.type, m.action = "hybridfocus/landmarks", 2 * k + j, typ, _ADD
+            m.pose.position.x, m.pose.position.y, m.pose.position.z = float(rec["x_m"]), float(rec["y_m"]), z
+            _set_yaw(m.pose.orientation, 0.0)
+            m.scale.x = m.scale.y = m.scale.z = scale
+            m.color.r, m.color.g, m.color.b, m.color.a = r / 255.0, g / 255.0, b / 255.0, 1.0
+            if typ == _TEXT:
+                m.text = f"{rec['class']} ({rec['n']})"
+            markers.append(m)
+    out.markers = markers
+    return out
+
+
+def landmarks_from_markers(msg: Any) -> list[dict]:
+    """``[{class, x_m, y_m, n}]`` from the text markers of :func:`landmarks_to_markers`."""
+    out = []
+    for m in msg.markers:
+        if m.type == _TEXT and m.action == _ADD:
+            label, _, n = m.text.rpartition(" (")
+            out.append({"class": label, "x_m": float(m.pose.position.x), "y_m": float(m.pose.position.y), "n": int(n.rstrip(")"))})
+    return out
+
+
 #: (ROS type, what) -> (to ROS, from ROS)
 CONVERTERS: dict[tuple[str, str], tuple[Callable[..., Any], Callable[..., Any]]] = {
     ("sensor_msgs/Image", "image"): (image_to_msg, image_from_msg),
@@ -176,5 +244,7 @@ CONVERTERS: dict[tuple[str, str], tuple[Callable[..., Any], Callable[..., Any]]]
     ("sensor_msgs/LaserScan", "scan"): (scan_to_msg, scan_from_msg),
     ("nav_msgs/Odometry", "pose"): (odom_to_msg, pose_from_odom),
     ("geometry_msgs/PoseStamped", "goal"): (goal_to_msg, pose_from_pose_stamped),
+    ("nav_msgs/OccupancyGrid", "map"): (grid_to_msg, grid_from_msg),
+    ("visualization_msgs/MarkerArray", "landmarks"): (landmarks_to_markers, landmarks_from_markers),
 }
 

@@ -9,13 +9,19 @@ stamp_ns)``) and publishes, in the node's private namespace:
   when there is a focus;
 * ``~perplexity`` ``sensor_msgs/Image`` 32FC1 - the topic perplexity map, one pixel a cell;
 * ``~decision`` ``std_msgs/String`` - the hybrid focus's decision (hybrid pipelines only);
-* ``~goal`` ``geometry_msgs/PoseStamped`` - with a LiDAR scan and odometry (``scan_topic``,
-  ``odom_topic``, the camera's ``hfov_deg``): a navigation goal toward a new target, in the
-  odometry frame. The focus (only a confirmed ``novel_target`` or ``object_of_interest`` in
-  hybrid mode) is placed on the map with the latest scan and pose
-  (:func:`~hybridfocus.mapping.semantic.locate_focus`), an occupancy grid is built from the
-  scans, and :class:`~hybridfocus.navigate.CuriosityGoals` turns the target into a clear
-  standoff pose; a goal is published when it changes.
+* ``~overlay`` ``sensor_msgs/Image`` bgr8 - the described frame with the score heat map,
+  boxes and focus (rendered only while someone subscribes);
+* with a LiDAR scan and odometry (``scan_topic``, ``odom_topic``, the camera's ``hfov_deg``),
+  the node runs the :class:`~hybridfocus.robot.RobotLoop`: scans and poses are matched to the
+  described frame's stamp (poses interpolated, the nearest scan), boxes and the curious focus
+  are placed on the map, and it publishes, in the odometry frame,
+
+  * ``~goal`` ``geometry_msgs/PoseStamped`` - a navigation goal toward a new target (only a
+    confirmed ``novel_target`` or ``object_of_interest`` in hybrid mode), a clear standoff pose
+    from :class:`~hybridfocus.navigate.CuriosityGoals`, when it changes;
+  * ``~landmarks`` ``visualization_msgs/MarkerArray`` - a sphere and a text label per
+    confirmed landmark (latched; when they change);
+  * ``~map`` ``nav_msgs/OccupancyGrid`` - the grid built from the scans (latched, once a second).
 
 The subscription keeps one frame (``queue_size=1``): when the loop falls behind the camera,
 old frames are dropped rather than queued. A frame that cannot be used (unknown encoding,
@@ -104,6 +110,7 @@ class CuriosityNode(NodeShell):
         self.pub_focus = r.Publisher("~focus", PointStamped, queue_size=10)
         self.pub_perplexity = r.Publisher("~perplexity", Image, queue_size=2)
         self.pub_decision = r.Publisher("~decision", String, queue_size=10)
+        self.pub_overlay = r.Publisher("~overlay", Image, queue_size=2)
         self.sub = r.Subscriber(image_topic, CompressedImage if compressed else Image, self.on_image, queue_size=2,
                                 buff_size=1 << 26)
         try:
@@ -121,6 +128,17 @@ class CuriosityNode(NodeShell):
 
             self._PoseStamped = PoseStamped
             self.pub_goal = r.Publisher("~goal", PoseStamped, queue_size=2, latch=True)
+            from nav_msgs.msg import OccupancyGrid
+
+            self._OccupancyGrid = OccupancyGrid
+            self.pub_map = r.Publisher("~map", OccupancyGrid, queue_size=1, latch=True)
+            try:
+                from visualization_msgs.msg import Marker, MarkerArray
+
+                self._Marker, self._MarkerArray = Marker, MarkerArray
+                self.pub_landmarks = r.Publisher("~landmarks", MarkerArray, queue_size=1, latch=True)
+            except ImportError:
+                r.logwarn("hybridfocus: no visualization_msgs (apt install python3-visualization-msgs): no ~landmarks")
             r.Subscriber(odom_topic, Odometry, self.on_odom, queue_size=5)
             r.Subscriber(scan_topic, LaserScan, self.on_scan, queue_size=2)
 

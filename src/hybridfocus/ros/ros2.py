@@ -65,6 +65,7 @@ class CuriosityNode2(NodeShell):
         self.pub_focus = node.create_publisher(PointStamped, "~/focus", 10)
         self.pub_perplexity = node.create_publisher(Image, "~/perplexity", 2)
         self.pub_decision = node.create_publisher(String, "~/decision", 10)
+        self.pub_overlay = node.create_publisher(Image, "~/overlay", 2)
         image_qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT)
         node.create_subscription(CompressedImage if compressed else Image, image_topic, self.on_image, image_qos)
         try:
@@ -81,8 +82,19 @@ class CuriosityNode2(NodeShell):
             from sensor_msgs.msg import LaserScan
 
             self._PoseStamped = PoseStamped
-            self.pub_goal = node.create_publisher(PoseStamped, "~/goal",
-                                                  QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+            latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+            self.pub_goal = node.create_publisher(PoseStamped, "~/goal", latched)
+            from nav_msgs.msg import OccupancyGrid
+
+            self._OccupancyGrid = OccupancyGrid
+            self.pub_map = node.create_publisher(OccupancyGrid, "~/map", latched)
+            try:
+                from visualization_msgs.msg import Marker, MarkerArray
+
+                self._Marker, self._MarkerArray = Marker, MarkerArray
+                self.pub_landmarks = node.create_publisher(MarkerArray, "~/landmarks", latched)
+            except ImportError:
+                node.get_logger().warning("hybridfocus: no visualization_msgs (pip install ros-visualization-msgs): no ~/landmarks")
             node.create_subscription(Odometry, odom_topic, self.on_odom, 5)
             node.create_subscription(LaserScan, scan_topic, self.on_scan, qos_profile_sensor_data)
 
@@ -111,7 +123,8 @@ class CuriosityNode2(NodeShell):
         the last messages are not lost when the node stops; ``False`` if ``timeout_s`` ran out."""
         from rclpy.duration import Duration
 
-        pubs = [self.pub_focus, self.pub_perplexity, self.pub_decision] + ([self.pub_goal] if hasattr(self, "pub_goal") else [])
+        pubs = [self.pub_focus, self.pub_perplexity, self.pub_decision, self.pub_overlay]
+        pubs += [p for p in (getattr(self, "pub_goal", None), self.pub_map, self.pub_landmarks) if p is not None]
         if getattr(self, "pub_diagnostics", None) is not None:
             pubs.append(self.pub_diagnostics)
         return all(p.wait_for_all_acked(Duration(nanoseconds=int(timeout_s * 1e9))) for p in pubs)
