@@ -10,6 +10,7 @@ as for every ROS 1 node; ROS remapping arguments (``name:=value``) are passed th
 from __future__ import annotations
 
 import argparse
+import math
 import logging
 import sys
 import time
@@ -42,6 +43,9 @@ def add_node_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--scan", default=None, metavar="TOPIC", help="sensor_msgs/LaserScan topic; with --odom and --hfov-deg: publish goals toward new targets")
     g.add_argument("--odom", default=None, metavar="TOPIC", help="nav_msgs/Odometry topic (goals are in its frame)")
     g.add_argument("--standoff-m", type=float, default=0.5, help="goal distance short of the target, metres (default 0.5)")
+    g.add_argument("--map-resolution", type=float, default=0.05, metavar="M", help="occupancy grid (~map) cell size, metres (default 0.05)")
+    g.add_argument("--map-classes", default=None, metavar="LIST",
+                   help="only these detector classes become landmarks (~landmarks), e.g. person,cup; 'curious' for the curious focus (default: all)")
     add_pipeline_arguments(p, live=True)
 
 
@@ -53,6 +57,8 @@ def check_node_args(args: argparse.Namespace) -> None:
         raise CLIError("goals need the camera's horizontal field of view: --hfov-deg")
     if not args.standoff_m > 0:
         raise CLIError(f"--standoff-m must be > 0, got {args.standoff_m}")
+    if not (args.map_resolution > 0 and math.isfinite(args.map_resolution)):
+        raise CLIError(f"--map-resolution must be > 0, got {args.map_resolution}")
 
 
 def warm_up(args: argparse.Namespace) -> float:
@@ -99,7 +105,8 @@ def _main(args: argparse.Namespace) -> int:
             top.addHandler(h)
     top.propagate = not top.handlers
     node = CuriosityNode(pipeline, args.image, compressed=args.compressed, rospy=rospy, scan_topic=args.scan,
-                         odom_topic=args.odom, hfov_deg=args.hfov_deg, goals=node_goals(args))
+                         odom_topic=args.odom, hfov_deg=args.hfov_deg, goals=node_goals(args),
+                         map_resolution_m=args.map_resolution, map_classes=args.map_classes)
     log.info("listening on %s (%s focus); publishing %s, %s", args.image, args.focus,
              node.pub_focus.resolved_name, node.pub_perplexity.resolved_name)
     node.max_frames = args.max_frames
