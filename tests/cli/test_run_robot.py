@@ -107,13 +107,6 @@ def test_bad_robot_options_are_named(tmp_path, caplog, argv, message):
     assert message in caplog.text
 
 
-@pytest.fixture(scope="module")
-def turtlebot_bag(tmp_path_factory):
-    d = tmp_path_factory.mktemp("tb")
-    assert run_cli("sim", "turtlebot", "--out", d / "sim", "--detector", "--bag", d / "tb.bag", "--max-frames", "200") == 0
-    return d
-
-
 def test_sim_bag_holds_camera_laser_odometry_and_tf(turtlebot_bag):
     src = RobotLogSource(turtlebot_bag / "tb.bag", scan_topic="/scan", odom_topic="/odom")
     assert src.topic == "/camera/rgb/image_raw/compressed" and src.frame_count == 200

@@ -5,12 +5,9 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import signal
-import socket
 import subprocess
 import sys
-import time
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -66,41 +63,7 @@ def test_converters_round_trip():
         image_to_msg(img[:, :, 0], 1, "cam", _image)
 
 
-# ---- against a real master
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-@pytest.fixture(scope="module")
-def ros_env(tmp_path_factory):
-    roscore = shutil.which("roscore")
-    assert roscore, "roscore is not installed: apt install ros-core python3-rospy (make test does it where it can)"
-    home = tmp_path_factory.mktemp("ros_home")
-    port = _free_port()
-    env = dict(os.environ, ROS_MASTER_URI=f"http://127.0.0.1:{port}", ROS_IP="127.0.0.1", ROS_HOME=str(home),
-               ROS_LOG_DIR=str(home / "log"), PYTHONUNBUFFERED="1")
-    env.pop("ROS_HOSTNAME", None)
-    err = open(home / "roscore.err", "w+")
-    proc = subprocess.Popen([roscore, "-p", str(port)], env=env, stdout=subprocess.DEVNULL, stderr=err)
-    try:
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline:
-            try:
-                with socket.create_connection(("127.0.0.1", port), timeout=0.5):
-                    break
-            except OSError:
-                assert proc.poll() is None, f"roscore exited: {(home / 'roscore.err').read_text()[-2000:]}"
-                time.sleep(0.2)
-        time.sleep(1.0)  # rosout and the parameter server come up after the port opens
-        yield env
-    finally:
-        proc.terminate()
-        proc.wait(timeout=20)
-        err.close()
-
-
+# ---- against a real master (the ros_env fixture: tests/ros/conftest.py)
 def _run_node_and_client(env, tmp_path, node, n_frames, *, compressed=False, bad=-1, extra=(), goals=False):
     args = [sys.executable, "-m", "hybridfocus", "ros1", "--image", "/camera/image_raw", "--node-name", node,
             "--focus", "bottom-up", "--preset", "thesis", "--budget-ms", "2", "--topics", "4", "--warmup-s", "0.5", "--k-lo", "2",
@@ -183,8 +146,8 @@ def test_node_publishes_goals_toward_the_new_object(ros_env, tmp_path):
     assert {o[0] for o in got["overlay"]} <= set(got["sent"])
 
 
-def test_node_without_master_fails_clearly(tmp_path):
-    env = dict(os.environ, ROS_MASTER_URI=f"http://127.0.0.1:{_free_port()}", ROS_HOME=str(tmp_path))
+def test_node_without_master_fails_clearly(tmp_path, free_port):
+    env = dict(os.environ, ROS_MASTER_URI=f"http://127.0.0.1:{free_port()}", ROS_HOME=str(tmp_path))
     r = subprocess.run([sys.executable, "-m", "hybridfocus", "ros1", "--image", "/x"], env=env, capture_output=True,
                        text=True, timeout=60)
     assert r.returncode == 2 and "no ROS master at http://127.0.0.1:" in r.stderr
@@ -269,3 +232,31 @@ def test_node_under_load_drops_frames_keeps_latency_bounded_and_picks_up_a_retur
     assert len(second["perplexity"]) > 10
     m = [line for line in log.splitlines() if "frames (0 skipped," in line]
     assert m and int(m[-1].split("skipped, ")[1].split(" dropped")[0]) > 0, log[-2000:]
+
+
+def test_map_and_landmark_converters_round_trip():
+    from hybridfocus.mapping import OccupancyGrid
+    from hybridfocus.ros.convert import grid_from_msg, grid_to_msg, landmarks_from_markers, landmarks_to_markers
+
+    vec = lambda: SimpleNamespace(x=0.0, y=0.0, z=0.0)  # noqa: E731
+    quat = lambda: SimpleNamespace(x=0.0, y=0.0, z=0.0, w=1.0)  # noqa: E731
+    grid_cls = lambda: SimpleNamespace(header=_header(), info=SimpleNamespace(  # noqa: E731
+        resolution=0.0, width=0, height=0, origin=SimpleNamespace(position=vec(), orientation=quat())), data=[])
+    lo = np.zeros((3, 5), np.float32)
+    lo[0, 4], lo[2, 0] = 5.0, -5.0  # occupied at row 0 (the origin's row), free at the top left
+    g = OccupancyGrid(lo, 0.1, (-1.0, 2.0))
+    m = grid_to_msg(g, 7, "odom", grid_cls)
+    assert (m.info.width, m.info.height, m.header.frame_id) == (5, 3, "odom")
+    assert m.data[4] == 100 and m.data[10] == 0 and m.data[0] == -1  # row-major from the origin cell
+    st, res, origin = grid_from_msg(m)
+    np.testing.assert_array_equal(st, g.states())
+    assert (res, origin) == (0.1, (-1.0, 2.0))
+    marker = lambda: SimpleNamespace(header=_header(), ns="", id=0, type=0, action=0, text="",  # noqa: E731
+                                     pose=SimpleNamespace(position=vec(), orientation=quat()), scale=vec(),
+                                     color=SimpleNamespace(r=0.0, g=0.0, b=0.0, a=0.0))
+    lms = [{"class": "traffic light", "x_m": 1.5, "y_m": -2.0, "n": 4}, {"class": "curious", "x_m": 0.0, "y_m": 3.0, "n": 1}]
+    arr = landmarks_to_markers(lms, 9, "map", lambda: SimpleNamespace(markers=[]), marker)
+    assert arr.markers[0].action == 3 and len(arr.markers) == 5  # DELETEALL, then a sphere and a label each
+    assert {mk.type for mk in arr.markers[1:]} == {2, 9} and len({mk.id for mk in arr.markers[1:]}) == 4
+    assert landmarks_from_markers(arr) == lms
+    assert set(CONVERTERS) >= {("nav_msgs/OccupancyGrid", "map"), ("visualization_msgs/MarkerArray", "landmarks")}

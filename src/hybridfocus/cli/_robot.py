@@ -39,7 +39,36 @@ def add_robot_arguments(p: argparse.ArgumentParser) -> None:
     r.add_argument("--scan-tolerance-s", type=float, default=0.15, metavar="S",
                    help="a frame uses the scan nearest its stamp when it is within S seconds (default 0.15)")
     r.add_argument("--map-classes", default=None, metavar="LIST", help="only these detector classes become landmarks, e.g. person,cup (default: all)")
+    add_mount_arguments(r)
     r.add_argument("--min-sightings", type=int, default=3, metavar="N", help="landmarks seen fewer times are left out (default 3)")
+
+
+def add_mount_arguments(g: Any) -> None:
+    """``--camera-pose`` and ``--lidar-pose``: the sensors in the base frame where TF does not say."""
+    g.add_argument("--camera-pose", default=None, metavar="X,Y,YAW_DEG",
+                   help="camera in the robot base frame (metres, degrees CCW) where TF has no transform for it (default 0,0,0)")
+    g.add_argument("--lidar-pose", default=None, metavar="X,Y,YAW_DEG",
+                   help="LiDAR in the robot base frame where TF has no transform for it (default 0,0,0)")
+
+
+def parse_pose_option(text: str | None, option: str) -> Any:
+    """``"x,y,yaw_deg"`` -> Pose2D (None -> the origin); a CLIError naming the option otherwise."""
+    from ..types import Pose2D
+
+    if text is None:
+        return Pose2D(0.0, 0.0, 0.0)
+    try:
+        x, y, yaw = (float(v) for v in text.split(","))
+        return Pose2D(x, y, math.radians(yaw))
+    except ValueError:
+        raise CLIError(f"{option} takes X,Y,YAW_DEG (metres, metres, degrees), e.g. 0.076,0,0; got {text!r}") from None
+
+
+def mount_from_options(args: argparse.Namespace) -> Any:
+    from ..mapping import SensorMount
+
+    return SensorMount(camera=parse_pose_option(getattr(args, "camera_pose", None), "--camera-pose"),
+                       lidar=parse_pose_option(getattr(args, "lidar_pose", None), "--lidar-pose"))
 
 
 def _fmt(v: float | None) -> str:
@@ -150,15 +179,16 @@ def run_robot_log(args: argparse.Namespace, build_pipeline: Any, run: Any) -> di
     from ..robot import RobotLoop
 
     _check(args)
+    mount_from_options(args)  # a bad pose option fails before the log is opened
     out = Path(args.out)
     try:
         source = RobotLogSource(args.input, args.topic, scan_topic=args.scan, odom_topic=args.odom, max_frames=args.max_frames)
     except ImportError as exc:
         raise CLIError(str(exc)) from None
     with source:
-        mount, info = source.mount_from_tf()
-        log.info("sensors: base %s, LiDAR %s at %s, camera %s at %s", info["base_frame"], info["scan_frame"] or "?",
-                 info["lidar_pose"], info["camera_frame"] or "-", info["camera_pose"])
+        mount, info = source.mount_from_tf(mount_from_options(args))
+        log.info("sensors: base %s, LiDAR %s at %s (%s), camera %s at %s (%s)", info["base_frame"], info["scan_frame"] or "?",
+                 info["lidar_pose"], info["lidar_from"], info["camera_frame"] or "-", info["camera_pose"], info["camera_from"])
         kw = {"mount": mount, "resolution_m": args.map_resolution, "scan_tolerance_s": args.scan_tolerance_s,
               "min_sightings": args.min_sightings}
         if source.has_images:

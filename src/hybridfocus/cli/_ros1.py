@@ -16,6 +16,7 @@ import sys
 import time
 
 from . import CLIError
+from ._robot import add_mount_arguments, mount_from_options
 from ._run import FOCUS_BUILDERS, _check_args, add_pipeline_arguments
 
 __all__ = ["register", "add_node_arguments", "check_node_args", "node_goals", "warm_up"]
@@ -46,6 +47,7 @@ def add_node_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--map-resolution", type=float, default=0.05, metavar="M", help="occupancy grid (~map) cell size, metres (default 0.05)")
     g.add_argument("--map-classes", default=None, metavar="LIST",
                    help="only these detector classes become landmarks (~landmarks), e.g. person,cup; 'curious' for the curious focus (default: all)")
+    add_mount_arguments(g)
     add_pipeline_arguments(p, live=True)
 
 
@@ -59,6 +61,7 @@ def check_node_args(args: argparse.Namespace) -> None:
         raise CLIError(f"--standoff-m must be > 0, got {args.standoff_m}")
     if not (args.map_resolution > 0 and math.isfinite(args.map_resolution)):
         raise CLIError(f"--map-resolution must be > 0, got {args.map_resolution}")
+    mount_from_options(args)
 
 
 def warm_up(args: argparse.Namespace) -> float:
@@ -106,7 +109,8 @@ def _main(args: argparse.Namespace) -> int:
     top.propagate = not top.handlers
     node = CuriosityNode(pipeline, args.image, compressed=args.compressed, rospy=rospy, scan_topic=args.scan,
                          odom_topic=args.odom, hfov_deg=args.hfov_deg, goals=node_goals(args),
-                         map_resolution_m=args.map_resolution, map_classes=args.map_classes)
+                         map_resolution_m=args.map_resolution, map_classes=args.map_classes,
+                         mount=mount_from_options(args))
     log.info("listening on %s (%s focus); publishing %s, %s", args.image, args.focus,
              node.pub_focus.resolved_name, node.pub_perplexity.resolved_name)
     node.max_frames = args.max_frames

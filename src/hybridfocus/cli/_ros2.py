@@ -11,6 +11,7 @@ import logging
 import sys
 import time
 
+from ._robot import mount_from_options
 from ._run import FOCUS_BUILDERS
 from ._ros1 import add_node_arguments, check_node_args, node_goals, warm_up
 
@@ -48,7 +49,8 @@ def _main(args: argparse.Namespace) -> int:
     try:
         shell = CuriosityNode2(node, pipeline, args.image, compressed=args.compressed, reliable=args.reliable, scan_topic=args.scan,
                                odom_topic=args.odom, hfov_deg=args.hfov_deg, goals=node_goals(args),
-                               map_resolution_m=args.map_resolution, map_classes=args.map_classes)
+                               map_resolution_m=args.map_resolution, map_classes=args.map_classes,
+                               mount=mount_from_options(args))
         log.info("listening on %s (%s focus); publishing %s, %s", args.image, args.focus,
                  shell.pub_focus.topic_name, shell.pub_perplexity.topic_name)
         shell.max_frames = args.max_frames

@@ -20,14 +20,13 @@ from __future__ import annotations
 
 import dataclasses
 import logging
-import math
 import os
 from typing import Any, Iterator
 
 import numpy as np
 
 from ..mapping.geometry import SensorMount
-from ..types import Pose2D
+from ..robot.tf import StaticTransforms
 from .bag import BagSource, stamp_ns_of
 from .frames import FrameSourceError
 
@@ -38,18 +37,6 @@ log = logging.getLogger(__name__)
 SCAN_MSGTYPE = "sensor_msgs/msg/LaserScan"
 ODOM_MSGTYPE = "nav_msgs/msg/Odometry"
 TF_MSGTYPE = "tf2_msgs/msg/TFMessage"
-
-
-def _rot(q: Any) -> np.ndarray:
-    """3x3 rotation matrix of a geometry_msgs/Quaternion."""
-    x, y, z, w = float(q.x), float(q.y), float(q.z), float(q.w)
-    n = math.sqrt(x * x + y * y + z * z + w * w) or 1.0
-    x, y, z, w = x / n, y / n, z / n, w / n
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
 
 
 class RobotLogSource(BagSource):
@@ -101,60 +88,26 @@ class RobotLogSource(BagSource):
             return msg
         return None
 
-    def mount_from_tf(self) -> tuple[SensorMount | None, dict[str, Any]]:
-        """The camera and LiDAR poses in the base frame from ``/tf_static``.
+    def mount_from_tf(self, default: SensorMount | None = None) -> tuple[SensorMount, dict[str, Any]]:
+        """The camera and LiDAR poses in the base frame from ``/tf_static`` (each falling back on
+        ``default``'s, or the base origin, where the log has no transform for it).
 
         Returns
         -------
-        mount : SensorMount or None
-            None when the log has no static transform to the scan's frame.
+        mount : SensorMount
         info : dict
-            The frames used and what was found (for summary.json).
+            The frames used and where each pose came from (for summary.json).
         """
         odom = self._first(self.odom_topic)
         base = getattr(odom, "child_frame_id", "") or "base_link"
         scan_frame = getattr(getattr(self._first(self.scan_topic), "header", None), "frame_id", "")
         cam_frame = getattr(getattr(self._first(self.topic), "header", None), "frame_id", "") if self.has_images else ""
-        edges: dict[str, tuple[str, np.ndarray, np.ndarray]] = {}  # child -> (parent, R, t)
+        tf = StaticTransforms()
         for tf_topic in ("/tf_static", "tf_static"):
             if self.topic_types.get(tf_topic) == TF_MSGTYPE:
                 for _t, msg, _ns in self._topic_messages((tf_topic,)):
-                    for tr in msg.transforms:
-                        v = tr.transform.translation
-                        edges[tr.child_frame_id.lstrip("/")] = (tr.header.frame_id.lstrip("/"), _rot(tr.transform.rotation),
-                                                                np.array([v.x, v.y, v.z], float))
-        info: dict[str, Any] = {"base_frame": base, "scan_frame": scan_frame, "camera_frame": cam_frame or None}
-
-        def chain(frame: str) -> tuple[np.ndarray, np.ndarray] | None:
-            R, t = np.eye(3), np.zeros(3)
-            f = frame.lstrip("/")
-            for _ in range(32):
-                if f == base.lstrip("/"):
-                    return R, t
-                if f not in edges:
-                    return None
-                parent, Rp, tp = edges[f]
-                R, t = Rp @ R, Rp @ t + tp
-                f = parent
-            return None
-
-        lid = chain(scan_frame) if scan_frame else None
-        if lid is None:
-            info["tf"] = "no static transform from the base to the scan's frame: LiDAR at the base origin"
-            lidar = Pose2D(0.0, 0.0, 0.0)
-        else:
-            lidar = Pose2D(float(lid[1][0]), float(lid[1][1]), math.atan2(lid[0][1, 0], lid[0][0, 0]))
-        camera = Pose2D(0.0, 0.0, 0.0)
-        if cam_frame:
-            c = chain(cam_frame)
-            if c is None:
-                info["camera_tf"] = "no static transform from the base to the camera's frame: camera at the base origin, looking forward"
-            else:
-                axis = c[0][:, 2] if cam_frame.endswith("optical_frame") else c[0][:, 0]
-                camera = Pose2D(float(c[1][0]), float(c[1][1]), math.atan2(axis[1], axis[0]))
-        info["lidar_pose"] = [lidar.x_m, lidar.y_m, lidar.yaw_rad]
-        info["camera_pose"] = [camera.x_m, camera.y_m, camera.yaw_rad]
-        return (SensorMount(camera=camera, lidar=lidar) if lid is not None or cam_frame else None), info
+                    tf.add_message(msg)
+        return tf.mount(base, scan_frame, cam_frame, default)
 
     # ---- replay
     def _rel(self, ns: int) -> int:

@@ -214,6 +214,13 @@ class RobotLoop:
         t = self.poses.last_stamp_ns
         return None if t is None else self.poses.at(t)
 
+    def set_mount(self, mount: SensorMount) -> None:
+        """Where the camera and the LiDAR sit (e.g. once TF has told); scans already in the grid stay."""
+        if not isinstance(mount, SensorMount):
+            raise TypeError(f"mount must be SensorMount, got {type(mount).__name__}")
+        self.mount = mount
+        self.mapper.mount = mount
+
     # ---- sensors
     def add_pose(self, stamp_ns: int, pose: Pose2D) -> None:
         """A robot pose (odometry, or TF odom -> base) at ``stamp_ns``."""

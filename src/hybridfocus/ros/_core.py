@@ -20,6 +20,7 @@ from ..io.frames import _to_bgr
 from ..mapping import SensorMount
 from ..navigate import CuriosityGoals, GoalDecision
 from ..robot import GOAL_DECISIONS, LoopResult, RobotLoop
+from ..robot.tf import StaticTransforms
 from ..types import LaserScan2D, Pose2D
 from ._load import DIAGNOSTICS_PERIOD_S, LatestOnly, LoadStats
 from .convert import (
@@ -86,6 +87,11 @@ class CuriosityCore:
         self.loop = RobotLoop(pipeline, hfov_deg=hfov_deg, mount=mount, resolution_m=map_resolution_m,
                               goals=False if hfov_deg is None else (goals or CuriosityGoals()), map_classes=map_classes)
         self.hfov_deg = None if hfov_deg is None else float(hfov_deg)
+        #: /tf_static, and the frames the sensors' messages name: the mount follows them
+        self.tf = StaticTransforms()
+        self.default_mount = self.loop.mount
+        self.mount_info: dict[str, Any] = {}
+        self._sensor_frames: dict[str, str] = {}
         self.odom_frame = "odom"
         self.n_frames = 0
         self.n_skipped = 0
@@ -112,19 +118,47 @@ class CuriosityCore:
             raise ValueError("goals need the camera's horizontal field of view (hfov_deg)")
         return cls(pipeline, hfov_deg=hfov_deg if scan_topic else None, **kwargs)
 
-    def on_pose(self, pose: Pose2D, frame_id: str, stamp_ns: int) -> None:
-        """A robot pose at ``stamp_ns``, in the odometry frame ``frame_id``."""
+    def on_tf_static(self, msg: Any) -> None:
+        """A ``tf2_msgs/TFMessage`` of static transforms: the sensors' mount follows from them."""
+        self.tf.add_message(msg)
+        self._resolve_mount()
+
+    def note_frames(self, **frames: str) -> None:
+        """The frame ids the sensors' messages carry (``base``, ``scan``, ``camera``)."""
+        changed = False
+        for k, v in frames.items():
+            if v and self._sensor_frames.get(k) != v:
+                self._sensor_frames[k] = v
+                changed = True
+        if changed:
+            self._resolve_mount()
+
+    def _resolve_mount(self) -> None:
+        if not len(self.tf):
+            return
+        f = self._sensor_frames
+        mount, info = self.tf.mount(f.get("base", "base_link"), f.get("scan"), f.get("camera"), self.default_mount)
+        if mount != self.loop.mount:
+            with self._lock:
+                self.loop.set_mount(mount)
+        self.mount_info = info
+
+    def on_pose(self, pose: Pose2D, frame_id: str, stamp_ns: int, child_frame_id: str = "") -> None:
+        """A robot pose at ``stamp_ns``, in the odometry frame ``frame_id`` (of the base frame ``child_frame_id``)."""
+        self.note_frames(base=child_frame_id)
         with self._lock:
             self.loop.add_pose(stamp_ns, pose)
         self.odom_frame = frame_id or self.odom_frame
 
-    def on_scan(self, scan: LaserScan2D) -> None:
+    def on_scan(self, scan: LaserScan2D, frame_id: str = "") -> None:
         """A scan; it goes into the occupancy grid at the pose of its own stamp."""
+        self.note_frames(scan=frame_id)
         with self._lock:
             self.loop.add_scan(scan)
 
     def on_image(self, raw: np.ndarray, stamp_ns: int, frame_id: str, what: str) -> CoreOutput:
         """Run one decoded frame; raises ``ValueError`` (``FrameSourceError``) for an unusable one."""
+        self.note_frames(camera=frame_id)
         try:
             image = _to_bgr(raw, what)
             with self._lock:
@@ -236,7 +270,15 @@ class NodeShell:
 
     def on_odom(self, msg: Any) -> None:
         """Odometry callback: a robot pose (in the odometry frame) at its stamp."""
-        self.core.on_pose(pose_from_odom(msg), msg.header.frame_id, stamp_ns_of(msg.header) or self._now_ns())
+        self.core.on_pose(pose_from_odom(msg), msg.header.frame_id, stamp_ns_of(msg.header) or self._now_ns(),
+                          getattr(msg, "child_frame_id", ""))
+
+    def on_tf_static(self, msg: Any) -> None:
+        """``/tf_static`` callback: the camera's and the LiDAR's mount."""
+        try:
+            self.core.on_tf_static(msg)
+        except ValueError as exc:
+            self._log_error(f"hybridfocus: skipping a /tf_static message: {exc}")
 
     def on_scan(self, msg: Any) -> None:
         """Scan callback: the scan, integrated into the occupancy grid at the pose of its stamp."""
@@ -244,7 +286,7 @@ class NodeShell:
             scan = scan_from_msg(msg)
             if scan.stamp_ns == 0:  # an unstamped scan: its time of arrival
                 scan = dataclasses.replace(scan, stamp_ns=self._now_ns())
-            self.core.on_scan(scan)
+            self.core.on_scan(scan, msg.header.frame_id)
         except ValueError as exc:
             self._log_error(f"hybridfocus: skipping a scan: {exc}")
 

@@ -95,18 +95,21 @@ class CuriosityNode(NodeShell):
         Cell size of the occupancy grid (``~map``).
     map_classes : str or iterable, optional
         Only these classes become landmarks (``~landmarks``); see :class:`~hybridfocus.robot.RobotLoop`.
+    mount : SensorMount, optional
+        Camera and LiDAR in the base frame where ``/tf_static`` has no transform for them.
     """
 
     def __init__(self, pipeline: Any, image_topic: str, *, compressed: bool = False, rospy: Any = None,
                  scan_topic: str | None = None, odom_topic: str | None = None, hfov_deg: float | None = None,
-                 goals: CuriosityGoals | None = None, map_resolution_m: float = 0.05, map_classes: Any = None) -> None:
+                 goals: CuriosityGoals | None = None, map_resolution_m: float = 0.05, map_classes: Any = None,
+                 mount: Any = None) -> None:
         self.rospy = r = import_rospy() if rospy is None else rospy
         from geometry_msgs.msg import PointStamped
         from sensor_msgs.msg import CompressedImage, Image
         from std_msgs.msg import String
 
         self.core = CuriosityCore.for_topics(pipeline, scan_topic, odom_topic, hfov_deg, goals=goals,
-                                             map_resolution_m=map_resolution_m, map_classes=map_classes)
+                                             map_resolution_m=map_resolution_m, map_classes=map_classes, mount=mount)
         self.image_topic = image_topic
         self._Image, self._PointStamped, self._String = Image, PointStamped, String
         self.pub_focus = r.Publisher("~focus", PointStamped, queue_size=10)
@@ -142,6 +145,12 @@ class CuriosityNode(NodeShell):
             except ImportError:
                 r.logwarn("hybridfocus: no visualization_msgs (apt install python3-visualization-msgs): no ~landmarks")
             r.Subscriber(odom_topic, Odometry, self.on_odom, queue_size=5)
+            try:
+                from tf2_msgs.msg import TFMessage
+
+                r.Subscriber("/tf_static", TFMessage, self.on_tf_static, queue_size=10)
+            except ImportError:
+                r.logwarn("hybridfocus: no tf2_msgs (apt install python3-tf2-msgs): sensor mount from the options only")
             r.Subscriber(scan_topic, LaserScan, self.on_scan, queue_size=2)
 
     def _log_error(self, text: str) -> None:

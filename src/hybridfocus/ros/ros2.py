@@ -51,7 +51,8 @@ class CuriosityNode2(NodeShell):
 
     def __init__(self, node: Any, pipeline: Any, image_topic: str, *, compressed: bool = False, reliable: bool = False,
                  scan_topic: str | None = None, odom_topic: str | None = None, hfov_deg: float | None = None,
-                 goals: CuriosityGoals | None = None, map_resolution_m: float = 0.05, map_classes: Any = None) -> None:
+                 goals: CuriosityGoals | None = None, map_resolution_m: float = 0.05, map_classes: Any = None,
+                 mount: Any = None) -> None:
         from geometry_msgs.msg import PointStamped
         from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
         from sensor_msgs.msg import CompressedImage, Image
@@ -59,7 +60,7 @@ class CuriosityNode2(NodeShell):
 
         self.node = node
         self.core = CuriosityCore.for_topics(pipeline, scan_topic, odom_topic, hfov_deg, goals=goals,
-                                             map_resolution_m=map_resolution_m, map_classes=map_classes)
+                                             map_resolution_m=map_resolution_m, map_classes=map_classes, mount=mount)
         self.image_topic = image_topic
         self._Image, self._PointStamped, self._String = Image, PointStamped, String
         self.pub_focus = node.create_publisher(PointStamped, "~/focus", 10)
@@ -96,6 +97,13 @@ class CuriosityNode2(NodeShell):
             except ImportError:
                 node.get_logger().warning("hybridfocus: no visualization_msgs (pip install ros-visualization-msgs): no ~/landmarks")
             node.create_subscription(Odometry, odom_topic, self.on_odom, 5)
+            try:
+                from tf2_msgs.msg import TFMessage
+
+                node.create_subscription(TFMessage, "/tf_static", self.on_tf_static,
+                                         QoSProfile(depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+            except ImportError:
+                node.get_logger().info("hybridfocus: no tf2_msgs in this environment: sensor mount from the options only")
             node.create_subscription(LaserScan, scan_topic, self.on_scan, qos_profile_sensor_data)
 
     def _log_error(self, text: str) -> None:
