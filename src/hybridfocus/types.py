@@ -137,10 +137,9 @@ class PerplexityMap:
 
     def cell_centre_xy_px(self, row: np.ndarray | int, col: np.ndarray | int) -> np.ndarray:
         """Pixel centre(s) (x, y) of cell(s) (row, col), shape (..., 2), float64."""
-        s = self.cell_size_px
-        r = np.asarray(row, dtype=np.float64)
-        c = np.asarray(col, dtype=np.float64)
-        return np.stack([(c + 0.5) * s, (r + 0.5) * s], axis=-1)
+        from .geometry import cell_centres_xy_px
+
+        return cell_centres_xy_px(row, col, self.cell_size_px)
 
     def normalized(self) -> np.ndarray:
         """Sunshine's display normalisation (x - mean) / (2 std) + 0.5, clipped to [0, 1]; NaN -> 0."""

@@ -89,7 +89,9 @@ def _camera_factory(args: argparse.Namespace) -> Callable[[tuple[int, int]], Any
         raise CLIError(f"{where} and --camera downward: give the camera's height above the ground with --altitude-m H")
 
     def make(wh: tuple[int, int]) -> Any:
-        focal = args.focal_px if args.focal_px is not None else (wh[0] / 2.0) / math.tan(math.radians(args.hfov_deg) / 2.0)
+        from ..geometry import focal_px_from_hfov
+
+        focal = args.focal_px if args.focal_px is not None else focal_px_from_hfov(args.hfov_deg, wh[0])
         if args.camera == "downward":
             return DownwardCamera(focal, args.altitude_m, wh)
         return ForwardCamera(focal, wh, depth_m=args.depth_m)

@@ -242,8 +242,9 @@ def _novelty_summary(v: StreamStats, gate: float | None, n_above: int) -> dict[s
 def _grid_of(pipeline: Any, image: np.ndarray) -> tuple[int, int]:
     bottom_up = getattr(pipeline, "bottom_up", pipeline)
     s = int(getattr(getattr(bottom_up, "model", None), "cell_size_px", 32))
-    h, w = image.shape[:2]
-    return -(-h // s), -(-w // s)
+    from ..geometry import grid_shape
+
+    return grid_shape(image.shape[1::-1], s)
 
 
 def _video_fps(source: Any) -> float:

@@ -9,9 +9,10 @@ import numpy as np
 
 from .._validation import check_int, check_nonneg
 from ..types import Detections
-from .interpreter import FocusGroup, cell_areas_px
+from ..geometry import cell_areas_px
+from .interpreter import FocusGroup
 
-__all__ = ["known_coverage", "group_coverage", "Region", "merge_regions", "boxes_meet", "points_in_boxes", "cell_centres", "cells_of_points", "best_detection", "inside_image"]
+__all__ = ["known_coverage", "group_coverage", "Region", "merge_regions", "boxes_meet", "points_in_boxes", "best_detection", "inside_image"]
 
 
 def known_coverage(
@@ -97,21 +98,6 @@ def group_coverage(cells: np.ndarray, coverage: np.ndarray, weights: np.ndarray 
     return float(np.dot(cov, w) / w.sum())
 
 
-
-
-def cell_centres(cells: np.ndarray, s: int) -> np.ndarray:
-    c = np.asarray(cells, dtype=np.float64).reshape(-1, 2)
-    return np.stack([(c[:, 1] + 0.5) * s, (c[:, 0] + 0.5) * s], axis=1)
-
-
-def cells_of_points(points: np.ndarray, s: int, grid: tuple[int, int]) -> np.ndarray:
-    if not points.size:
-        return np.zeros((0, 2), np.int32)
-    rc = np.floor(points[:, ::-1] / s).astype(np.int64)
-    if grid != (0, 0):
-        ok = (rc[:, 0] >= 0) & (rc[:, 0] < grid[0]) & (rc[:, 1] >= 0) & (rc[:, 1] < grid[1])
-        rc = rc[ok]
-    return np.unique(rc, axis=0).astype(np.int32).reshape(-1, 2)
 
 
 def points_in_boxes(points: np.ndarray, boxes: np.ndarray, margin: float) -> np.ndarray:

@@ -19,6 +19,7 @@ import numpy as np
 
 from .._rng import check_random_state
 from .._validation import check_image_bgr, check_int, check_positive
+from ..geometry import grid_shape
 from ..types import FocusPoint
 
 __all__ = ["SpectralResidualSaliency", "ColourRarity", "RandomFocus", "spectral_residual", "block_mean"]
@@ -187,7 +188,7 @@ class ColourRarity:
     def _grid(self, shape: tuple[int, ...]) -> tuple[int, int]:
         s = self.cell_size_px
         h, w = shape[0] // self.block_px * self.block_px, shape[1] // self.block_px * self.block_px
-        return -(-h // s), -(-w // s)
+        return grid_shape((w, h), s)
 
     def update(self, image_bgr: np.ndarray, stamp_ns: int = 0) -> FocusPoint:
         rare = self.rarity(image_bgr)

@@ -44,12 +44,11 @@ from typing import Any, Sequence
 import numpy as np
 
 from .._validation import check_int, check_nonneg, check_positive, check_probability
+from ..geometry import cell_centres_xy_px, cells_of_points, grid_shape
 from ..types import Detections, FocusPoint, PerplexityMap
 from ._hybrid_geometry import (
     best_detection,
     boxes_meet,
-    cell_centres,
-    cells_of_points,
     group_coverage,
     inside_image,
     known_coverage,
@@ -322,7 +321,7 @@ class HybridFocus:
         if shape is not None:
             return shape
         if self.image_wh is not None:
-            return -(-int(self.image_wh[1]) // s), -(-int(self.image_wh[0]) // s)
+            return grid_shape(self.image_wh, s)
         cells = [g.cells for g in groups if g.cells.size]
         if not cells:
             return (0, 0)
@@ -482,7 +481,7 @@ class HybridFocus:
                     track.xy = (1.0 - a) * m.xy + a * track.xy
                     track.box = (1.0 - a) * m.box + a * track.box
                     track.cells = m.cells
-                    track.points = cell_centres(m.cells, s)
+                    track.points = cell_centres_xy_px(m.cells[:, 0], m.cells[:, 1], s)
                     track.score = max(m.score, float(self.score_decay) * track.score)
                     track.hits += 1
                     track.misses = 0
@@ -496,7 +495,7 @@ class HybridFocus:
             self._track = track = None
         best = regions[0] if regions else None
         if best is not None:
-            self._track = track = _Track(self._next_id, best.xy.copy(), best.box.copy(), best.cells, cell_centres(best.cells, s), best.score)
+            self._track = track = _Track(self._next_id, best.xy.copy(), best.box.copy(), best.cells, cell_centres_xy_px(best.cells[:, 0], best.cells[:, 1], s), best.score)
             self._next_id += 1
             return self._target_result(result, track, stamp, src)
         if suppressed.any():

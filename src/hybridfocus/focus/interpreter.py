@@ -35,6 +35,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._validation import check_in, check_int, check_nonneg
+from ..geometry import cell_areas_px, cell_centres_xy_px, cells_box_xyxy_px
 from ..types import FocusPoint, PerplexityMap
 
 __all__ = [
@@ -89,54 +90,6 @@ def label_4connected(mask: np.ndarray) -> tuple[np.ndarray, int]:
                     labels[rr, cc] = n
                     queue.append((rr, cc))
     return labels, n
-
-
-def cell_areas_px(shape: tuple[int, int], cell_size_px: int, image_wh: tuple[int, int] | None = None) -> np.ndarray:
-    """Area of every cell in square pixels, clipped to the image when its size is known.
-
-    Parameters
-    ----------
-    shape : (rows, cols)
-        Grid shape.
-    cell_size_px : int
-        Cell edge length s.
-    image_wh : (width, height), optional
-        Image size; without it every cell has area s².
-
-    Returns
-    -------
-    ndarray, shape (rows, cols), float64
-    """
-    rows, cols = shape
-    s = float(cell_size_px)
-    if image_wh is None:
-        return np.full((rows, cols), s * s)
-    w, h = image_wh
-    cw = np.clip(w - np.arange(cols) * s, 0.0, s)
-    rh = np.clip(h - np.arange(rows) * s, 0.0, s)
-    return rh[:, None] * cw[None, :]
-
-
-def _cell_centres(rr: np.ndarray, cc: np.ndarray, s: int, image_wh: tuple[int, int] | None) -> np.ndarray:
-    """Centres (x, y) of cells (rr, cc), shape (m, 2), float64, of the part inside the image."""
-    x0 = cc.astype(np.float64) * s
-    y0 = rr.astype(np.float64) * s
-    x1 = x0 + s
-    y1 = y0 + s
-    if image_wh is not None:
-        x1 = np.minimum(x1, image_wh[0])
-        y1 = np.minimum(y1, image_wh[1])
-    return np.stack([(x0 + x1) / 2, (y0 + y1) / 2], axis=1)
-
-
-def _box_of_cells(cells: np.ndarray, s: int, image_wh: tuple[int, int] | None) -> np.ndarray:
-    r0, c0 = cells.min(axis=0)
-    r1, c1 = cells.max(axis=0) + 1
-    box = np.array([c0 * s, r0 * s, c1 * s, r1 * s], dtype=np.float64)
-    if image_wh is not None:
-        box[[0, 2]] = np.clip(box[[0, 2]], 0, image_wh[0])
-        box[[1, 3]] = np.clip(box[[1, 3]], 0, image_wh[1])
-    return box
 
 
 # --------------------------------------------------------------------------- results
@@ -263,14 +216,14 @@ def group_cells(
             continue
         v = vol[rr, cc]
         mass = float(v.sum())
-        centres = _cell_centres(rr, cc, s, image_wh)
+        centres = cell_centres_xy_px(rr, cc, s, image_wh)
         w = v if mass > 0 else np.ones_like(v)
         centroid = (centres * w[:, None]).sum(axis=0) / w.sum()
         cells = np.stack([rr, cc], axis=1).astype(np.int32)
         g_area = float(area[rr, cc].sum())
         peak = float(v.max())
         score = {"mass": mass, "area": g_area, "peak": peak}[scoring]
-        groups.append(FocusGroup(cells, mass, g_area, peak, score, centroid, _box_of_cells(cells, s, image_wh)))
+        groups.append(FocusGroup(cells, mass, g_area, peak, score, centroid, cells_box_xyxy_px(cells, s, image_wh)))
     groups.sort(key=lambda g: (-g.score, -g.mass))
     return groups
 
@@ -476,7 +429,7 @@ def argmax_focus(pmap: PerplexityMap, image_wh: tuple[int, int] | None = None) -
     flat = np.where(ok, v, -np.inf).argmax()
     r, c = np.unravel_index(flat, v.shape)
     cells = np.array([[r, c]], dtype=np.int32)
-    box = _box_of_cells(cells, pmap.cell_size_px, image_wh)
+    box = cells_box_xyxy_px(cells, pmap.cell_size_px, image_wh)
     xy = np.array([(box[0] + box[2]) / 2, (box[1] + box[3]) / 2])
     return FocusPoint(xy_px=xy, score=float(v[r, c]), source="bottom_up", stamp_ns=pmap.stamp_ns, region_cells=cells, box_xyxy_px=box)
 

@@ -33,6 +33,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from .._validation import as_array, check_finite, check_in, check_int, check_positive
+from ..geometry import focal_px_from_hfov
 from ..types import Pose2D
 
 __all__ = [
@@ -241,7 +242,7 @@ class DownwardCamera:
         if hfov >= math.pi:
             raise ValueError(f"hfov_rad must be < pi, got {hfov}")
         w, _ = _check_wh(image_wh)
-        return cls((w / 2.0) / math.tan(hfov / 2.0), altitude_m, image_wh, **kwargs)
+        return cls(focal_px_from_hfov(math.degrees(hfov), w), altitude_m, image_wh, **kwargs)
 
     @property
     def metres_per_px(self) -> float:
@@ -301,7 +302,7 @@ class ForwardCamera:
         if hfov >= math.pi:
             raise ValueError(f"hfov_rad must be < pi, got {hfov}")
         w, _ = _check_wh(image_wh)
-        return cls((w / 2.0) / math.tan(hfov / 2.0), image_wh, **kwargs)
+        return cls(focal_px_from_hfov(math.degrees(hfov), w), image_wh, **kwargs)
 
     def image_motion(self, delta: Pose2D) -> ImageMotion:
         """Image motion for a robot motion ``delta`` (in the earlier robot frame)."""

@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._validation import check_int, check_nonneg, check_positive, check_probability
+from ..geometry import focal_px_from_hfov
 from ..types import LaserScan2D, Pose2D
 
 __all__ = [
@@ -103,7 +104,7 @@ class CameraIntrinsics:
             raise ValueError(f"hfov_deg must be < 180 for a pinhole camera, got {hfov}")
         w = check_int("width_px", width_px, minimum=1)
         h = check_int("height_px", height_px, minimum=1)
-        f = (w / 2.0) / math.tan(math.radians(hfov) / 2.0)
+        f = focal_px_from_hfov(hfov, w)
         return cls(w, h, f, f, w / 2.0, h / 2.0)
 
     @property
