@@ -6,7 +6,7 @@ Per frame, :meth:`HybridPipeline.step`:
    model, refinement, the topic perplexity of the *described* frame (the previous one, as ROST
    does) and the interpreter's ranked groups;
 2. estimates the ego-motion from the previously described frame to this one (an
-   :class:`~hybridfocus.focus.motion.EgoMotionSource`: odometry, recorded shifts, or phase
+   :class:`~hybridfocus.egomotion.EgoMotionSource`: odometry, recorded shifts, or phase
    correlation of the images);
 3. runs the detector on the described frame's image every ``detect_every`` described frames,
    and in between when a new target would start on a region no detection has checked (stored
@@ -27,8 +27,8 @@ from typing import Any, Callable, Protocol, runtime_checkable
 import numpy as np
 
 from ._validation import check_image_bgr, check_int
+from .egomotion import EgoMotionSource, ImageMotion, PhaseCorrelationMotion
 from .focus.hybrid import HybridDecision, HybridFocus
-from .focus.motion import EgoMotionSource, ImageMotion, PhaseCorrelationMotion
 from .pipeline import BottomUpPipeline, StepResult, build_bottom_up_pipeline
 from .types import Detections, FocusPoint
 
@@ -86,7 +86,7 @@ class HybridPipeline:
         still motion-corrected (source ``bottom_up``).
     motion : EgoMotionSource, optional
         ``update(stamp_ns, image_bgr) -> ImageMotion``; default
-        :class:`~hybridfocus.focus.motion.PhaseCorrelationMotion` (estimated from the images).
+        :class:`~hybridfocus.egomotion.PhaseCorrelationMotion` (estimated from the images).
     detect_every : int
         Run the detector at least on every this many described frames (default 3; 1: every
         frame); the count restarts whenever it runs.

@@ -198,7 +198,7 @@ class BottomUpPipeline:
         self.perplexity_of = check_in("perplexity_of", perplexity_of, ("previous", "current"))
         self.score = check_in("score", score, PERPLEXITY_KINDS)
         if motion is None and self.score in PLACE_SCORES:
-            from .focus.visual_motion import PhaseCorrelationMotion
+            from .egomotion import PhaseCorrelationMotion
 
             motion = PhaseCorrelationMotion(downscale=4)
         if motion is not None and not callable(getattr(motion, "update", None)):

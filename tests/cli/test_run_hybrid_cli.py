@@ -13,7 +13,7 @@ import skimage  # noqa: F401  (a hard dependency: fail, never skip)
 
 from hybridfocus.cli import main  # noqa: E402
 from hybridfocus.focus.hybrid import DECISIONS  # noqa: E402
-from hybridfocus.focus.motion import PoseTrajectory  # noqa: E402
+from hybridfocus.egomotion import PoseTrajectory  # noqa: E402
 from hybridfocus.io import FOCUS_CSV_HEADER, open_source, read_focus_csv, write_motion_csv  # noqa: E402
 from hybridfocus.sim.mixed import MixedScene  # noqa: E402
 

@@ -9,7 +9,7 @@ import pytest
 
 from hybridfocus.focus.hybrid import DECISIONS, HybridFocus, group_coverage, known_coverage
 from hybridfocus.focus.interpreter import FocusGroup, PerplexityInterpreter
-from hybridfocus.focus.motion import ImageMotion
+from hybridfocus.egomotion import ImageMotion
 from hybridfocus.types import Detections, FocusPoint, PerplexityMap
 
 S = 32

@@ -10,7 +10,7 @@ import pytest
 
 from hybridfocus.focus import PerplexityInterpreter
 from hybridfocus.focus.hybrid import HybridFocus
-from hybridfocus.focus.motion import ImageMotion, NoMotion
+from hybridfocus.egomotion import ImageMotion, NoMotion
 from hybridfocus.hybrid_pipeline import HYBRID_STAGES, HybridPipeline, HybridStepResult, build_hybrid_pipeline
 from hybridfocus.pipeline import BottomUpPipeline
 from hybridfocus.types import Detections, PerplexityMap, WordObservations

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from hybridfocus.focus.motion import (
+from hybridfocus.egomotion import (
     DownwardCamera,
     EgoMotionSource,
     ForwardCamera,

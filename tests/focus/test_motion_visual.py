@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
-from hybridfocus.focus.motion import ImageMotion, PhaseCorrelationMotion, phase_correlate
+from hybridfocus.egomotion import ImageMotion, PhaseCorrelationMotion, phase_correlate
 
 W, H = 320, 240
 

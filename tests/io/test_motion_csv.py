@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hybridfocus.focus.motion import PoseTrajectory, ShiftTrajectory
+from hybridfocus.egomotion import PoseTrajectory, ShiftTrajectory
 from hybridfocus.io.motion_csv import MotionFileError, read_motion_csv, write_motion_csv
 
 

@@ -73,7 +73,7 @@ def _build_bottom_up(args: argparse.Namespace) -> Any:
 
 def _camera_factory(args: argparse.Namespace) -> Callable[[tuple[int, int]], Any]:
     """Check the camera options for a pose file now; build the camera once the frame size is known."""
-    from ..focus.motion import DownwardCamera, ForwardCamera
+    from ..egomotion import DownwardCamera, ForwardCamera
 
     where = f"--motion {args.motion} holds robot poses (t_s,x_m,y_m,yaw_rad)"
     if args.camera is None:
@@ -109,7 +109,7 @@ class _PoseMotion:
 
     def update(self, stamp_ns: int, image_bgr: np.ndarray | None = None) -> Any:
         if self.odometry is None:
-            from ..focus.motion import OdometryMotion
+            from ..egomotion import OdometryMotion
 
             if image_bgr is None:
                 raise ValueError("the first frame is needed to build the camera model")
@@ -130,7 +130,7 @@ def _motion_source(args: argparse.Namespace) -> Any:
     """None (estimate from the images), a ShiftTrajectory, or odometry for --motion FILE."""
     if args.motion is None:
         return None
-    from ..focus.motion import PoseTrajectory
+    from ..egomotion import PoseTrajectory
     from ..io.motion_csv import read_motion_csv
 
     traj = read_motion_csv(args.motion)

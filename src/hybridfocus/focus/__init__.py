@@ -3,11 +3,23 @@ top-down focus (detections -> objects of interest), and the hybrid focus (the mo
 region that is not a known object, held steady with the ego-motion).
 
 The top-down functions live in :mod:`hybridfocus.focus.top_down`; ego-motion (camera models,
-trajectories, phase correlation) in :mod:`hybridfocus.focus.motion`.
+trajectories, phase correlation) in :mod:`hybridfocus.egomotion` (re-exported here).
 """
 
 from __future__ import annotations
 
+from ..egomotion import (
+    DownwardCamera,
+    EgoMotionSource,
+    ForwardCamera,
+    ImageMotion,
+    NoMotion,
+    OdometryMotion,
+    PhaseCorrelationMotion,
+    PoseTrajectory,
+    ShiftTrajectory,
+    relative_pose,
+)
 from .baselines import ColourRarity, RandomFocus, SpectralResidualSaliency, spectral_residual
 from .evaluation import auroc, focus_hit
 from .hybrid import DECISIONS, HybridDecision, HybridFocus, group_coverage, known_coverage
@@ -22,18 +34,6 @@ from .interpreter import (
     label_4connected,
 )
 from .novelty import NoveltyInterpreter, score_of_map
-from .motion import (
-    DownwardCamera,
-    EgoMotionSource,
-    ForwardCamera,
-    ImageMotion,
-    NoMotion,
-    OdometryMotion,
-    PhaseCorrelationMotion,
-    PoseTrajectory,
-    ShiftTrajectory,
-    relative_pose,
-)
 
 __all__ = [
     "auroc",

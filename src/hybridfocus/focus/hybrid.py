@@ -44,6 +44,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from .._validation import check_int, check_nonneg, check_positive, check_probability
+from ..egomotion import ImageMotion, as_image_motion
 from ..geometry import cell_centres_xy_px, cells_of_points, grid_shape
 from ..types import Detections, FocusPoint, PerplexityMap
 from ._hybrid_geometry import (
@@ -56,7 +57,6 @@ from ._hybrid_geometry import (
     points_in_boxes,
 )
 from .interpreter import FocusGroup, Interpretation, PerplexityInterpreter
-from .motion import ImageMotion, as_image_motion
 from .top_down import ClassSpec, match_class_ids, parse_class_list, top_down_focus_points
 
 __all__ = ["DECISIONS", "HybridDecision", "HybridFocus", "known_coverage", "group_coverage"]

@@ -13,9 +13,9 @@ from .frames import (
     FrameSourceError,
     ImageFolderSource,
     VideoFileSource,
-    open_source,
 )
 from .bag import BagSource, is_bag
+from .sources import open_source
 from .video import H264Writer, probe_video, write_video
 from .motion_csv import MotionFileError, read_motion_csv, write_motion_csv
 from .writers import (

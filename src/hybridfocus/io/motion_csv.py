@@ -4,9 +4,9 @@ Two CSV layouts are understood, told apart by the header (extra columns are igno
 order is free, lines starting with ``#`` and blank lines are skipped):
 
 * ``t_s,x_m,y_m,yaw_rad`` - robot poses (odometry, INS) in the map frame, REP 103; read as a
-  :class:`~hybridfocus.focus.motion.PoseTrajectory`, turned into image motion by a camera model;
+  :class:`~hybridfocus.egomotion.PoseTrajectory`, turned into image motion by a camera model;
 * ``t_s,dx_px,dy_px`` - image shifts: row i is the shift of the scene in the image from the
-  previous row's time to this row's; read as a :class:`~hybridfocus.focus.motion.ShiftTrajectory`.
+  previous row's time to this row's; read as a :class:`~hybridfocus.egomotion.ShiftTrajectory`.
 
 ``t_s`` is in the clock of the frame stamps (for video files and image folders: seconds since
 the first frame) and must increase strictly. Every value must be a finite number.
@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..focus.motion import PoseTrajectory, ShiftTrajectory
+from ..egomotion import PoseTrajectory, ShiftTrajectory
 
 __all__ = ["POSE_COLUMNS", "SHIFT_COLUMNS", "read_motion_csv", "write_motion_csv", "MotionFileError"]
 

@@ -314,8 +314,8 @@ class MixedScene:
         return int(round(i * 1e9 / self.config.fps))
 
     def shift_trajectory(self):
-        """The ground-truth image shifts as a :class:`~hybridfocus.focus.motion.ShiftTrajectory`."""
-        from ..focus.motion import ShiftTrajectory
+        """The ground-truth image shifts as a :class:`~hybridfocus.egomotion.ShiftTrajectory`."""
+        from ..egomotion import ShiftTrajectory
 
         n = self.config.n_frames
         shifts = np.array([self.image_shift(i) for i in range(n)]).reshape(n, 2)

@@ -1,7 +1,8 @@
 """Ego-motion from the images: the global translation between consecutive frames by phase correlation (L1).
 
 numpy FFT by default; OpenCV's ``cv2.phaseCorrelate`` optionally, imported when first used.
-Part of :mod:`hybridfocus.focus.motion`'s interface (re-exported there).
+The stateful stage :class:`PhaseCorrelationMotion` follows the
+:class:`~hybridfocus.egomotion.image_motion.EgoMotionSource` interface.
 """
 
 from __future__ import annotations
@@ -11,7 +12,7 @@ import math
 import numpy as np
 
 from .._validation import check_in, check_int, check_nonneg, check_positive
-from .motion import ImageMotion
+from .image_motion import ImageMotion
 
 __all__ = ["PhaseCorrelationMotion", "phase_correlate"]
 

@@ -1,0 +1,226 @@
+"""Closed-loop curiosity over a simulated seabed (L2): world -> camera -> pipeline -> policy -> vehicle.
+
+:class:`SurveyRun` steps the :class:`~hybridfocus.sim.seabed.SeabedWorld` at ``fps``: it renders
+the downward view at the vehicle's pose, runs the real bottom-up pipeline (words, topic model,
+novelty score, gate), projects the focus of the described frame (the previous one) to the
+seabed with that frame's pose (:func:`~hybridfocus.navigate.survey.seabed_point`), hands the
+target to the policy and moves the vehicle toward the policy's waypoint. It records what the
+evaluation needs (:class:`SurveyMetrics`):
+
+- ``novel_in_view_s``: seconds with at least one novel object's centre in the image;
+- ``novel_observed_fraction``: the novel objects present during the run that were in view for
+  at least ``observed_min_s`` (2 s) in total;
+- ``area_covered_m2``: the seabed area that was in view at least once (0.1 m raster);
+- ``path_length_m``;
+- ``terrain_mutual_information``: the mutual information (bits) between the topic the model
+  gives each cell of each frame (its most frequent topic after the frame's refinement) and the
+  ground-truth terrain class under the cell's centre, over the whole path — the anchor metric of
+  Girdhar, Whitney & Dudek (ICRA 2014); also recorded every ``mi_every_m`` of path, so that
+  policies can be compared on the same path length.
+
+No I/O here: :meth:`SurveyRun.run` yields one :class:`SurveyStep` per frame for the caller to
+draw or write.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Iterator
+
+import numpy as np
+
+from .._validation import check_positive
+from ..navigate.survey import CuriousPolicy, LawnmowerPolicy, RandomPolicy, Target, lawnmower_plan, seabed_point
+from ..types import Pose2D
+from .seabed import TERRAIN_CLASSES, DownwardView, SeabedConfig, SeabedWorld, Unicycle
+
+__all__ = ["SurveyRun", "SurveyStep", "SurveyMetrics", "mutual_information_bits", "make_policy"]
+
+
+def mutual_information_bits(joint: np.ndarray) -> float:
+    """Mutual information (bits) of a joint count table (a, b) >= 0."""
+    j = np.asarray(joint, dtype=np.float64)
+    n = j.sum()
+    if n <= 0:
+        return 0.0
+    p = j / n
+    pa, pb = p.sum(axis=1, keepdims=True), p.sum(axis=0, keepdims=True)
+    nz = p > 0
+    return float((p[nz] * np.log2(p[nz] / (pa @ pb)[nz])).sum())
+
+
+@dataclass
+class SurveyMetrics:
+    """What a run measured (see the module docstring); :meth:`to_dict` for metrics.json."""
+
+    dt_s: float
+    n_frames: int = 0
+    novel_frames: int = 0
+    in_view_s: dict[str, float] = field(default_factory=dict)
+    present: set[str] = field(default_factory=set)
+    joint: np.ndarray = field(default_factory=lambda: np.zeros((0, len(TERRAIN_CLASSES))))
+    mi_by_path: list[tuple[float, float]] = field(default_factory=list)
+    area_covered_m2: float = 0.0
+    path_length_m: float = 0.0
+    focus_frames: int = 0
+    targets: int = 0
+
+    def to_dict(self, observed_min_s: float = 2.0) -> dict[str, Any]:
+        seen = [k for k in sorted(self.present) if self.in_view_s.get(k, 0.0) >= observed_min_s]
+        return {
+            "frames": self.n_frames,
+            "duration_s": self.n_frames * self.dt_s,
+            "novel_in_view_s": self.novel_frames * self.dt_s,
+            "novel_observed_fraction": len(seen) / len(self.present) if self.present else 0.0,
+            "novel_observed": seen,
+            "novel_in_view_s_by_object": {k: round(v, 3) for k, v in sorted(self.in_view_s.items())},
+            "area_covered_m2": self.area_covered_m2,
+            "path_length_m": self.path_length_m,
+            "terrain_mutual_information": mutual_information_bits(self.joint),
+            "terrain_entropy_bits": mutual_information_bits(np.diag(self.joint.sum(axis=0))) if self.joint.size else 0.0,
+            "terrain_mi_by_path_m": [[round(d, 2), round(m, 5)] for d, m in self.mi_by_path],
+            "frames_with_focus": self.focus_frames,
+            "targets_given": self.targets,
+        }
+
+
+@dataclass(frozen=True, eq=False)
+class SurveyStep:
+    """One frame: time, the vehicle's pose, the image, the pipeline's result, the waypoint, the
+    target given to the policy, the objects in view, the policy's mode."""
+
+    index: int
+    t_s: float
+    pose: Pose2D
+    image: np.ndarray
+    step: Any
+    waypoint: np.ndarray | None
+    target: Target | None
+    in_view: tuple[str, ...]
+    mode: str
+
+
+def make_policy(name: str, plan: np.ndarray, area_m: tuple[float, float, float, float], seed: int, **kwargs: Any) -> Any:
+    """``curious``, ``lawnmower`` or ``random`` (see :mod:`hybridfocus.navigate.survey`)."""
+    if name == "curious":
+        return CuriousPolicy(plan, area_m=area_m, **kwargs)
+    if name == "lawnmower":
+        return LawnmowerPolicy(plan)
+    if name == "random":
+        return RandomPolicy(area_m, random_state=seed + 1000)
+    raise ValueError(f"unknown policy {name!r}; choose one of curious, lawnmower, random")
+
+
+class SurveyRun:
+    """A closed-loop survey (see the module docstring).
+
+    Parameters
+    ----------
+    policy : str
+        ``curious``, ``lawnmower`` or ``random``.
+    pipeline : object
+        ``step(image_bgr, stamp_ns)`` -> StepResult (the bottom-up pipeline).
+    seed : int
+        World, noise and random-policy seed.
+    duration_s, fps : float
+    world : SeabedConfig, optional
+    view : DownwardView, optional
+    overlap : float
+        Lawnmower lanes overlap this fraction of the footprint.
+    policy_kwargs : dict, optional
+        More :class:`~hybridfocus.navigate.survey.CuriousPolicy` parameters.
+    """
+
+    def __init__(self, policy: str, pipeline: Any, *, seed: int = 0, duration_s: float = 240.0, fps: float = 5.0,
+                 world: SeabedConfig | None = None, view: DownwardView | None = None, overlap: float = 0.1,
+                 max_speed_m_s: float = 0.4, policy_kwargs: dict | None = None, mi_every_m: float = 5.0) -> None:
+        self.world = SeabedWorld(world, random_state=seed)
+        self.view = view or DownwardView()
+        self.pipeline = pipeline
+        self.fps = check_positive("fps", fps)
+        self.duration_s = check_positive("duration_s", duration_s)
+        W, H = self.world.config.area_m
+        self.area_m = (0.0, 0.0, W, H)
+        across = self.view.footprint_m[0]
+        self.plan = lawnmower_plan(self.area_m, across * (1.0 - overlap), margin_m=0.5 * across)
+        self.policy = make_policy(policy, self.plan, self.area_m, seed, **(policy_kwargs or {}))
+        start = Pose2D(float(self.plan[0, 0]), float(self.plan[0, 1]), 0.0)
+        self.vehicle = Unicycle(start, max_speed_m_s=max_speed_m_s, bounds_m=self.area_m)
+        self.rng_ = np.random.default_rng(seed + 7)
+        self.mi_every_m = mi_every_m
+        self.metrics = SurveyMetrics(1.0 / self.fps, joint=np.zeros((int(getattr(getattr(pipeline, "model", None), "n_topics", 8)),
+                                                                      len(TERRAIN_CLASSES))))
+        self._coverage = np.zeros((int(math.ceil(H / 0.1)), int(math.ceil(W / 0.1))), np.uint8)
+
+    def _cover(self, pose: Pose2D) -> None:
+        import cv2
+
+        w, h = self.view.image_wh
+        corners = self.view.pixel_to_seabed(np.array([[0, 0], [w, 0], [w, h], [0, h]], np.float64), pose)
+        cv2.fillPoly(self._coverage, [np.round(corners / 0.1).astype(np.int32).reshape(-1, 1, 2)], 1)
+
+    def _terrain_labels(self, pose: Pose2D) -> None:
+        model = getattr(self.pipeline, "model", None)
+        if model is None or not callable(getattr(model, "cell_topics", None)):
+            return
+        try:
+            topics = model.cell_topics(-1)
+        except Exception:  # the model has no frame yet
+            return
+        s = int(model.cell_size_px)
+        rr, cc = np.nonzero(topics >= 0)
+        if not rr.size:
+            return
+        w, h = self.view.image_wh
+        centres = np.stack([np.minimum((cc + 0.5) * s, w - 0.5), np.minimum((rr + 0.5) * s, h - 0.5)], axis=1)
+        classes = self.world.terrain_at(self.view.pixel_to_seabed(centres, pose))
+        ok = classes >= 0
+        k = self.metrics.joint.shape[0]
+        np.add.at(self.metrics.joint, (np.clip(topics[rr, cc][ok], 0, k - 1), classes[ok]), 1.0)
+
+    def run(self) -> Iterator[SurveyStep]:
+        """Step the survey to its end, one :class:`SurveyStep` per frame."""
+        m = self.metrics
+        dt = 1.0 / self.fps
+        n = int(round(self.duration_s * self.fps))
+        poses: dict[int, Pose2D] = {}
+        next_mi = self.mi_every_m
+        for i in range(n):
+            t = i * dt
+            pose = self.vehicle.pose
+            poses[i] = pose
+            poses.pop(i - 3, None)
+            image = self.view.render(self.world, pose, t, self.rng_)
+            step = self.pipeline.step(image, int(round(t * 1e9)))
+            # the focus describes the previous frame: place it with that frame's pose
+            target = None
+            d = getattr(step, "perplexity_frame", None)
+            if step.focus.has_focus and d is not None and d in poses:
+                xy = seabed_point(step.focus.xy_px, poses[d], self.view.focal_px, self.view.altitude_m, self.view.image_wh)
+                target = Target(xy, float(step.focus.score), t)
+                m.focus_frames += 1
+                m.targets += 1
+            wp = self.policy.waypoint(t, pose, target)
+            in_view = []
+            for obj, xy in self.world.object_positions(t):
+                if 0 <= xy[0] <= self.area_m[2] and 0 <= xy[1] <= self.area_m[3]:
+                    m.present.add(obj.name)
+                if self.view.in_view(xy, pose):
+                    in_view.append(obj.name)
+                    m.in_view_s[obj.name] = m.in_view_s.get(obj.name, 0.0) + dt
+            m.novel_frames += bool(in_view)
+            m.n_frames += 1
+            self._cover(pose)
+            self._terrain_labels(pose)
+            yield SurveyStep(i, t, pose, image, step, wp, target, tuple(in_view), getattr(self.policy, "mode", self.policy.name))
+            self.vehicle.step(wp, dt)
+            m.path_length_m = self.vehicle.path_length_m
+            if m.path_length_m >= next_mi:
+                m.mi_by_path.append((m.path_length_m, mutual_information_bits(m.joint)))
+                next_mi += self.mi_every_m
+        m.area_covered_m2 = float(self._coverage.sum()) * 0.01
+
+    def coverage(self) -> np.ndarray:
+        """Cells (0.1 m) seen at least once, uint8 (rows, cols), row 0 at y = 0."""
+        return self._coverage
