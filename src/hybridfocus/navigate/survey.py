@@ -8,10 +8,14 @@ projects the focus pixel to the seabed with the camera's altitude and focal leng
   the area, lanes one camera footprint apart (less an overlap).
 - :class:`RandomPolicy` drives to uniformly drawn waypoints in the area, one after another.
 - :class:`CuriousPolicy` follows the same plan and leaves it for a target (adaptive sampling):
-  it drives there, keeps the target in view for ``dwell_s`` (following it when it moves: new
-  sightings within ``track_radius_m`` update it), gives up after ``budget_s`` or when the target
-  has not been seen for ``lost_s``, marks the place visited and returns to where it left the
-  plan. A new target must score at least ``min_score`` and be confirmed: ``confirm_n`` sightings
+  it drives there, keeps the target in view for ``dwell_s`` once there (following it when it
+  moves: new sightings within ``track_radius_m`` update it; a target the model has learned is
+  no longer novel, so the dwell does not wait for sightings), gives up after ``budget_s`` or when
+  the target is not seen again within ``lost_s`` on the way, marks the place visited and returns to where it left the
+  plan. A new target must score at least ``min_score``, come after the first ``warmup_s`` (the
+  score's statistics settle), stand alone in its frame (``isolation`` at least ``min_isolation``:
+  an object is a peak of a cell or two, a new terrain patch lifts a broad part of the view) and
+  be confirmed: ``confirm_n`` sightings
   within ``confirm_radius_m`` of each other within ``confirm_window_s`` (a curious focus that
   jumps about, as on the edge of a new terrain patch, is not worth a trip; an object is seen at
   one place). Hysteresis: while busy with a target, another one farther than ``track_radius_m``
@@ -62,11 +66,14 @@ def lawnmower_plan(area_m: tuple[float, float, float, float], spacing_m: float, 
 
 @dataclass(frozen=True)
 class Target:
-    """A curious target on the seabed: position, the focus's score, when it was seen."""
+    """A curious target on the seabed: position, the focus's score, when it was seen, and its
+    isolation: how far the score map's peak stands above every cell two or more cells away from
+    it (in the score's units; ``inf`` when unknown)."""
 
     xy_m: np.ndarray
     score: float
     t_s: float
+    isolation: float = math.inf
 
 
 class _PlanFollower:
@@ -133,10 +140,11 @@ class CuriousPolicy:
 
     name = "curious"
 
-    def __init__(self, plan: np.ndarray, *, reached_m: float = 0.4, arrive_m: float = 0.4, dwell_s: float = 10.0,
-                 budget_s: float = 40.0, lost_s: float = 8.0, track_radius_m: float = 1.2, visited_radius_m: float = 1.5,
-                 switch_ratio: float = 1.5, min_switch_s: float = 3.0, min_score: float = 8.0, confirm_n: int = 2,
-                 confirm_radius_m: float = 0.5, confirm_window_s: float = 2.0,
+    def __init__(self, plan: np.ndarray, *, reached_m: float = 0.4, arrive_m: float = 0.4, dwell_s: float = 30.0,
+                 budget_s: float = 60.0, lost_s: float = 8.0, track_radius_m: float = 1.2, visited_radius_m: float = 1.5,
+                 switch_ratio: float = 1.5, min_switch_s: float = 3.0, min_score: float = 5.0, confirm_n: int = 3,
+                 confirm_radius_m: float = 0.5, confirm_window_s: float = 2.0, min_isolation: float = 2.0,
+                 warmup_s: float = 10.0,
                  area_m: tuple[float, float, float, float] | None = None) -> None:
         self._plan = _PlanFollower(plan, reached_m)
         self.arrive_m = check_positive("arrive_m", arrive_m)
@@ -148,6 +156,8 @@ class CuriousPolicy:
         self.switch_ratio = check_positive("switch_ratio", switch_ratio)
         self.min_switch_s = check_nonneg("min_switch_s", min_switch_s)
         self.min_score = float(min_score)
+        self.min_isolation = float(min_isolation)
+        self.warmup_s = check_nonneg("warmup_s", warmup_s)
         self.confirm_n = check_int("confirm_n", confirm_n, minimum=1)
         self.confirm_radius_m = check_nonneg("confirm_radius_m", confirm_radius_m)
         self.confirm_window_s = check_nonneg("confirm_window_s", confirm_window_s)
@@ -181,7 +191,7 @@ class CuriousPolicy:
         if self.target is not None and math.hypot(*(new.xy_m - self.target.xy_m)) <= self.track_radius_m:
             self.target = Target(new.xy_m, max(new.score, self.target.score), new.t_s)  # the same target, seen again
             return
-        if new.score < self.min_score or not self._confirmed(new):
+        if new.score < self.min_score or t_s < self.warmup_s or new.isolation < self.min_isolation or not self._confirmed(new):
             return
         if self.target is None:
             if self.mode in ("survey", "return"):
@@ -217,8 +227,8 @@ class CuriousPolicy:
                 self._end(t_s, "dwelt")
             elif t_s - self._t_start >= self.budget_s:
                 self._end(t_s, "budget")
-            elif t_s - self.target.t_s >= self.lost_s and near:
-                self._end(t_s, "lost")
+            elif self.mode == "approach" and t_s - self.target.t_s >= self.lost_s:
+                self._end(t_s, "lost")  # not seen again on the way: a passing false alarm
             else:
                 return None if (self.mode == "dwell" and near) else self.target.xy_m
         if self.mode == "return" and self._left_at is not None:

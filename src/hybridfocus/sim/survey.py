@@ -12,11 +12,13 @@ evaluation needs (:class:`SurveyMetrics`):
   at least ``observed_min_s`` (2 s) in total;
 - ``area_covered_m2``: the seabed area that was in view at least once (0.1 m raster);
 - ``path_length_m``;
-- ``terrain_mutual_information``: the mutual information (bits) between the topic the model
-  gives each cell of each frame (its most frequent topic after the frame's refinement) and the
-  ground-truth terrain class under the cell's centre, over the whole path — the anchor metric of
-  Girdhar, Whitney & Dudek (ICRA 2014); also recorded every ``mi_every_m`` of path, so that
-  policies can be compared on the same path length.
+- ``terrain_mutual_information``: the mutual information (bits) between the topic labels the
+  model gives the seabed and the ground-truth terrain classes — the anchor metric of Girdhar,
+  Whitney & Dudek (ICRA 2014). The seabed is a raster of ``label_res_m`` cells; every frame, each
+  image cell's topic (its most frequent topic after the frame's refinement) labels the seabed
+  cell under its centre (the latest label wins), and the MI is taken over the labelled seabed
+  cells, each counted once (hovering over one place does not weigh it more). Also recorded every
+  ``mi_every_m`` of path, so that policies can be compared on the same path length.
 
 No I/O here: :meth:`SurveyRun.run` yields one :class:`SurveyStep` per frame for the caller to
 draw or write.
@@ -35,7 +37,7 @@ from ..navigate.survey import CuriousPolicy, LawnmowerPolicy, RandomPolicy, Targ
 from ..types import Pose2D
 from .seabed import TERRAIN_CLASSES, DownwardView, SeabedConfig, SeabedWorld, Unicycle
 
-__all__ = ["SurveyRun", "SurveyStep", "SurveyMetrics", "mutual_information_bits", "make_policy"]
+__all__ = ["SurveyRun", "SurveyStep", "SurveyMetrics", "mutual_information_bits", "make_policy", "peak_isolation"]
 
 
 def mutual_information_bits(joint: np.ndarray) -> float:
@@ -59,7 +61,7 @@ class SurveyMetrics:
     novel_frames: int = 0
     in_view_s: dict[str, float] = field(default_factory=dict)
     present: set[str] = field(default_factory=set)
-    joint: np.ndarray = field(default_factory=lambda: np.zeros((0, len(TERRAIN_CLASSES))))
+    joint: np.ndarray = field(default_factory=lambda: np.zeros((0, len(TERRAIN_CLASSES))))  # (topic, class) seabed cells
     mi_by_path: list[tuple[float, float]] = field(default_factory=list)
     area_covered_m2: float = 0.0
     path_length_m: float = 0.0
@@ -112,6 +114,19 @@ def make_policy(name: str, plan: np.ndarray, area_m: tuple[float, float, float, 
     raise ValueError(f"unknown policy {name!r}; choose one of curious, lawnmower, random")
 
 
+def peak_isolation(values: np.ndarray) -> float:
+    """How far a score map's peak stands above every cell two or more cells away (Chebyshev) from
+    it; ``inf`` when there is no such cell, ``-inf`` for a map without finite cells."""
+    z = np.where(np.isfinite(values), values, -np.inf)
+    if not np.isfinite(z).any():
+        return -math.inf
+    r0, c0 = np.unravel_index(int(np.argmax(z)), z.shape)
+    rr, cc = np.indices(z.shape)
+    far = z[np.maximum(np.abs(rr - r0), np.abs(cc - c0)) >= 2]
+    far = far[np.isfinite(far)]
+    return float(z[r0, c0] - far.max()) if far.size else math.inf
+
+
 class SurveyRun:
     """A closed-loop survey (see the module docstring).
 
@@ -132,9 +147,10 @@ class SurveyRun:
         More :class:`~hybridfocus.navigate.survey.CuriousPolicy` parameters.
     """
 
-    def __init__(self, policy: str, pipeline: Any, *, seed: int = 0, duration_s: float = 240.0, fps: float = 5.0,
+    def __init__(self, policy: str, pipeline: Any, *, seed: int = 0, duration_s: float = 600.0, fps: float = 2.0,
                  world: SeabedConfig | None = None, view: DownwardView | None = None, overlap: float = 0.1,
-                 max_speed_m_s: float = 0.4, policy_kwargs: dict | None = None, mi_every_m: float = 5.0) -> None:
+                 max_speed_m_s: float = 0.4, policy_kwargs: dict | None = None, mi_every_m: float = 5.0,
+                 label_res_m: float = 0.25) -> None:
         self.world = SeabedWorld(world, random_state=seed)
         self.view = view or DownwardView()
         self.pipeline = pipeline
@@ -152,6 +168,12 @@ class SurveyRun:
         self.metrics = SurveyMetrics(1.0 / self.fps, joint=np.zeros((int(getattr(getattr(pipeline, "model", None), "n_topics", 8)),
                                                                       len(TERRAIN_CLASSES))))
         self._coverage = np.zeros((int(math.ceil(H / 0.1)), int(math.ceil(W / 0.1))), np.uint8)
+        self.label_res_m = check_positive("label_res_m", label_res_m)
+        lr, lc = int(math.ceil(H / label_res_m)), int(math.ceil(W / label_res_m))
+        #: the topic label of each seabed cell (-1: never labelled), and its true terrain class
+        self.labels = np.full((lr, lc), -1, np.int32)
+        yy, xx = np.indices((lr, lc))
+        self._label_truth = self.world.terrain_at(np.stack([(xx + 0.5) * label_res_m, (yy + 0.5) * label_res_m], axis=-1))
 
     def _cover(self, pose: Pose2D) -> None:
         import cv2
@@ -174,10 +196,19 @@ class SurveyRun:
             return
         w, h = self.view.image_wh
         centres = np.stack([np.minimum((cc + 0.5) * s, w - 0.5), np.minimum((rr + 0.5) * s, h - 0.5)], axis=1)
-        classes = self.world.terrain_at(self.view.pixel_to_seabed(centres, pose))
-        ok = classes >= 0
+        xy = self.view.pixel_to_seabed(centres, pose)
+        r = np.floor(xy[:, 1] / self.label_res_m).astype(np.int64)
+        c = np.floor(xy[:, 0] / self.label_res_m).astype(np.int64)
+        ok = (r >= 0) & (r < self.labels.shape[0]) & (c >= 0) & (c < self.labels.shape[1])
+        self.labels[r[ok], c[ok]] = topics[rr[ok], cc[ok]]
+
+    def terrain_joint(self) -> np.ndarray:
+        """Counts of labelled seabed cells per (topic, terrain class), float64 (K, classes)."""
         k = self.metrics.joint.shape[0]
-        np.add.at(self.metrics.joint, (np.clip(topics[rr, cc][ok], 0, k - 1), classes[ok]), 1.0)
+        ok = (self.labels >= 0) & (self._label_truth >= 0)
+        j = np.zeros((k, len(TERRAIN_CLASSES)))
+        np.add.at(j, (np.clip(self.labels[ok], 0, k - 1), self._label_truth[ok]), 1.0)
+        return j
 
     def run(self) -> Iterator[SurveyStep]:
         """Step the survey to its end, one :class:`SurveyStep` per frame."""
@@ -198,7 +229,8 @@ class SurveyRun:
             d = getattr(step, "perplexity_frame", None)
             if step.focus.has_focus and d is not None and d in poses:
                 xy = seabed_point(step.focus.xy_px, poses[d], self.view.focal_px, self.view.altitude_m, self.view.image_wh)
-                target = Target(xy, float(step.focus.score), t)
+                pm = getattr(step, "perplexity", None)
+                target = Target(xy, float(step.focus.score), t, math.inf if pm is None else peak_isolation(pm.values))
                 m.focus_frames += 1
                 m.targets += 1
             wp = self.policy.waypoint(t, pose, target)
@@ -217,9 +249,10 @@ class SurveyRun:
             self.vehicle.step(wp, dt)
             m.path_length_m = self.vehicle.path_length_m
             if m.path_length_m >= next_mi:
-                m.mi_by_path.append((m.path_length_m, mutual_information_bits(m.joint)))
+                m.mi_by_path.append((m.path_length_m, mutual_information_bits(self.terrain_joint())))
                 next_mi += self.mi_every_m
         m.area_covered_m2 = float(self._coverage.sum()) * 0.01
+        m.joint = self.terrain_joint()
 
     def coverage(self) -> np.ndarray:
         """Cells (0.1 m) seen at least once, uint8 (rows, cols), row 0 at y = 0."""
