@@ -1,0 +1,115 @@
+#!/usr/bin/env python
+"""Benchmark: does curiosity pay? Closed-loop surveys, curious vs lawnmower vs random (issue 13).
+
+For each seed (``--seeds``, default 0-4) the same simulated seabed (``hybridfocus.sim.seabed``:
+terrain patches, static novel objects, a crab migration) is surveyed for ``--duration-s``
+(600) by each policy with the real bottom-up pipeline (``hybridfocus.sim.survey.SurveyRun``).
+Reported per policy: mean, standard deviation and per-seed values of ``novel_in_view_s``,
+``novel_observed_fraction``, ``area_covered_m2``, ``path_length_m`` and
+``terrain_mutual_information``; and the targets of the issue, per seed and overall:
+
+- curious / lawnmower novel-in-view ratio (target >= 3) with curious covering >= 60 % of the
+  lawnmower's area;
+- terrain mutual information of curious >= random's and lawnmower's *at the same path length*
+  (each seed: the three policies' MI at the shortest of their path lengths, from the MI recorded
+  every 5 m of path).
+
+Runs use two processes (``--jobs``). One JSON document to stdout.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _report import emit, machine_info  # noqa: E402
+
+POLICIES = ("curious", "lawnmower", "random")
+KEYS = ("novel_in_view_s", "novel_observed_fraction", "area_covered_m2", "path_length_m", "terrain_mutual_information")
+
+
+def one(job: tuple[str, int, float]) -> dict:
+    from hybridfocus.pipeline import build_bottom_up_pipeline
+    from hybridfocus.sim.survey import SurveyRun
+
+    policy, seed, duration = job
+    t0 = time.perf_counter()
+    run = SurveyRun(policy, build_bottom_up_pipeline(random_state=seed), seed=seed, duration_s=duration)
+    for _ in run.run():
+        pass
+    m = run.metrics.to_dict()
+    m.update(policy=policy, seed=seed, wall_s=time.perf_counter() - t0, visits=len(getattr(run.policy, "visits", [])))
+    return m
+
+
+def mi_at(m: dict, length_m: float) -> float:
+    """MI at path length ``length_m`` (the last record at or before it)."""
+    best = None
+    for d, v in m["terrain_mi_by_path_m"]:
+        if d <= length_m + 1e-9:
+            best = v
+    return best if best is not None else 0.0
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--seeds", default="0,1,2,3,4")
+    ap.add_argument("--duration-s", type=float, default=600.0)
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--out", default=None, help="also write the JSON here")
+    a = ap.parse_args()
+    seeds = [int(s) for s in a.seeds.split(",")]
+    jobs = [(p, s, a.duration_s) for s in seeds for p in POLICIES]
+    t0 = time.perf_counter()
+    with ProcessPoolExecutor(a.jobs) as ex:
+        results = list(ex.map(one, jobs))
+    by = {(r["policy"], r["seed"]): r for r in results}
+    summary = {}
+    for p in POLICIES:
+        rows = [by[(p, s)] for s in seeds]
+        summary[p] = {k: {"mean": statistics.fmean(r[k] for r in rows),
+                          "sd": statistics.stdev([r[k] for r in rows]) if len(rows) > 1 else 0.0,
+                          "per_seed": [round(r[k], 4) for r in rows]} for k in KEYS}
+        summary[p]["wall_s_mean"] = statistics.fmean(r["wall_s"] for r in rows)
+    per_seed = []
+    for s in seeds:
+        c, lm, rnd = by[("curious", s)], by[("lawnmower", s)], by[("random", s)]
+        L = min(c["path_length_m"], lm["path_length_m"], rnd["path_length_m"])
+        mi = {p: mi_at(by[(p, s)], L) for p in POLICIES}
+        per_seed.append({
+            "seed": s,
+            "novel_in_view_ratio_vs_lawnmower": c["novel_in_view_s"] / max(lm["novel_in_view_s"], 1e-9),
+            "area_ratio_vs_lawnmower": c["area_covered_m2"] / max(lm["area_covered_m2"], 1e-9),
+            "common_path_m": round(L, 1),
+            "mi_at_common_path": {p: round(v, 4) for p, v in mi.items()},
+            "mi_curious_ge_others": mi["curious"] >= max(mi["lawnmower"], mi["random"]),
+            "curious_visits": c["visits"],
+        })
+    ratios = [r["novel_in_view_ratio_vs_lawnmower"] for r in per_seed]
+    report = {
+        "benchmark": "survey",
+        "machine": machine_info(),
+        "duration_s": a.duration_s,
+        "seeds": seeds,
+        "policies": summary,
+        "per_seed": per_seed,
+        "targets": {
+            "novel_in_view_ratio_mean": statistics.fmean(ratios),
+            "novel_in_view_ratio_min": min(ratios),
+            "ratio_of_means": summary["curious"]["novel_in_view_s"]["mean"] / max(summary["lawnmower"]["novel_in_view_s"]["mean"], 1e-9),
+            "seeds_ratio_ge_3": sum(r >= 3 for r in ratios),
+            "area_ratio_min": min(r["area_ratio_vs_lawnmower"] for r in per_seed),
+            "seeds_mi_curious_ge_others": sum(r["mi_curious_ge_others"] for r in per_seed),
+        },
+        "wall_s": time.perf_counter() - t0,
+    }
+    emit(report, a.out)
+
+
+if __name__ == "__main__":
+    main()
