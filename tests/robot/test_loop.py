@@ -142,7 +142,33 @@ def test_loop_places_each_focus_with_the_scan_and_pose_of_its_time():
     # no duplicates: one landmark per object
     assert len(loop.landmarks) == len({(lm.label, round(lm.mean_xy_m[0], 1), round(lm.mean_xy_m[1], 1)) for lm in loop.landmarks})
     assert loop.counts["scans_mapped"] == loop.counts["scans"] == 20
-    assert loop.counts["frames_without_scan"] > 0  # frames more than 150 ms from any scan
+    # every frame waited for the scan after it, so each got the nearest (at most 100 ms away)
+    assert loop.counts["frames_without_scan"] == 0 and loop.counts["frames_without_pose"] == 0
+
+
+def test_late_odometry_and_scans_wait_for_each_other():
+    """Live sensors arrive late: odometry 0.3 s and scans 0.25 s after their stamps (a loaded
+    robot). The frames wait for them and land where they did with everything on time."""
+    sim, events, truth = _spin_world()
+    delay = {"pose": 300_000_000, "scan": 250_000_000, "image": 0}
+    late = sorted(events, key=lambda e: (e[0] + delay[e[2]], e[1]))
+    loops = []
+    for stream in (events, late):
+        loop = RobotLoop(_TruthPipeline(truth), camera=sim.camera, mount=sim.mount, goals=False, min_sightings=2)
+        image = np.zeros((sim.camera.height_px, sim.camera.width_px, 3), np.uint8)
+        for t, _, kind, value in stream:
+            if kind == "pose":
+                loop.add_pose(t, value)
+            elif kind == "scan":
+                loop.add_scan(value)
+            else:
+                loop.step(image, t)
+        loop.flush()
+        loops.append(loop)
+    a, b = ([(lm.label, lm.n, *lm.mean_xy_m) for lm in sorted(lp.landmarks, key=lambda m: tuple(m.mean_xy_m))] for lp in loops)
+    assert len(a) >= 5 and np.allclose(np.array([x[1:] for x in a]), np.array([x[1:] for x in b]), atol=1e-9)
+    assert [x[0] for x in a] == [x[0] for x in b]
+    assert loops[1].counts["frames_without_pose"] == 0
 
 
 def test_latest_scan_and_pose_misplace_a_turning_robots_objects():

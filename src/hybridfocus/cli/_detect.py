@@ -46,7 +46,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="class-names file (.txt one per line, .json, .yaml) for ONNX exports without names metadata")
     p.add_argument("--classes", default=None, metavar="LIST",
                    help="keep only these classes, comma separated names or ids (e.g. bottle,cup)")
-    p.add_argument("--conf", type=float, default=0.35, help="score threshold in [0, 1] (default 0.35)")
+    from ..detect.base import DEFAULT_CONF
+
+    p.add_argument("--conf", type=float, default=DEFAULT_CONF, help=f"score threshold in [0, 1] (default {DEFAULT_CONF:g})")
     p.add_argument("--iou", type=float, default=0.5, help="NMS IoU threshold in [0, 1] (default 0.5)")
     p.add_argument("--threads", type=int, default=1, help="onnxruntime intra-op threads (default 1; 0: all cores)")
     p.add_argument("--max-frames", type=int, default=None, metavar="N", help="stop after N frames/images")

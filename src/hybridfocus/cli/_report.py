@@ -105,7 +105,18 @@ def write_report(d: Path, path: Path | None = None) -> Path:
     except (ValueError, FileNotFoundError) as exc:
         log.warning("report: no perplexity maps (%s)", exc)
         pplx = None
-    page = build_report_html(summary, focus, pplx, _thumbnails(d, summary, focus), title=f"hybridfocus run: {d.name}")
+    robot_map, landmarks = None, []
+    if (d / "map.png").is_file():
+        import cv2
+
+        robot_map = cv2.imread(str(d / "map.png"), cv2.IMREAD_COLOR)
+    if (d / "landmarks.json").is_file():
+        try:
+            landmarks = json.loads((d / "landmarks.json").read_text())
+        except ValueError as exc:
+            log.warning("report: landmarks.json unreadable (%s)", exc)
+    page = build_report_html(summary, focus, pplx, _thumbnails(d, summary, focus), title=f"hybridfocus run: {d.name}",
+                             robot_map=robot_map, landmarks=landmarks)
     path = d / "report.html" if path is None else Path(path)
     with atomic_path(path) as tmp:
         tmp.write_text(page, encoding="utf-8")

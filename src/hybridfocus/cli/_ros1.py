@@ -14,6 +14,7 @@ import math
 import logging
 import sys
 import time
+from typing import Any, Callable
 
 from . import CLIError
 from ._robot import add_mount_arguments, mount_from_options
@@ -32,6 +33,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "and the hybrid decision (~decision).",
     )
     add_node_arguments(p)
+    p.add_argument("ros_args", nargs="*", metavar="name:=value",
+                   help="ROS remapping and private parameter arguments, e.g. image:=/cam/image_raw _topics:=16 __name:=seeker")
     p.set_defaults(func=_main)
 
 
@@ -49,6 +52,40 @@ def add_node_arguments(p: argparse.ArgumentParser) -> None:
                    help="only these detector classes become landmarks (~landmarks), e.g. person,cup; 'curious' for the curious focus (default: all)")
     add_mount_arguments(g)
     add_pipeline_arguments(p, live=True)
+
+
+#: options that say how the process starts, not how the loop runs: not ROS parameters
+_NOT_PARAMETERS = {"func", "command", "verbose", "ros_args", "node_name", "image", "compressed", "reliable"}
+
+
+def parameter_options(args: argparse.Namespace) -> dict[str, Any]:
+    """The options that are also ROS parameters (same names, dashes as underscores) and their values."""
+    return {k: v for k, v in vars(args).items() if k not in _NOT_PARAMETERS and not k.startswith("_")}
+
+
+def apply_ros_parameters(args: argparse.Namespace, get: Callable[[str, Any], tuple[bool, Any]]) -> list[str]:
+    """Options overridden by ROS parameters: ``get(name, current)`` returns ``(set, value)``. A
+    parameter that is set wins over the command line; its value takes the option's type.
+    Returns ``name=value`` of what changed."""
+    changed = []
+    for k, v in parameter_options(args).items():
+        found, val = get(k, v)
+        if not found or val == v or (v is None and val == ""):
+            continue
+        try:
+            if isinstance(v, bool):
+                val = val if isinstance(val, bool) else str(val).strip().lower() in ("1", "true", "yes", "on")
+            elif isinstance(v, int):
+                val = int(val)
+            elif isinstance(v, float):
+                val = float(val)
+            elif v is None and val == "":
+                val = None
+        except (TypeError, ValueError):
+            raise CLIError(f"ROS parameter {k!r}: {val!r} is not a {type(v).__name__}") from None
+        setattr(args, k, val)
+        changed.append(f"{k}={val!r}")
+    return changed
 
 
 def check_node_args(args: argparse.Namespace) -> None:
@@ -93,10 +130,11 @@ def _main(args: argparse.Namespace) -> int:
     uri = rosgraph.get_master_uri()
     if not rosgraph.Master(f"/{args.node_name}", master_uri=uri).is_online():
         raise CLIError(f"no ROS master at {uri} (ROS_MASTER_URI); start roscore or point ROS_MASTER_URI at the robot's")
-    log.info("pipeline ready (kernels compiled or loaded in %.1f s)", warm_up(args))
-    pipeline = FOCUS_BUILDERS[args.focus](args)
+    bad = [a for a in args.ros_args if ":=" not in a]
+    if bad:
+        raise CLIError(f"unexpected arguments {' '.join(bad)}: ROS arguments look like name:=value")
     handlers = list(logging.getLogger().handlers)
-    rospy.init_node(args.node_name, argv=[a for a in sys.argv if ":=" in a])
+    rospy.init_node(args.node_name, argv=[sys.argv[0], *args.ros_args])
     # rospy's logging setup (fileConfig) disables the loggers that existed before it and
     # replaces the root handlers: give hybridfocus's logs their terminal back
     for name, lg in logging.root.manager.loggerDict.items():
@@ -107,6 +145,16 @@ def _main(args: argparse.Namespace) -> int:
         if h not in logging.getLogger().handlers and h not in top.handlers:
             top.addHandler(h)
     top.propagate = not top.handlers
+    # private parameters (~name: from _name:=value, a launch file or rosparam) override the options
+    changed = apply_ros_parameters(args, lambda k, v: (rospy.has_param("~" + k), rospy.get_param("~" + k, None)))
+    if changed:
+        log.info("from ROS parameters: %s", ", ".join(changed))
+        check_node_args(args)
+    for k, v in parameter_options(args).items():  # the effective configuration, for rosparam get
+        if v is not None and isinstance(v, (bool, int, float, str)):
+            rospy.set_param("~" + k, v)
+    log.info("pipeline ready (kernels compiled or loaded in %.1f s)", warm_up(args))
+    pipeline = FOCUS_BUILDERS[args.focus](args)
     node = CuriosityNode(pipeline, args.image, compressed=args.compressed, rospy=rospy, scan_topic=args.scan,
                          odom_topic=args.odom, hfov_deg=args.hfov_deg, goals=node_goals(args),
                          map_resolution_m=args.map_resolution, map_classes=args.map_classes,

@@ -13,7 +13,7 @@ import time
 
 from ._robot import mount_from_options
 from ._run import FOCUS_BUILDERS
-from ._ros1 import add_node_arguments, check_node_args, node_goals, warm_up
+from ._ros1 import add_node_arguments, apply_ros_parameters, check_node_args, node_goals, parameter_options, warm_up
 
 __all__ = ["register"]
 
@@ -40,13 +40,22 @@ def _main(args: argparse.Namespace) -> int:
     rclpy = import_rclpy()
     from rclpy.executors import ExternalShutdownException
 
-    log.info("pipeline ready (kernels compiled or loaded in %.1f s)", warm_up(args))
-    pipeline = FOCUS_BUILDERS[args.focus](args)
     ros_args = sys.argv[sys.argv.index("--ros-args"):] if "--ros-args" in sys.argv else []
     rclpy.init(args=["hybridfocus", *ros_args])
     node = rclpy.create_node(args.node_name)
     t0 = time.monotonic()
     try:
+        # every option is a declared parameter (None as ""); one set by --ros-args -p or a launch file wins
+        declared = {k: ("" if v is None else v) for k, v in parameter_options(args).items()
+                    if v is None or isinstance(v, (bool, int, float, str))}
+        for k, v in declared.items():
+            node.declare_parameter(k, v)
+        changed = apply_ros_parameters(args, lambda k, v: (k in declared, node.get_parameter(k).value if k in declared else None))
+        if changed:
+            log.info("from ROS parameters: %s", ", ".join(changed))
+            check_node_args(args)
+        log.info("pipeline ready (kernels compiled or loaded in %.1f s)", warm_up(args))
+        pipeline = FOCUS_BUILDERS[args.focus](args)
         shell = CuriosityNode2(node, pipeline, args.image, compressed=args.compressed, reliable=args.reliable, scan_topic=args.scan,
                                odom_topic=args.odom, hfov_deg=args.hfov_deg, goals=node_goals(args),
                                map_resolution_m=args.map_resolution, map_classes=args.map_classes,

@@ -213,7 +213,9 @@ def add_pipeline_arguments(p: argparse.ArgumentParser, focus: str | None = None,
                    "its detections are then --detect-every frames old, moved by the ego-motion, so a known object or an object of interest just come into view can be missed for that long")
     h.add_argument("--classes", default=None, help="objects of interest (top-down task), e.g. bottle,cup: when detected they are the focus")
     h.add_argument("--model", default=None, metavar="PATH", help="detector model (.onnx NanoDet/YOLO, .pt ultralytics); default: the shipped NanoDet-m COCO")
-    h.add_argument("--conf", type=float, default=0.35, help="detector confidence threshold (default 0.35)")
+    from ..detect.base import DEFAULT_CONF
+
+    h.add_argument("--conf", type=float, default=DEFAULT_CONF, help=f"detector confidence threshold (default {DEFAULT_CONF:g})")
     h.add_argument("--overlap", type=float, default=0.5, help="a curious region at least this much inside a known object's box is skipped (default 0.5)")
     h.add_argument("--confirm-frames", type=int, default=5, metavar="N", help="frames a target must be held to become a novel target (default 5)")
     h.add_argument("--motion", default=None, metavar="FILE", help="ego-motion CSV: t_s,x_m,y_m,yaw_rad (robot poses) or t_s,dx_px,dy_px (image shifts); default: estimated from the images")

@@ -52,7 +52,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="run the real detector (hybridfocus.detect.load_detector) on the rendered frames "
                         "instead of using noisy ground-truth boxes")
     t.add_argument("--model", default=None, metavar="PATH", help="detector model for --detector (default: shipped)")
-    t.add_argument("--conf", type=float, default=0.35, help="detector score threshold (default 0.35)")
+    from ..detect.base import DEFAULT_CONF
+
+    t.add_argument("--conf", type=float, default=DEFAULT_CONF, help=f"detector score threshold (default {DEFAULT_CONF:g})")
     t.add_argument("--seed", type=int, default=0, help="random seed for LiDAR and box noise (default 0)")
     t.add_argument("--noise", type=float, default=1.0, metavar="SCALE",
                    help="LiDAR noise as a multiple of the LDS-01 spec (10 mm below 0.5 m, 3.5%% above); 0: none")

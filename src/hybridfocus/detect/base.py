@@ -26,6 +26,8 @@ logger = logging.getLogger(__name__)
 
 #: Candidates kept (by score) before NMS, bounding its cost on cluttered images.
 MAX_NMS_CANDIDATES = 3000
+#: the detectors' default confidence threshold (every backend, the CLI, the hybrid focus)
+DEFAULT_CONF = 0.35
 
 
 @runtime_checkable
@@ -89,7 +91,7 @@ class DetectorBase:
     def __init__(
         self,
         *,
-        conf_threshold: float = 0.35,
+        conf_threshold: float = DEFAULT_CONF,
         iou_threshold: float = 0.5,
         classes: str | int | Iterable[str | int] | None = None,
         max_detections: int = 100,

@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any, Iterable, Sequence
 
 from ._onnx import check_model_file, open_session, output_shapes
-from .base import DetectorBase
+from .base import DEFAULT_CONF, DetectorBase
 from .nanodet import NanoDetDetector, is_nanodet_layout
 from .ultralytics_backend import UltralyticsDetector
 from .yolo_onnx import NamesSpec, YoloOnnxDetector
@@ -26,7 +26,7 @@ def load_detector(
     *,
     backend: str = "auto",
     names: NamesSpec = None,
-    conf_threshold: float = 0.35,
+    conf_threshold: float = DEFAULT_CONF,
     iou_threshold: float = 0.5,
     classes: str | int | Iterable[str | int] | None = None,
     max_detections: int = 100,

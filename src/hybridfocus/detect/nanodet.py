@@ -28,7 +28,7 @@ import numpy as np
 
 from ..types import Detections
 from ._onnx import PicklableSession, open_session, output_shapes
-from .base import DetectorBase
+from .base import DEFAULT_CONF, DetectorBase
 from .coco import COCO_CLASSES
 
 __all__ = ["NanoDetDetector", "default_model_path", "NANODET_MEAN_BGR", "NANODET_STD_BGR", "is_nanodet_layout"]
@@ -98,7 +98,7 @@ class NanoDetDetector(PicklableSession, DetectorBase):
         self,
         model_path: str | os.PathLike | None = None,
         *,
-        conf_threshold: float = 0.35,
+        conf_threshold: float = DEFAULT_CONF,
         iou_threshold: float = 0.5,
         classes: str | int | Iterable[str | int] | None = None,
         max_detections: int = 100,

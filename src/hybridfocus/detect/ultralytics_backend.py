@@ -16,7 +16,7 @@ import numpy as np
 
 from ..types import Detections
 from ._onnx import check_model_file
-from .base import DetectorBase
+from .base import DEFAULT_CONF, DetectorBase
 
 __all__ = ["UltralyticsDetector", "import_ultralytics"]
 
@@ -70,7 +70,7 @@ class UltralyticsDetector(DetectorBase):
         self,
         model_path: str | os.PathLike,
         *,
-        conf_threshold: float = 0.35,
+        conf_threshold: float = DEFAULT_CONF,
         iou_threshold: float = 0.5,
         classes: str | int | Iterable[str | int] | None = None,
         max_detections: int = 100,

@@ -29,7 +29,7 @@ import numpy as np
 from .._fileerrors import reading
 from ..types import Detections
 from ._onnx import PicklableSession, check_model_file, model_metadata, open_session
-from .base import DetectorBase
+from .base import DEFAULT_CONF, DetectorBase
 from .coco import COCO_CLASSES
 
 __all__ = ["YoloOnnxDetector", "load_class_names", "parse_names", "letterbox", "LAYOUTS"]
@@ -227,7 +227,7 @@ class YoloOnnxDetector(PicklableSession, DetectorBase):
         model_path: str | os.PathLike,
         *,
         names: NamesSpec = None,
-        conf_threshold: float = 0.35,
+        conf_threshold: float = DEFAULT_CONF,
         iou_threshold: float = 0.5,
         classes: str | int | Iterable[str | int] | None = None,
         max_detections: int = 100,

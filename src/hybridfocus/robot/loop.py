@@ -15,8 +15,11 @@ before it scores them), so everything that places the focus uses that frame's st
 4. the goal policy turns a curious focus into a navigation goal.
 
 Every scan goes into the occupancy grid once, at the pose interpolated at its stamp, as soon as
-odometry covers that stamp (:meth:`RobotLoop.flush` places the rest at the end). What could not
-be matched is counted in :attr:`RobotLoop.counts`.
+odometry covers that stamp. Likewise a described frame is placed once odometry has passed its
+stamp and the scan nearest it has arrived (live sensors arrive late: on a loaded robot the
+odometry of a frame may come after the next image); until then it waits, and the step that
+places it reports it (:attr:`LoopResult.pose` / ``located``). :meth:`RobotLoop.flush` places what
+is left at the end. What could not be matched is counted in :attr:`RobotLoop.counts`.
 """
 
 from __future__ import annotations
@@ -43,6 +46,16 @@ GOAL_DECISIONS = ("novel_target", "object_of_interest")
 
 _COUNTS = ("frames", "frames_without_pose", "frames_without_scan", "scans", "scans_mapped", "scans_without_pose",
            "poses", "sightings", "goals_new")
+
+
+@dataclass(frozen=True, eq=False)
+class _Observation:
+    """What a described frame gave, waiting for the pose and the scan of its time."""
+
+    stamp_ns: int
+    detections: Any
+    focus: Any
+    decision: str | None
 
 
 @dataclass(frozen=True, eq=False)
@@ -119,6 +132,9 @@ class RobotLoop:
     map_classes : str or iterable of str, optional
         Only detections of these classes become landmarks, and a curious focus only when the list
         holds ``curious`` (default: every class the detector reports, and curious landmarks).
+    max_waiting : int
+        Described frames waiting for their pose and scan (live sensors arrive late or out of
+        order); beyond this the oldest is placed with what has arrived.
     max_pending_scans : int
         Scans waiting for odometry to cover their stamp; beyond this the oldest is placed
         with the pose held, or counted as without pose.
@@ -141,6 +157,7 @@ class RobotLoop:
         locate_kwargs: dict | None = None,
         max_pending_scans: int = 64,
         map_classes: Any = None,
+        max_waiting: int = 32,
     ) -> None:
         if pipeline is not None and not callable(getattr(pipeline, "step", None)):
             raise TypeError(f"pipeline must have step(image_bgr, stamp_ns), got {type(pipeline).__name__}")
@@ -168,6 +185,7 @@ class RobotLoop:
         self.poses = PoseTrack(hold_s=pose_hold_s)
         self.scans = ScanTrack(tolerance_s=scan_tolerance_s)
         self.max_pending_scans = check_int("max_pending_scans", max_pending_scans, minimum=1)
+        self.max_waiting = check_int("max_waiting", max_waiting, minimum=1)
         if isinstance(map_classes, str):
             map_classes = [c.strip() for c in map_classes.split(",") if c.strip()]
         self.map_classes = None if map_classes is None else frozenset(str(c) for c in map_classes)
@@ -185,6 +203,7 @@ class RobotLoop:
         if self.goals is not None:
             self.goals.reset()
         self._pending: list[LaserScan2D] = []
+        self._waiting: list[_Observation] = []
         self._prev: tuple[int, int, np.ndarray] | None = None
         self._index = 0
         self.counts: dict[str, int] = {k: 0 for k in _COUNTS}
@@ -240,8 +259,9 @@ class RobotLoop:
         self._map_scans()
 
     def flush(self) -> None:
-        """Place the scans still waiting for odometry (end of a recording)."""
+        """Place the scans and the frames' observations still waiting for odometry or a scan (end of a recording)."""
         self._map_scans(final=True)
+        self._observe_ready(final=True)
 
     def _map_scans(self, final: bool = False) -> None:
         last = self.poses.last_stamp_ns
@@ -302,8 +322,43 @@ class RobotLoop:
                "described_stamp_ns": d_stamp, "described_image": d_image, "decision": decision}
         if d_stamp is None:
             return LoopResult(**out)
-        p_img = self.poses.at(d_stamp)
-        matched = self.scans.nearest(d_stamp)
+        self._waiting.append(_Observation(d_stamp, getattr(r, "detections", None), r.focus, decision))
+        done = self._observe_ready()
+        if not done:
+            return LoopResult(**out)
+        # the frame this step described, or (when the sensors were late) the last one placed now
+        last = done[-1]
+        return LoopResult(**out, pose=last[0], scan=last[1], located=[lb for d in done for lb in d[2]], goal=last[3])
+
+    def _covered(self, stamp_ns: int) -> bool:
+        """Odometry has passed ``stamp_ns``, the scan nearest it has arrived (a scan at or after it,
+        or odometry beyond it by the scan tolerance: no nearer scan can come), and odometry has
+        passed that scan's stamp too (the scan is placed at the pose of its own time)."""
+        last_pose = self.poses.last_stamp_ns
+        if last_pose is None or last_pose < stamp_ns:
+            return False
+        newest_scan = self.scans.newest_stamp_ns
+        if not ((newest_scan is not None and newest_scan >= stamp_ns) or last_pose >= stamp_ns + self.scans.tolerance_ns):
+            return False
+        matched = self.scans.nearest(stamp_ns)
+        return matched is None or last_pose >= matched.stamp_ns
+
+    def _observe_ready(self, final: bool = False) -> list[tuple]:
+        """Place the waiting observations whose sensors have arrived (all of them when ``final``);
+        one ``(pose, scan, located, goal)`` per observation placed."""
+        done = []
+        while self._waiting:
+            o = self._waiting[0]
+            late = len(self._waiting) > self.max_waiting
+            if not (final or late or self._covered(o.stamp_ns)):
+                break
+            self._waiting.pop(0)
+            done.append(self._observe(o))
+        return done
+
+    def _observe(self, o: "_Observation") -> tuple:
+        p_img = self.poses.at(o.stamp_ns)
+        matched = self.scans.nearest(o.stamp_ns)
         self.counts["frames_without_pose"] += p_img is None
         self.counts["frames_without_scan"] += matched is None
         located: list[LocatedBox] = []
@@ -313,16 +368,16 @@ class RobotLoop:
             # where the camera was at the image's time, in the robot frame of the scan's time
             cam = compose(compose(inverse(p_scan), p_img), self.mount.camera)
             curious = self.map_classes is None or "curious" in self.map_classes
-            located = self.mapper.observe(matched, p_scan, self._mapped(getattr(r, "detections", None)),
-                                          r.focus if curious else None, camera_mount=cam, stamp_ns=d_stamp)
+            located = self.mapper.observe(matched, p_scan, self._mapped(o.detections), o.focus if curious else None,
+                                          camera_mount=cam, stamp_ns=o.stamp_ns)
             self.counts["sightings"] += sum(lb.sighting is not None for lb in located)
             if self.goals is not None:
                 target = [lb for lb in located if lb.index == -1]
-                if not curious and r.focus.has_focus and not r.focus.label:  # a goal, though not a landmark
-                    target = [locate_focus(r.focus, matched, p_scan, self.mapper.camera,
+                if not curious and o.focus.has_focus and not o.focus.label:  # a goal, though not a landmark
+                    target = [locate_focus(o.focus, matched, p_scan, self.mapper.camera,
                                            mount=SensorMount(camera=cam, lidar=self.mount.lidar))]
-                goal = self._seek(target, decision)
-        return LoopResult(**out, pose=p_img, scan=matched, located=located, goal=goal)
+                goal = self._seek(target, o.decision)
+        return p_img, matched, located, goal
 
     def _mapped(self, dets: Any) -> Any:
         if dets is None or self.map_classes is None or not len(dets):

@@ -128,6 +128,10 @@ class ScanTrack:
     def add(self, scan: LaserScan2D) -> None:
         self._scans.append(scan)
 
+    @property
+    def newest_stamp_ns(self) -> int | None:
+        return max(s.stamp_ns for s in self._scans) if self._scans else None
+
     def nearest(self, stamp_ns: int) -> LaserScan2D | None:
         """The scan nearest ``stamp_ns`` within the tolerance (the later one on a tie), else None."""
         if not self._scans:

@@ -8,7 +8,8 @@ at 30 frames/s would carry 100 000 points per curve).
 
 Sections: the run (input, status, frames, speed, input losses), thumbnails with the focus, the
 novelty score over time with the gate, the focus track, the hybrid decisions over time, the score
-map of the most novel frame, per-stage timings, and the parameters.
+map of the most novel frame, for robot runs the occupancy grid with the landmarks and the path,
+per-stage timings, and the parameters.
 """
 
 from __future__ import annotations
@@ -136,7 +137,8 @@ def _table(rows: Sequence[tuple[str, Any]]) -> str:
 
 
 def build_report_html(summary: dict[str, Any], focus: dict[str, np.ndarray] | None, perplexity: dict[str, Any] | None,
-                      thumbnails: Sequence[tuple[int, float, np.ndarray]], title: str = "hybridfocus run") -> str:
+                      thumbnails: Sequence[tuple[int, float, np.ndarray]], title: str = "hybridfocus run",
+                      robot_map: np.ndarray | None = None, landmarks: Sequence[dict] = ()) -> str:
     """The page, as a string.
 
     Parameters
@@ -149,6 +151,10 @@ def build_report_html(summary: dict[str, Any], focus: dict[str, np.ndarray] | No
         ``read_perplexity`` arrays (``topic`` float32 (frames, rows, cols), ``novelty``, ``t_s``, ``kind``).
     thumbnails : sequence of (frame, t_s, image_bgr uint8 (H, W, 3))
         Frames to show, with the focus already drawn.
+    robot_map : ndarray, shape (H, W, 3), uint8, optional
+        A robot run's map image (``map.png``: the occupancy grid, landmarks, path).
+    landmarks : sequence of dict
+        Its landmarks (``landmarks.json`` records).
     """
     parts = [f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>{html.escape(title)}</title>"
              f"<style>{_CSS}</style></head><body>", f"<h1>{html.escape(title)}</h1>"]
@@ -195,6 +201,17 @@ def build_report_html(summary: dict[str, Any], focus: dict[str, np.ndarray] | No
             parts.append("<section id='score-map'><h2>Score map of the most novel frame</h2>")
             label = f"{perplexity.get('kind', '')} map, row {k}"
             parts.append(f"<img class='plot' alt='score map' src='{_map_plot(v, label)}'></section>")
+    robot = summary.get("robot") or {}
+    if robot_map is not None or robot:
+        parts.append("<section id='map'><h2>Map and landmarks</h2>")
+        if robot_map is not None:
+            parts.append(f"<img class='plot' alt='occupancy grid with landmarks and path' src='{_jpeg(robot_map, 900)}'>")
+        keys = ("scans", "scans_mapped", "frames_without_scan", "frames_without_pose", "sightings", "goals_new", "landmarks")
+        parts.append(_table([(k.replace("_", " "), robot[k]) for k in keys if k in robot]))
+        if landmarks:
+            parts.append(_table([(f"{r.get('class')} #{r.get('id', '')}", f"({r['x_m']:.2f}, {r['y_m']:.2f}) m, "
+                                  f"{r.get('n', '?')} sightings") for r in landmarks]))
+        parts.append("</section>")
     ms = summary.get("ms_per_frame") or {}
     if ms:
         parts.append("<section id='timings'><h2>Time per stage</h2>")
