@@ -77,7 +77,7 @@ def _run_node_and_client(env, tmp_path, node, n_frames, *, compressed=False, bad
                             capture_output=True,
                             text=True, timeout=240)
     try:
-        if "--max-frames" not in extra:
+        if not any("max-frames" in e or "max_frames" in e for e in extra):
             node_proc.send_signal(signal.SIGINT)  # as Ctrl-C: rospy shuts down, the command returns 0
         node_out, _ = node_proc.communicate(timeout=60)
     finally:
@@ -106,10 +106,11 @@ def test_node_publishes_focus_and_perplexity(ros_env, tmp_path):
 
 
 def test_node_on_compressed_images_stops_after_max_frames(ros_env, tmp_path):
-    got, log = _run_node_and_client(ros_env, tmp_path, "curious_png", 8, compressed=True, extra=("--max-frames", "4"))
+    # --max-frames as a ROS private parameter: parameters override the options
+    got, log = _run_node_and_client(ros_env, tmp_path, "curious_png", 8, compressed=True, extra=("_max_frames:=4",))
     # the node quits after 4 frames by itself: 3 maps (frames 0-2), nothing after
     assert [p[0] for p in got["perplexity"]] == got["sent"][:3]
-    assert "4 frames (0 skipped, 0 dropped)" in log
+    assert "4 frames (0 skipped, 0 dropped)" in log and "from ROS parameters: max_frames=4" in log
 
 
 def test_node_publishes_goals_toward_the_new_object(ros_env, tmp_path):

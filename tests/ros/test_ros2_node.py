@@ -39,7 +39,7 @@ def _run(py, env, tmp_path, node, n_frames, *, goals=False, extra=()):
     try:
         client = subprocess.run([str(py), str(HERE / "_ros2_client.py"), str(out), "/camera/image_raw", node,
                                  str(n_frames), "1" if goals else "0"], env=env, capture_output=True, text=True, timeout=240)
-        if "--max-frames" not in extra:
+        if not any("max-frames" in e or "max_frames" in e for e in extra):
             node_proc.send_signal(signal.SIGINT)
         node_out, _ = node_proc.communicate(timeout=60)
     finally:
@@ -83,8 +83,9 @@ def test_ros2_node_publishes_focus_perplexity_and_goals(ros2_env, tmp_path):
 
 def test_ros2_node_stops_after_max_frames(ros2_env, tmp_path):
     py, env = ros2_env
-    got, log = _run(py, env, tmp_path, "curious2_max", 8, extra=("--max-frames", "4"))
+    # --max-frames as a ROS 2 parameter (-p): declared parameters override the options
+    got, log = _run(py, env, tmp_path, "curious2_max", 8, extra=("--ros-args", "-p", "max_frames:=4"))
     pp, sent = [p[0] for p in got["perplexity"]], got["sent"]
     k = sent.index(pp[0])
     assert k <= 2 and pp == sent[k : k + 3]  # 4 frames taken: 3 maps, then the node is gone
-    assert "4 frames (0 skipped, 0 dropped)" in log
+    assert "4 frames (0 skipped, 0 dropped)" in log and "from ROS parameters: max_frames=4" in log

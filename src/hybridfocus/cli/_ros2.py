@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import argparse
 import logging
-import sys
 import time
 
 from ._robot import mount_from_options
@@ -30,6 +29,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_node_arguments(p)
     p.add_argument("--reliable", action="store_true",
                    help="reliable QoS for the images (lossless; the default best effort also matches reliable publishers)")
+    p.add_argument("--ros-args", dest="ros_args", nargs=argparse.REMAINDER, default=[], metavar="ARG",
+                   help="everything after it goes to rclpy.init: remapping (-r), parameters (-p topics:=16; they override "
+                        "the options of the same names)")
     p.set_defaults(func=_main)
 
 
@@ -40,16 +42,17 @@ def _main(args: argparse.Namespace) -> int:
     rclpy = import_rclpy()
     from rclpy.executors import ExternalShutdownException
 
-    ros_args = sys.argv[sys.argv.index("--ros-args"):] if "--ros-args" in sys.argv else []
-    rclpy.init(args=["hybridfocus", *ros_args])
+    rclpy.init(args=["hybridfocus", *(["--ros-args", *args.ros_args] if args.ros_args else [])])
     node = rclpy.create_node(args.node_name)
     t0 = time.monotonic()
     try:
-        # every option is a declared parameter (None as ""); one set by --ros-args -p or a launch file wins
-        declared = {k: ("" if v is None else v) for k, v in parameter_options(args).items()
-                    if v is None or isinstance(v, (bool, int, float, str))}
+        # every option is a declared parameter (dynamically typed: an option without a default, or a
+        # float given as an integer); one set by --ros-args -p or a launch file wins
+        from rcl_interfaces.msg import ParameterDescriptor
+
+        declared = {k: v for k, v in parameter_options(args).items() if v is None or isinstance(v, (bool, int, float, str))}
         for k, v in declared.items():
-            node.declare_parameter(k, v)
+            node.declare_parameter(k, v, ParameterDescriptor(dynamic_typing=True))
         changed = apply_ros_parameters(args, lambda k, v: (k in declared, node.get_parameter(k).value if k in declared else None))
         if changed:
             log.info("from ROS parameters: %s", ", ".join(changed))
