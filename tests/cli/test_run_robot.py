@@ -122,7 +122,7 @@ def test_replaying_the_sim_bag_gives_the_simulators_landmarks(turtlebot_bag, tmp
     out = tmp_path / "replay"
     assert run_cli("run", turtlebot_bag / "tb.bag", "--scan", "/scan", "--odom", "/odom", "--hfov-deg", "62.2",
                    "--focus", "hybrid", "--detect-every", "1", "--map-classes", "cat,cup,motorcycle,person",
-                   "--no-video", "--out", out) == 0
+                   "--no-video", "--mcap", tmp_path / "replay.mcap", "--out", out) == 0
     sim = json.loads((turtlebot_bag / "sim" / "landmarks.json").read_text())
     got = json.loads((out / "landmarks.json").read_text())
     assert len(sim) >= 2 and len(got) == len(sim)
@@ -132,6 +132,15 @@ def test_replaying_the_sim_bag_gives_the_simulators_landmarks(turtlebot_bag, tmp
     s = json.loads((out / "summary.json").read_text())
     assert s["frames"] == 200 and s["robot"]["frames_without_scan"] == 0 and s["robot"]["scans_mapped"] == 200
     assert (out / "map.yaml").exists() and (out / "goals.csv").read_text().startswith("frame,t_s,status")
+    # the MCAP for Foxglove: the robot's pose, the grid, the landmarks in the odometry frame
+    from mcap.reader import make_reader
+
+    with open(tmp_path / "replay.mcap", "rb") as fh:
+        counts = make_reader(fh).get_summary().statistics.channel_message_counts
+    with open(tmp_path / "replay.mcap", "rb") as fh:
+        topics = {ch.id: ch.topic for ch in make_reader(fh).get_summary().channels.values()}
+    by_topic = {topics[k]: v for k, v in counts.items()}
+    assert by_topic["/tf"] == 199 and by_topic["/hybridfocus/map"] >= 30 and by_topic["/hybridfocus/landmarks"] >= 2
     page = (out / "report.html").read_text()
     assert "id='map'" in page and all(f"{r['class']} #" in page for r in got)  # the map and its landmarks in the report
     # the grid agrees with the simulator's

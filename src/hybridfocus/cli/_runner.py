@@ -157,6 +157,8 @@ def execute_run(
                     vid_w.write(_overlay(shown, step))
                 if mcap_w is not None:
                     mcap_w.write(frame.index, shown, step)
+                    if step is not result:  # a robot loop: pose, map, landmarks, goal
+                        mcap_w.write_robot(result, pipeline)
                 prev_image = frame.image
             c.timings.add(step.timings_ms)
             c.n_words.add(step.n_words)

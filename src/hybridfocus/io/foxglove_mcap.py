@@ -14,6 +14,19 @@ topic                      schema                           content
                                                             novelty, source, decision (for Plot panels)
 ========================== ================================ ==========================================
 
+A robot run (``run LOG --scan --odom``: a :class:`~hybridfocus.robot.RobotLoop`) adds, in the
+odometry frame ``odom`` (:meth:`FoxgloveMcapWriter.write_robot`):
+
+========================== ================================ ==========================================
+``/tf``                    ``foxglove.FrameTransform``      odom -> base_link at the described frame's pose
+``/hybridfocus/map``       ``foxglove.Grid``                the occupancy grid (RGBA: free white,
+                                                            occupied black, unknown clear), once a
+                                                            second of stream time while it changes
+``/hybridfocus/landmarks`` ``foxglove.SceneUpdate``         a sphere and a label per confirmed landmark,
+                                                            when they change
+``/hybridfocus/goal``      ``foxglove.PoseInFrame``         each new navigation goal
+========================== ================================ ==========================================
+
 The annotations are in the JPEG's pixels, so they line up in Foxglove's Image panel with
 ``/camera/image`` selected and ``/hybridfocus/annotations`` ticked. The default ``scale=0.5``
 keeps the JPEG encoding to about a tenth of the loop's time at 640x480 (``bench/pipeline.py``).
@@ -28,9 +41,10 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["FoxgloveMcapWriter", "MCAP_TOPICS"]
+__all__ = ["FoxgloveMcapWriter", "MCAP_TOPICS", "ROBOT_TOPICS"]
 
 MCAP_TOPICS = ("/camera/image", "/hybridfocus/heatmap", "/hybridfocus/annotations", "/hybridfocus/focus")
+ROBOT_TOPICS = ("/tf", "/hybridfocus/map", "/hybridfocus/landmarks", "/hybridfocus/goal")
 
 _FOCUS_SCHEMA = {
     "type": "object",
@@ -133,6 +147,65 @@ class FoxgloveMcapWriter:
                          "novelty": novelty if math.isfinite(novelty) else None, "source": f.source,
                          "decision": decision if isinstance(decision, str) else ""}, log_time=stamp)
         self.n_frames += 1
+
+    def write_robot(self, result: Any, loop: Any, map_period_s: float = 1.0) -> None:
+        """A robot loop's step (:class:`~hybridfocus.robot.LoopResult`): pose, grid, landmarks, goal."""
+        from foxglove.channels import FrameTransformChannel, GridChannel, PoseInFrameChannel, SceneUpdateChannel
+        from foxglove.messages import (Color, FrameTransform, Grid, PackedElementField, PackedElementFieldNumericType, Pose,
+                                       PoseInFrame, Quaternion, SceneEntity, SceneUpdate, SpherePrimitive, TextPrimitive,
+                                       Timestamp, Vector2, Vector3)
+
+        if not hasattr(self, "_tf"):
+            self._tf = FrameTransformChannel(ROBOT_TOPICS[0], context=self._ctx)
+            self._grid = GridChannel(ROBOT_TOPICS[1], context=self._ctx)
+            self._lms = SceneUpdateChannel(ROBOT_TOPICS[2], context=self._ctx)
+            self._goal = PoseInFrameChannel(ROBOT_TOPICS[3], context=self._ctx)
+            self._t_map, self._mapped, self._lm_key = -math.inf, 0, ()
+        stamp = int(result.described_stamp_ns if result.described_stamp_ns is not None else result.stamp_ns)
+        ts = Timestamp(stamp // 1_000_000_000, stamp % 1_000_000_000)
+
+        def quat(yaw: float) -> Any:
+            return Quaternion(x=0.0, y=0.0, z=math.sin(yaw / 2), w=math.cos(yaw / 2))
+
+        if result.pose is not None:
+            p = result.pose
+            self._tf.log(FrameTransform(timestamp=ts, parent_frame_id="odom", child_frame_id="base_link",
+                                        translation=Vector3(x=p.x_m, y=p.y_m, z=0.0), rotation=quat(p.yaw_rad)), log_time=stamp)
+        mapped = loop.counts["scans_mapped"]
+        if mapped != self._mapped and stamp * 1e-9 - self._t_map >= map_period_s:
+            self._t_map, self._mapped = stamp * 1e-9, mapped
+            g = loop.grid
+            st = g.states()
+            rgba = np.zeros(st.shape + (4,), np.uint8)
+            rgba[st == 0] = (255, 255, 255, 200)
+            rgba[st == 100] = (0, 0, 0, 255)
+            u8 = PackedElementFieldNumericType.Uint8
+            fields = [PackedElementField(name=n, offset=i, type=u8) for i, n in enumerate(("red", "green", "blue", "alpha"))]
+            ox, oy = g.origin_xy_m
+            self._grid.log(Grid(timestamp=ts, frame_id="odom", pose=Pose(position=Vector3(x=ox, y=oy, z=0.0), orientation=quat(0.0)),
+                                column_count=st.shape[1], cell_size=Vector2(x=g.resolution_m, y=g.resolution_m),
+                                row_stride=4 * st.shape[1], cell_stride=4, fields=fields, data=rgba.tobytes()), log_time=stamp)
+        lms = loop.landmarks
+        key = tuple((lm.landmark_id, lm.n) for lm in lms)
+        if key != self._lm_key:
+            self._lm_key = key
+            from .maps import class_colour_bgr
+
+            spheres, texts = [], []
+            for lm in lms:
+                b, gr, r = class_colour_bgr(lm.label)
+                x, y = (float(v) for v in lm.mean_xy_m)
+                spheres.append(SpherePrimitive(pose=Pose(position=Vector3(x=x, y=y, z=0.15), orientation=quat(0.0)),
+                                               size=Vector3(x=0.2, y=0.2, z=0.2), color=Color(r=r / 255, g=gr / 255, b=b / 255, a=1.0)))
+                texts.append(TextPrimitive(pose=Pose(position=Vector3(x=x, y=y, z=0.45), orientation=quat(0.0)), billboard=True,
+                                           font_size=14.0, scale_invariant=True, color=Color(r=1.0, g=1.0, b=1.0, a=1.0),
+                                           text=f"{lm.label} ({lm.n})"))
+            self._lms.log(SceneUpdate(entities=[SceneEntity(timestamp=ts, frame_id="odom", id="landmarks", spheres=spheres,
+                                                            texts=texts)]), log_time=stamp)
+        d = result.goal
+        if d is not None and d.status == "new" and d.goal is not None:
+            self._goal.log(PoseInFrame(timestamp=ts, frame_id="odom", pose=Pose(position=Vector3(x=d.goal.x_m, y=d.goal.y_m, z=0.0),
+                                                                                 orientation=quat(d.goal.yaw_rad))), log_time=stamp)
 
     @staticmethod
     def _box(box: Any, s: float, ts: Any, colour: Any, Point2: Any, PointsAnnotation: Any, kind: Any) -> Any:
