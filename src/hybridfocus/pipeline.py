@@ -378,6 +378,7 @@ def build_bottom_up_pipeline(
     scoring: str = "mass",
     gate_z: float | None = None,
     cell_z: float | None = None,
+    isolation_z: float | None = None,
     score: str | None = None,
     interpreter: str | None = None,
     words: str | None = None,
@@ -412,6 +413,9 @@ def build_bottom_up_pipeline(
         thesis's :class:`~hybridfocus.focus.PerplexityInterpreter` (band k_lo..k_hi).
     warmup_s, warmup_frames, k_lo, k_hi, scoring, gate_z, cell_z
         Interpreter parameters (k_lo, k_hi, scoring: thesis; gate_z, cell_z: novelty).
+    isolation_z : float, optional
+        Novelty interpreter only: also require the peak's isolation to reach this
+        (:class:`~hybridfocus.focus.novelty.NoveltyInterpreter`); default None, off.
     words : str, optional
         Word types, comma-separated (``hue,texture``; ROST: ``orb,hue,intensity``); ignored
         when ``extractor`` is given.
@@ -443,7 +447,7 @@ def build_bottom_up_pipeline(
     check_in("interpreter", opts["interpreter"], INTERPRETERS)
     # options of the other interpreter would be silently ignored: refuse them
     other = {"novelty": {"k_lo": k_lo, "k_hi": k_hi, "scoring": None if scoring == "mass" else scoring},
-             "thesis": {"gate_z": gate_z, "cell_z": cell_z}}[opts["interpreter"]]
+             "thesis": {"gate_z": gate_z, "cell_z": cell_z, "isolation_z": isolation_z}}[opts["interpreter"]]
     if any(v is not None for v in other.values()):
         names = ", ".join(k for k, v in other.items() if v is not None)
         raise ValueError(f"{names} do(es) not apply to the {opts['interpreter']} interpreter (preset {preset!r}); "
@@ -464,8 +468,9 @@ def build_bottom_up_pipeline(
     if opts["interpreter"] == "novelty":
         from .focus.novelty import NoveltyInterpreter
 
+        iso_kw = {} if isolation_z is None else {"isolation_z": isolation_z}
         interp: Any = NoveltyInterpreter(gate_z=opts["gate_z"], cell_z=opts["cell_z"], warmup_s=opts["warmup_s"],
-                                         warmup_frames=max(warmup_frames, 3))
+                                         warmup_frames=max(warmup_frames, 3), **iso_kw)
     else:
         interp = PerplexityInterpreter(k_lo=opts.get("k_lo", 1.0), k_hi=opts.get("k_hi", 2.0), warmup_s=opts["warmup_s"],
                                        warmup_frames=warmup_frames, scoring=scoring)

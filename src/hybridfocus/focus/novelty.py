@@ -17,6 +17,12 @@ calibrates against the *past*:
 4. the frame's **novelty** is the largest ``z`` of the frame; the best group (by its ``z`` mass,
    the sum of its cells' z) becomes the focus only when the novelty reaches ``gate_z``.
    Otherwise the focus is ``none`` and no group is offered to the hybrid focus.
+5. optionally (``isolation_z``, off by default) the novelty also asks the peak to stand alone:
+   its **isolation** is the peak z minus the largest z outside the peak's own group (the
+   4-connected accepted cells around the peak cell, widened by one cell all round), so a large
+   object (one group of many cells) keeps its isolation while a broad rise or several
+   separate peaks lose theirs. The novelty is then ``min(peak, isolation + gate_z - isolation_z)``:
+   it reaches ``gate_z`` only when the peak reaches ``gate_z`` and the isolation ``isolation_z``.
 
 The groups are :class:`~hybridfocus.focus.FocusGroup` objects whose volumes are z-scores, so
 the hybrid focus consumes them as it consumes the thesis interpreter's.
@@ -30,9 +36,9 @@ import numpy as np
 
 from .._validation import check_int, check_nonneg, check_positive
 from ..types import FocusPoint, PerplexityMap
-from .interpreter import Interpretation, group_cells
+from .interpreter import Interpretation, group_cells, label_4connected
 
-__all__ = ["NoveltyInterpreter", "score_of_map"]
+__all__ = ["NoveltyInterpreter", "score_of_map", "peak_isolation"]
 
 
 def score_of_map(pmap: PerplexityMap) -> np.ndarray:
@@ -44,6 +50,45 @@ def score_of_map(pmap: PerplexityMap) -> np.ndarray:
         out = np.log(v)
     out[~np.isfinite(out)] = np.nan
     return out
+
+
+def peak_isolation(z: np.ndarray, accepted: np.ndarray) -> float:
+    """Peak z minus the largest z outside the peak's group (its 4-connected accepted cells, widened by one cell).
+
+    Parameters
+    ----------
+    z : ndarray, shape (rows, cols), float
+        Cell z-scores (NaN cells take no part).
+    accepted : ndarray, shape (rows, cols), bool
+        Accepted cells (``z > cell_z``).
+
+    Returns
+    -------
+    float
+        ``+inf`` when no finite cell lies outside the group, ``-inf`` without finite cells.
+    """
+    ok = np.isfinite(z)
+    if not ok.any():
+        return -math.inf
+    zz = np.where(ok, z, -np.inf)
+    r, c = np.unravel_index(int(np.argmax(zz)), z.shape)
+    peak = float(zz[r, c])
+    region = np.zeros(z.shape, bool)
+    acc = np.asarray(accepted, bool) & ok
+    if acc[r, c]:
+        labels, _ = label_4connected(acc)
+        region = labels == labels[r, c]
+    else:
+        region[r, c] = True
+    # widen by one cell (8-neighbourhood)
+    grown = region.copy()
+    grown[1:, :] |= region[:-1, :]
+    grown[:-1, :] |= region[1:, :]
+    g2 = grown.copy()
+    g2[:, 1:] |= grown[:, :-1]
+    g2[:, :-1] |= grown[:, 1:]
+    rest = zz[~g2 & ok]
+    return peak - float(rest.max()) if rest.size else math.inf
 
 
 def _robust_location_scale(vals: np.ndarray) -> tuple[float, float]:
@@ -71,6 +116,10 @@ class NoveltyInterpreter:
         Floor of the running standard deviation, nats (default 0.05).
     image_wh : (width, height), optional
         Image size, to clip border cells.
+    isolation_z : float, optional
+        When given, a frame has a focus only when, besides its peak reaching ``gate_z``, the
+        peak's isolation (:func:`peak_isolation`) reaches this; the novelty becomes
+        ``min(peak, isolation + gate_z - isolation_z)``. Default None: the peak alone (step 4).
 
     Attributes
     ----------
@@ -91,6 +140,7 @@ class NoveltyInterpreter:
         warmup_frames: int = 3,
         min_sigma: float = 0.05,
         image_wh: tuple[int, int] | None = None,
+        isolation_z: float | None = None,
     ) -> None:
         self.gate_z = gate_z
         self.cell_z = cell_z
@@ -99,6 +149,7 @@ class NoveltyInterpreter:
         self.warmup_frames = warmup_frames
         self.min_sigma = min_sigma
         self.image_wh = image_wh
+        self.isolation_z = isolation_z
         self._validate()
         self.reset()
 
@@ -115,6 +166,8 @@ class NoveltyInterpreter:
         check_nonneg("warmup_s", self.warmup_s)
         check_int("warmup_frames", self.warmup_frames, minimum=1)
         check_positive("min_sigma", self.min_sigma)
+        if self.isolation_z is not None and not math.isfinite(float(self.isolation_z)):
+            raise ValueError(f"isolation_z must be finite or None, got {self.isolation_z}")
 
     def reset(self) -> "NoveltyInterpreter":
         """Forget the statistics (start a new warm-up)."""
@@ -155,7 +208,8 @@ class NoveltyInterpreter:
         -------
         Interpretation
             ``volume`` holds the cells' z-scores, ``band`` is ``(cell_z, gate_z)`` in z units
-            and ``novelty`` the frame's largest z (NaN during the warm-up).
+            and ``novelty`` the frame's largest z (with ``isolation_z``: that capped by the
+            isolation, see the class; NaN during the warm-up).
         """
         if not isinstance(pmap, PerplexityMap):
             raise TypeError(f"pmap must be a PerplexityMap, got {type(pmap).__name__}")
@@ -187,6 +241,9 @@ class NoveltyInterpreter:
         with np.errstate(invalid="ignore"):
             accepted = ok & (z > float(self.cell_z))
         self._learn(score[ok & ~accepted])
+        if self.isolation_z is not None and math.isfinite(novelty):
+            iso = peak_isolation(z, accepted)
+            novelty = min(novelty, iso + float(self.gate_z) - float(self.isolation_z))
         groups = group_cells(accepted, z, s, self.image_wh) if novelty >= float(self.gate_z) else []
         focus = FocusPoint.none(pmap.stamp_ns)
         if groups:
@@ -203,5 +260,6 @@ class NoveltyInterpreter:
         return self.interpret(pmap).focus
 
     def __repr__(self) -> str:
+        iso = "" if self.isolation_z is None else f", isolation_z={self.isolation_z}"
         return (f"NoveltyInterpreter(gate_z={self.gate_z}, cell_z={self.cell_z}, memory_frames={self.memory_frames}, "
-                f"warmup_s={self.warmup_s})")
+                f"warmup_s={self.warmup_s}{iso})")

@@ -186,6 +186,9 @@ class RobotLoop:
         self.scans = ScanTrack(tolerance_s=scan_tolerance_s)
         self.max_pending_scans = check_int("max_pending_scans", max_pending_scans, minimum=1)
         self.max_waiting = check_int("max_waiting", max_waiting, minimum=1)
+        #: True while the sensors' mount is not known yet (a live node waiting for /tf_static):
+        #: described frames wait (at most ``max_waiting`` of them) instead of being placed with a guess
+        self.hold_observations = False
         if isinstance(map_classes, str):
             map_classes = [c.strip() for c in map_classes.split(",") if c.strip()]
         self.map_classes = None if map_classes is None else frozenset(str(c) for c in map_classes)
@@ -350,7 +353,7 @@ class RobotLoop:
         while self._waiting:
             o = self._waiting[0]
             late = len(self._waiting) > self.max_waiting
-            if not (final or late or self._covered(o.stamp_ns)):
+            if not (final or late or (self._covered(o.stamp_ns) and not self.hold_observations)):
                 break
             self._waiting.pop(0)
             done.append(self._observe(o))

@@ -92,6 +92,8 @@ class CuriosityCore:
         self.default_mount = self.loop.mount
         self.mount_info: dict[str, Any] = {}
         self._sensor_frames: dict[str, str] = {}
+        self._tf_publisher: Any = None
+        self._tf_done = False
         self.odom_frame = "odom"
         self.n_frames = 0
         self.n_skipped = 0
@@ -133,6 +135,12 @@ class CuriosityCore:
         if changed:
             self._resolve_mount()
 
+    def expect_tf(self, has_publisher: Any) -> None:
+        """The node listens to /tf_static. While a /tf_static publisher is connected
+        (``has_publisher()``) but has not told where the camera and the LiDAR are, the described
+        frames wait (at most the loop's ``max_waiting``: then the options' mount is used)."""
+        self._tf_publisher = has_publisher
+
     def _resolve_mount(self) -> None:
         if not len(self.tf):
             return
@@ -142,6 +150,9 @@ class CuriosityCore:
             with self._lock:
                 self.loop.set_mount(mount)
         self.mount_info = info
+        if info.get("lidar_from") == "tf" and (info.get("camera_from") == "tf" or "camera" not in f):
+            self._tf_done = True
+            self.loop.hold_observations = False
 
     def on_pose(self, pose: Pose2D, frame_id: str, stamp_ns: int, child_frame_id: str = "") -> None:
         """A robot pose at ``stamp_ns``, in the odometry frame ``frame_id`` (of the base frame ``child_frame_id``)."""
@@ -159,6 +170,8 @@ class CuriosityCore:
     def on_image(self, raw: np.ndarray, stamp_ns: int, frame_id: str, what: str) -> CoreOutput:
         """Run one decoded frame; raises ``ValueError`` (``FrameSourceError``) for an unusable one."""
         self.note_frames(camera=frame_id)
+        if self._tf_publisher is not None and not self._tf_done:
+            self.loop.hold_observations = bool(self._tf_publisher())
         try:
             image = _to_bgr(raw, what)
             with self._lock:
@@ -174,6 +187,8 @@ class CuriosityCore:
             del self._frame_ids[k]
         d = result.goal
         self.n_goals += d is not None and d.status == "new"
+        if self.loop.hold_observations and len(self.loop._waiting) >= self.loop.max_waiting:
+            self._tf_done, self.loop.hold_observations = True, False  # no usable /tf_static in time: the options' mount
         return CoreOutput(step, described, result.decision, d, result)
 
 

@@ -148,7 +148,8 @@ class CuriosityNode(NodeShell):
             try:
                 from tf2_msgs.msg import TFMessage
 
-                r.Subscriber("/tf_static", TFMessage, self.on_tf_static, queue_size=10)
+                tf_sub = r.Subscriber("/tf_static", TFMessage, self.on_tf_static, queue_size=10)
+                self.core.expect_tf(lambda: tf_sub.get_num_connections() > 0)
             except ImportError:
                 r.logwarn("hybridfocus: no tf2_msgs (apt install python3-tf2-msgs): sensor mount from the options only")
             r.Subscriber(scan_topic, LaserScan, self.on_scan, queue_size=2)

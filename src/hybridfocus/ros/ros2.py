@@ -102,6 +102,7 @@ class CuriosityNode2(NodeShell):
 
                 node.create_subscription(TFMessage, "/tf_static", self.on_tf_static,
                                          QoSProfile(depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+                self.core.expect_tf(lambda: node.count_publishers("/tf_static") > 0)
             except ImportError:
                 node.get_logger().info("hybridfocus: no tf2_msgs in this environment: sensor mount from the options only")
             node.create_subscription(LaserScan, scan_topic, self.on_scan, qos_profile_sensor_data)
