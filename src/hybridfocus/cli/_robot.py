@@ -31,44 +31,26 @@ GOALS_HEADER = ("frame", "t_s", "status", "goal_x_m", "goal_y_m", "goal_yaw_rad"
 
 
 def add_robot_arguments(p: argparse.ArgumentParser) -> None:
+    from ..robot.options import RobotOptions
+    from ._options import add_options
+
     r = p.add_argument_group("robot logs (a bag or MCAP with a LiDAR and odometry): semantic map and goals")
     r.add_argument("--scan", default=None, metavar="TOPIC", help="sensor_msgs/LaserScan topic (with --odom): also build the "
                    "occupancy grid, place landmarks and goals (map.pgm/.yaml/.png, landmarks.json/.geojson, goals.csv)")
     r.add_argument("--odom", default=None, metavar="TOPIC", help="nav_msgs/Odometry topic (with --scan)")
-    r.add_argument("--map-resolution", type=float, default=0.05, metavar="M", help="occupancy grid cell size, metres (default 0.05)")
-    r.add_argument("--scan-tolerance-s", type=float, default=0.15, metavar="S",
-                   help="a frame uses the scan nearest its stamp when it is within S seconds (default 0.15)")
-    r.add_argument("--map-classes", default=None, metavar="LIST", help="only these detector classes become landmarks, e.g. person,cup (default: all)")
-    add_mount_arguments(r)
-    r.add_argument("--min-sightings", type=int, default=3, metavar="N", help="landmarks seen fewer times are left out (default 3)")
+    add_options(r, RobotOptions)
 
 
-def add_mount_arguments(g: Any) -> None:
-    """``--camera-pose`` and ``--lidar-pose``: the sensors in the base frame where TF does not say."""
-    g.add_argument("--camera-pose", default=None, metavar="X,Y,YAW_DEG",
-                   help="camera in the robot base frame (metres, degrees CCW) where TF has no transform for it (default 0,0,0)")
-    g.add_argument("--lidar-pose", default=None, metavar="X,Y,YAW_DEG",
-                   help="LiDAR in the robot base frame where TF has no transform for it (default 0,0,0)")
+def robot_options(args: argparse.Namespace) -> Any:
+    """The validated :class:`~hybridfocus.robot.options.RobotOptions` of the command line."""
+    from ..robot.options import RobotOptions
+    from ._options import options_from_args
 
-
-def parse_pose_option(text: str | None, option: str) -> Any:
-    """``"x,y,yaw_deg"`` -> Pose2D (None -> the origin); a CLIError naming the option otherwise."""
-    from ..types import Pose2D
-
-    if text is None:
-        return Pose2D(0.0, 0.0, 0.0)
-    try:
-        x, y, yaw = (float(v) for v in text.split(","))
-        return Pose2D(x, y, math.radians(yaw))
-    except ValueError:
-        raise CLIError(f"{option} takes X,Y,YAW_DEG (metres, metres, degrees), e.g. 0.076,0,0; got {text!r}") from None
+    return options_from_args(RobotOptions, args)
 
 
 def mount_from_options(args: argparse.Namespace) -> Any:
-    from ..mapping import SensorMount
-
-    return SensorMount(camera=parse_pose_option(getattr(args, "camera_pose", None), "--camera-pose"),
-                       lidar=parse_pose_option(getattr(args, "lidar_pose", None), "--lidar-pose"))
+    return robot_options(args).mount()
 
 
 def _fmt(v: float | None) -> str:
@@ -157,12 +139,6 @@ def robot_summary(loop: Any, info: dict[str, Any], **extra: Any) -> dict[str, An
 def _check(args: argparse.Namespace) -> None:
     if (args.scan is None) != (args.odom is None):
         raise CLIError("--scan and --odom go together: the scans are placed with the odometry's poses")
-    if not (args.map_resolution > 0 and math.isfinite(args.map_resolution)):
-        raise CLIError(f"--map-resolution must be > 0, got {args.map_resolution}")
-    if not (args.scan_tolerance_s >= 0 and math.isfinite(args.scan_tolerance_s)):
-        raise CLIError(f"--scan-tolerance-s must be >= 0, got {args.scan_tolerance_s}")
-    if args.min_sightings < 1:
-        raise CLIError(f"--min-sightings must be >= 1, got {args.min_sightings}")
     if getattr(args, "checkpoint_every", None) is not None or getattr(args, "resume", False):
         raise CLIError("--checkpoint-every and --resume are not available with --scan/--odom yet")
     if args.fps is not None:
@@ -179,22 +155,21 @@ def run_robot_log(args: argparse.Namespace, build_pipeline: Any, run: Any) -> di
     from ..robot import RobotLoop
 
     _check(args)
-    mount_from_options(args)  # a bad pose option fails before the log is opened
+    opts = robot_options(args)  # bad options fail before the log is opened
     out = Path(args.out)
     try:
         source = RobotLogSource(args.input, args.topic, scan_topic=args.scan, odom_topic=args.odom, max_frames=args.max_frames)
     except ImportError as exc:
         raise CLIError(str(exc)) from None
     with source:
-        mount, info = source.mount_from_tf(mount_from_options(args))
+        mount, info = source.mount_from_tf(opts.mount())
         log.info("sensors: base %s, LiDAR %s at %s (%s), camera %s at %s (%s)", info["base_frame"], info["scan_frame"] or "?",
                  info["lidar_pose"], info["lidar_from"], info["camera_frame"] or "-", info["camera_pose"], info["camera_from"])
-        kw = {"mount": mount, "resolution_m": args.map_resolution, "scan_tolerance_s": args.scan_tolerance_s,
-              "min_sightings": args.min_sightings}
-        if source.has_images:
-            kw["map_classes"] = args.map_classes
+        kw = {**opts.loop_kwargs(), "mount": mount}
+        info["options"] = opts.to_dict()
         if not source.has_images:
-            return _map_only(source, RobotLoop(None, goals=False, **kw), out, info)
+            kw.update(goals=False, map_classes=None)
+            return _map_only(source, RobotLoop(None, **kw), out, info)
         if args.hfov_deg is None and args.focal_px is None:
             log.warning("no --hfov-deg or --focal-px: the grid and the focus are written, but nothing is placed on the map "
                         "(landmarks and goals need the camera's field of view)")

@@ -17,7 +17,7 @@ import time
 from typing import Any, Callable
 
 from . import CLIError
-from ._robot import add_mount_arguments, mount_from_options
+from ._robot import robot_options
 from ._run import FOCUS_BUILDERS, _check_args, add_pipeline_arguments
 
 __all__ = ["register", "add_node_arguments", "check_node_args", "node_goals", "warm_up"]
@@ -43,14 +43,13 @@ def add_node_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--image", required=True, metavar="TOPIC", help="image topic, e.g. /camera/image_raw")
     p.add_argument("--compressed", action="store_true", help="the topic carries sensor_msgs/CompressedImage")
     p.add_argument("--node-name", default="hybridfocus", help="ROS node name (default hybridfocus)")
-    g = p.add_argument_group("navigation goals (~goal, geometry_msgs/PoseStamped)")
+    from ..robot.options import RobotOptions
+    from ._options import add_options
+
+    g = p.add_argument_group("robot: map (~map), landmarks (~landmarks) and goals (~goal) with a LiDAR and odometry")
     g.add_argument("--scan", default=None, metavar="TOPIC", help="sensor_msgs/LaserScan topic; with --odom and --hfov-deg: publish goals toward new targets")
     g.add_argument("--odom", default=None, metavar="TOPIC", help="nav_msgs/Odometry topic (goals are in its frame)")
-    g.add_argument("--standoff-m", type=float, default=0.5, help="goal distance short of the target, metres (default 0.5)")
-    g.add_argument("--map-resolution", type=float, default=0.05, metavar="M", help="occupancy grid (~map) cell size, metres (default 0.05)")
-    g.add_argument("--map-classes", default=None, metavar="LIST",
-                   help="only these detector classes become landmarks (~landmarks), e.g. person,cup; 'curious' for the curious focus (default: all)")
-    add_mount_arguments(g)
+    add_options(g, RobotOptions)
     add_pipeline_arguments(p, live=True)
 
 
@@ -94,11 +93,7 @@ def check_node_args(args: argparse.Namespace) -> None:
         raise CLIError("goals need both --scan and --odom")
     if args.scan is not None and args.hfov_deg is None:
         raise CLIError("goals need the camera's horizontal field of view: --hfov-deg")
-    if not args.standoff_m > 0:
-        raise CLIError(f"--standoff-m must be > 0, got {args.standoff_m}")
-    if not (args.map_resolution > 0 and math.isfinite(args.map_resolution)):
-        raise CLIError(f"--map-resolution must be > 0, got {args.map_resolution}")
-    mount_from_options(args)
+    robot_options(args)
 
 
 def warm_up(args: argparse.Namespace) -> float:
@@ -115,9 +110,7 @@ def warm_up(args: argparse.Namespace) -> float:
 
 
 def node_goals(args: argparse.Namespace):
-    from ..navigate import CuriosityGoals
-
-    return CuriosityGoals(standoff_m=args.standoff_m, max_standoff_m=max(1.5, 3 * args.standoff_m))
+    return robot_options(args).goals()
 
 
 def _main(args: argparse.Namespace) -> int:
@@ -158,7 +151,7 @@ def _main(args: argparse.Namespace) -> int:
     node = CuriosityNode(pipeline, args.image, compressed=args.compressed, rospy=rospy, scan_topic=args.scan,
                          odom_topic=args.odom, hfov_deg=args.hfov_deg, goals=node_goals(args),
                          map_resolution_m=args.map_resolution, map_classes=args.map_classes,
-                         mount=mount_from_options(args))
+                         mount=robot_options(args).mount(), options=robot_options(args))
     log.info("listening on %s (%s focus); publishing %s, %s", args.image, args.focus,
              node.pub_focus.resolved_name, node.pub_perplexity.resolved_name)
     node.max_frames = args.max_frames

@@ -10,7 +10,7 @@ import argparse
 import logging
 import time
 
-from ._robot import mount_from_options
+from ._robot import robot_options
 from ._run import FOCUS_BUILDERS
 from ._ros1 import add_node_arguments, apply_ros_parameters, check_node_args, node_goals, parameter_options, warm_up
 
@@ -62,7 +62,7 @@ def _main(args: argparse.Namespace) -> int:
         shell = CuriosityNode2(node, pipeline, args.image, compressed=args.compressed, reliable=args.reliable, scan_topic=args.scan,
                                odom_topic=args.odom, hfov_deg=args.hfov_deg, goals=node_goals(args),
                                map_resolution_m=args.map_resolution, map_classes=args.map_classes,
-                               mount=mount_from_options(args))
+                               mount=robot_options(args).mount(), options=robot_options(args))
         log.info("listening on %s (%s focus); publishing %s, %s", args.image, args.focus,
                  shell.pub_focus.topic_name, shell.pub_perplexity.topic_name)
         shell.max_frames = args.max_frames

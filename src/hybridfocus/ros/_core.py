@@ -20,6 +20,7 @@ from ..io.frames import _to_bgr
 from ..mapping import SensorMount
 from ..navigate import CuriosityGoals, GoalDecision
 from ..robot import GOAL_DECISIONS, LoopResult, RobotLoop
+from ..robot.options import RobotOptions
 from ..robot.tf import StaticTransforms
 from ..types import LaserScan2D, Pose2D
 from ._load import DIAGNOSTICS_PERIOD_S, LatestOnly, LoadStats
@@ -80,12 +81,20 @@ class CuriosityCore:
         Camera and LiDAR poses in the robot base frame.
     map_classes : str or iterable, optional
         Only these classes become landmarks (see :class:`~hybridfocus.robot.RobotLoop`).
+    options : RobotOptions, optional
+        All of the loop's options at once (then ``goals``, ``map_resolution_m``, ``mount`` and
+        ``map_classes`` are taken from it).
     """
 
     def __init__(self, pipeline: Any, *, hfov_deg: float | None = None, goals: CuriosityGoals | None = None,
-                 map_resolution_m: float = 0.05, mount: SensorMount | None = None, map_classes: Any = None) -> None:
-        self.loop = RobotLoop(pipeline, hfov_deg=hfov_deg, mount=mount, resolution_m=map_resolution_m,
-                              goals=False if hfov_deg is None else (goals or CuriosityGoals()), map_classes=map_classes)
+                 map_resolution_m: float = 0.05, mount: SensorMount | None = None, map_classes: Any = None,
+                 options: RobotOptions | None = None) -> None:
+        kw = {"mount": mount, "resolution_m": map_resolution_m, "map_classes": map_classes, "goals": goals or CuriosityGoals()}
+        if options is not None:
+            kw = options.loop_kwargs()
+        if hfov_deg is None:
+            kw["goals"] = False
+        self.loop = RobotLoop(pipeline, hfov_deg=hfov_deg, **kw)
         self.hfov_deg = None if hfov_deg is None else float(hfov_deg)
         #: /tf_static, and the frames the sensors' messages name: the mount follows them
         self.tf = StaticTransforms()

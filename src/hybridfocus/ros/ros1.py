@@ -97,19 +97,22 @@ class CuriosityNode(NodeShell):
         Only these classes become landmarks (``~landmarks``); see :class:`~hybridfocus.robot.RobotLoop`.
     mount : SensorMount, optional
         Camera and LiDAR in the base frame where ``/tf_static`` has no transform for them.
+    options : RobotOptions, optional
+        All of the robot loop's options (instead of ``goals``, ``map_resolution_m``, ``map_classes``, ``mount``).
     """
 
     def __init__(self, pipeline: Any, image_topic: str, *, compressed: bool = False, rospy: Any = None,
                  scan_topic: str | None = None, odom_topic: str | None = None, hfov_deg: float | None = None,
                  goals: CuriosityGoals | None = None, map_resolution_m: float = 0.05, map_classes: Any = None,
-                 mount: Any = None) -> None:
+                 mount: Any = None, options: Any = None) -> None:
         self.rospy = r = import_rospy() if rospy is None else rospy
         from geometry_msgs.msg import PointStamped
         from sensor_msgs.msg import CompressedImage, Image
         from std_msgs.msg import String
 
         self.core = CuriosityCore.for_topics(pipeline, scan_topic, odom_topic, hfov_deg, goals=goals,
-                                             map_resolution_m=map_resolution_m, map_classes=map_classes, mount=mount)
+                                             map_resolution_m=map_resolution_m, map_classes=map_classes, mount=mount,
+                                             options=options)
         self.image_topic = image_topic
         self._Image, self._PointStamped, self._String = Image, PointStamped, String
         self.pub_focus = r.Publisher("~focus", PointStamped, queue_size=10)

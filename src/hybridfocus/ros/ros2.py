@@ -52,7 +52,7 @@ class CuriosityNode2(NodeShell):
     def __init__(self, node: Any, pipeline: Any, image_topic: str, *, compressed: bool = False, reliable: bool = False,
                  scan_topic: str | None = None, odom_topic: str | None = None, hfov_deg: float | None = None,
                  goals: CuriosityGoals | None = None, map_resolution_m: float = 0.05, map_classes: Any = None,
-                 mount: Any = None) -> None:
+                 mount: Any = None, options: Any = None) -> None:
         from geometry_msgs.msg import PointStamped
         from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
         from sensor_msgs.msg import CompressedImage, Image
@@ -60,7 +60,8 @@ class CuriosityNode2(NodeShell):
 
         self.node = node
         self.core = CuriosityCore.for_topics(pipeline, scan_topic, odom_topic, hfov_deg, goals=goals,
-                                             map_resolution_m=map_resolution_m, map_classes=map_classes, mount=mount)
+                                             map_resolution_m=map_resolution_m, map_classes=map_classes, mount=mount,
+                                             options=options)
         self.image_topic = image_topic
         self._Image, self._PointStamped, self._String = Image, PointStamped, String
         self.pub_focus = node.create_publisher(PointStamped, "~/focus", 10)
