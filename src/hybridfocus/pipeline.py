@@ -340,7 +340,8 @@ PRESETS: dict[str, dict[str, Any]] = {
         "refine_window": 60,
         "memory_lag": 25,
         "warmup_s": 1.0,
-        "gate_z": 5.0,
+        "gate_z": 4.0,
+        "isolation_z": 1.5,
         "cell_z": 2.0,
         "refine_samples": 40000,
         "budget_ms": 4.0,
@@ -413,9 +414,10 @@ def build_bottom_up_pipeline(
         thesis's :class:`~hybridfocus.focus.PerplexityInterpreter` (band k_lo..k_hi).
     warmup_s, warmup_frames, k_lo, k_hi, scoring, gate_z, cell_z
         Interpreter parameters (k_lo, k_hi, scoring: thesis; gate_z, cell_z: novelty).
-    isolation_z : float, optional
+    isolation_z : float, False or "off", optional
         Novelty interpreter only: also require the peak's isolation to reach this
-        (:class:`~hybridfocus.focus.novelty.NoveltyInterpreter`); default None, off.
+        (:class:`~hybridfocus.focus.novelty.NoveltyInterpreter`); default: the preset's
+        (novelty: 1.5); ``False`` / ``"off"``: the peak alone.
     words : str, optional
         Word types, comma-separated (``hue,texture``; ROST: ``orb,hue,intensity``); ignored
         when ``extractor`` is given.
@@ -468,7 +470,8 @@ def build_bottom_up_pipeline(
     if opts["interpreter"] == "novelty":
         from .focus.novelty import NoveltyInterpreter
 
-        iso_kw = {} if isolation_z is None else {"isolation_z": isolation_z}
+        iso = opts.get("isolation_z") if isolation_z is None else (None if isolation_z is False or isolation_z == "off" else isolation_z)
+        iso_kw = {} if iso is None else {"isolation_z": float(iso)}
         interp: Any = NoveltyInterpreter(gate_z=opts["gate_z"], cell_z=opts["cell_z"], warmup_s=opts["warmup_s"],
                                          warmup_frames=max(warmup_frames, 3), **iso_kw)
     else:

@@ -42,6 +42,7 @@ __all__ = ["register", "execute_run", "FOCUS_BUILDERS", "summarise_timings"]
 
 log = logging.getLogger("hybridfocus.run")
 
+
 def _curiosity_kwargs(args: argparse.Namespace) -> dict[str, Any]:
     """Options of the bottom-up stages, shared by every focus mode: the preset, and the options
     given on the command line (None: the preset's value); :func:`_check_args` has checked them."""
@@ -55,6 +56,7 @@ def _curiosity_kwargs(args: argparse.Namespace) -> dict[str, Any]:
         "k_hi": args.k_hi,
         "gate_z": getattr(args, "gate_z", None),
         "cell_z": getattr(args, "cell_z", None),
+        "isolation_z": getattr(args, "isolation_z", None),
         "score": getattr(args, "score", None),
         "scoring": args.scoring,
         "cell_size_px": args.cell_px,
@@ -196,6 +198,10 @@ def add_pipeline_arguments(p: argparse.ArgumentParser, focus: str | None = None,
     g.add_argument("--topics", type=int, default=None, metavar="K", help=f"number of topics (novelty: {nov['n_topics']}; thesis: {th['n_topics']})")
     g.add_argument("--warmup-s", type=float, default=None, help=f"warm-up of the interpreter's statistics, s of stream time (novelty: {nov['warmup_s']:g}; thesis: {th['warmup_s']:g})")
     g.add_argument("--gate-z", type=float, default=None, help=f"novelty gate: a frame has a focus only when its most novel cell is this many robust sigmas above the running statistics (default {nov['gate_z']:g}; novelty interpreter)")
+    g.add_argument("--isolation-z", default=None, metavar="Z|off",
+                   help=f"novelty gate: the most novel cell must also stand this many sigmas above everything outside its own region "
+                        f"(a new object is one peak; a broad change lifts several) (default {nov['isolation_z']:g}; 'off': the peak alone; "
+                        "novelty interpreter)")
     g.add_argument("--cell-z", type=float, default=None, help=f"cells above this many sigmas form the focus regions (default {nov['cell_z']:g}; novelty interpreter)")
     g.add_argument("--k-lo", type=float, default=None, help=f"thesis interpreter: lower band edge, sigmas above the mean (default {th['k_lo']:g})")
     g.add_argument("--k-hi", type=float, default=None, help=f"thesis interpreter: upper band edge (default {th['k_hi']:g}; 'inf' for none)")
@@ -308,7 +314,15 @@ def _check_args(args: argparse.Namespace) -> None:
             raise CLIError(f"--words: {exc}") from None
     interp = _preset_value(args, "interpreter")
     thesis_only = [o for o, v in (("--k-lo", args.k_lo), ("--k-hi", args.k_hi)) if v is not None]
-    novelty_only = [o for o, v in (("--gate-z", args.gate_z), ("--cell-z", args.cell_z)) if v is not None]
+    iso = getattr(args, "isolation_z", None)
+    if iso is not None and iso != "off":
+        try:
+            args.isolation_z = float(iso)
+        except ValueError:
+            raise CLIError(f"--isolation-z takes a number or 'off', got {iso!r}") from None
+        if not math.isfinite(args.isolation_z):
+            raise CLIError(f"--isolation-z must be a finite number or 'off', got {iso!r}")
+    novelty_only = [o for o, v in (("--gate-z", args.gate_z), ("--cell-z", args.cell_z), ("--isolation-z", iso)) if v is not None]
     if interp == "novelty" and thesis_only:
         raise CLIError(f"{', '.join(thesis_only)} set the thesis interpreter's band; this run uses --preset {args.preset} "
                        "(the novelty gate: --gate-z, --cell-z); use --preset thesis")
