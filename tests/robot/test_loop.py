@@ -222,3 +222,30 @@ def test_bad_inputs_are_named():
         loop.add_pose(0, (1, 2, 3))
     with pytest.raises(TypeError, match="scan must be LaserScan2D"):
         loop.add_scan(np.ones(3))
+
+
+def test_goals_check_clearance_on_an_external_map():
+    """Goals on a SLAM map (an external /map) before the robot's own scans have built a grid."""
+    from hybridfocus.mapping import OccupancyGrid
+    from hybridfocus.ros.convert import grid_to_msg, occupancy_grid_from_msg
+    from types import SimpleNamespace
+
+    lo = np.full((60, 60), -5.0, np.float32)  # 3 m x 3 m, free, origin (-1.5, -1.5)
+    slam = OccupancyGrid(lo, 0.05, (-1.5, -1.5))
+    vec = lambda: SimpleNamespace(x=0.0, y=0.0, z=0.0)  # noqa: E731
+    msg = grid_to_msg(slam, 1, "map", lambda: SimpleNamespace(
+        header=SimpleNamespace(stamp=SimpleNamespace(secs=0, nsecs=0), frame_id=""),
+        info=SimpleNamespace(resolution=0.0, width=0, height=0,
+                             origin=SimpleNamespace(position=vec(), orientation=SimpleNamespace(x=0.0, y=0.0, z=0.0, w=1.0))),
+        data=[]))
+    back = occupancy_grid_from_msg(msg)
+    np.testing.assert_array_equal(back.states(), slam.states())
+    assert back.origin_xy_m == (-1.5, -1.5) and back.resolution_m == 0.05
+    loop = RobotLoop(None)
+    loop.add_pose(0, Pose2D(0.0, 0.0, 0.0))
+    target = [SimpleNamespace(index=-1, sighting=SimpleNamespace(xy_m=np.array([1.0, 0.0])))]
+    loop.set_external_map(back)  # no scan yet: the loop's own grid is empty
+    d = loop._seek(target, None)
+    assert d.status == "new" and abs(d.goal.x_m - 0.5) < 1e-6  # the standoff point is free on the SLAM map
+    with pytest.raises(TypeError, match="OccupancyGrid"):
+        loop.set_external_map(np.zeros((2, 2)))

@@ -49,6 +49,9 @@ def add_node_arguments(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("robot: map (~map), landmarks (~landmarks) and goals (~goal) with a LiDAR and odometry")
     g.add_argument("--scan", default=None, metavar="TOPIC", help="sensor_msgs/LaserScan topic; with --odom and --hfov-deg: publish goals toward new targets")
     g.add_argument("--odom", default=None, metavar="TOPIC", help="nav_msgs/Odometry topic (goals are in its frame)")
+    g.add_argument("--map-topic", default=None, metavar="TOPIC",
+                   help="nav_msgs/OccupancyGrid from a SLAM node (gmapping, slam_toolbox), e.g. /map: the goals check "
+                        "clearance on it instead of the node's own grid (which ~map still publishes)")
     add_options(g, RobotOptions)
     add_pipeline_arguments(p, live=True)
 
@@ -94,6 +97,8 @@ def check_node_args(args: argparse.Namespace) -> None:
     if args.scan is not None and args.hfov_deg is None:
         raise CLIError("goals need the camera's horizontal field of view: --hfov-deg")
     robot_options(args)
+    if getattr(args, "map_topic", None) is not None and args.scan is None:
+        raise CLIError("--map-topic is used for the goals: give --scan, --odom and --hfov-deg too")
 
 
 def warm_up(args: argparse.Namespace) -> float:
@@ -151,7 +156,8 @@ def _main(args: argparse.Namespace) -> int:
     node = CuriosityNode(pipeline, args.image, compressed=args.compressed, rospy=rospy, scan_topic=args.scan,
                          odom_topic=args.odom, hfov_deg=args.hfov_deg, goals=node_goals(args),
                          map_resolution_m=args.map_resolution, map_classes=args.map_classes,
-                         mount=robot_options(args).mount(), options=robot_options(args))
+                         mount=robot_options(args).mount(), options=robot_options(args),
+                         map_topic=args.map_topic)
     log.info("listening on %s (%s focus); publishing %s, %s", args.image, args.focus,
              node.pub_focus.resolved_name, node.pub_perplexity.resolved_name)
     node.max_frames = args.max_frames

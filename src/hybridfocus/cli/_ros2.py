@@ -62,7 +62,8 @@ def _main(args: argparse.Namespace) -> int:
         shell = CuriosityNode2(node, pipeline, args.image, compressed=args.compressed, reliable=args.reliable, scan_topic=args.scan,
                                odom_topic=args.odom, hfov_deg=args.hfov_deg, goals=node_goals(args),
                                map_resolution_m=args.map_resolution, map_classes=args.map_classes,
-                               mount=robot_options(args).mount(), options=robot_options(args))
+                               mount=robot_options(args).mount(), options=robot_options(args),
+                               map_topic=args.map_topic)
         log.info("listening on %s (%s focus); publishing %s, %s", args.image, args.focus,
                  shell.pub_focus.topic_name, shell.pub_perplexity.topic_name)
         shell.max_frames = args.max_frames

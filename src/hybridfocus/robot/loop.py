@@ -189,6 +189,8 @@ class RobotLoop:
         #: True while the sensors' mount is not known yet (a live node waiting for /tf_static):
         #: described frames wait (at most ``max_waiting`` of them) instead of being placed with a guess
         self.hold_observations = False
+        #: a map from elsewhere for the goals (:meth:`set_external_map`), or None
+        self.external_map: OccupancyGrid | None = None
         if isinstance(map_classes, str):
             map_classes = [c.strip() for c in map_classes.split(",") if c.strip()]
         self.map_classes = None if map_classes is None else frozenset(str(c) for c in map_classes)
@@ -223,8 +225,15 @@ class RobotLoop:
 
     @property
     def grid(self) -> OccupancyGrid:
-        """The occupancy grid so far."""
+        """The occupancy grid so far (built from the scans)."""
         return self.mapper.occupancy_.grid
+
+    def set_external_map(self, grid: OccupancyGrid | None) -> None:
+        """A map from elsewhere (gmapping, slam_toolbox: ``/map``) for the goals' clearance checks
+        instead of the loop's own grid; None goes back to the own grid. Landmarks still use the scans."""
+        if grid is not None and not isinstance(grid, OccupancyGrid):
+            raise TypeError(f"grid must be an OccupancyGrid, got {type(grid).__name__}")
+        self.external_map = grid
 
     @property
     def landmarks(self) -> list[Landmark]:
@@ -395,7 +404,7 @@ class RobotLoop:
         if decision is None or decision in GOAL_DECISIONS:
             found = [lb for lb in focus if lb.sighting is not None]
             target = found[0].sighting.xy_m if found else None
-        d = self.goals.update(target, robot, self.grid)
+        d = self.goals.update(target, robot, self.external_map if self.external_map is not None else self.grid)
         self.counts["goals_new"] += d.status == "new"
         return d
 

@@ -30,6 +30,7 @@ from .convert import (
     grid_to_msg,
     image_to_msg,
     landmarks_to_markers,
+    occupancy_grid_from_msg,
     perplexity_to_msg,
     pose_from_odom,
     scan_from_msg,
@@ -296,6 +297,16 @@ class NodeShell:
         """Odometry callback: a robot pose (in the odometry frame) at its stamp."""
         self.core.on_pose(pose_from_odom(msg), msg.header.frame_id, stamp_ns_of(msg.header) or self._now_ns(),
                           getattr(msg, "child_frame_id", ""))
+
+    def on_external_map(self, msg: Any) -> None:
+        """External map callback (``--map-topic``): the goals check clearance on it."""
+        try:
+            grid = occupancy_grid_from_msg(msg)
+        except ValueError as exc:
+            self._log_error(f"hybridfocus: skipping a map: {exc}")
+            return
+        with self.core._lock:
+            self.core.loop.set_external_map(grid)
 
     def on_tf_static(self, msg: Any) -> None:
         """``/tf_static`` callback: the camera's and the LiDAR's mount."""

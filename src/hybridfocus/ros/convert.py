@@ -37,7 +37,7 @@ from ..types import FocusPoint, LaserScan2D, PerplexityMap, Pose2D
 
 __all__ = ["CONVERTERS", "image_to_msg", "perplexity_to_msg", "perplexity_from_msg", "focus_to_msg", "focus_from_msg",
            "scan_to_msg", "scan_from_msg", "odom_to_msg", "pose_from_odom", "goal_to_msg", "pose_from_pose_stamped",
-           "set_stamp", "stamp_ns_of", "grid_to_msg", "grid_from_msg", "landmarks_to_markers", "landmarks_from_markers"]
+           "set_stamp", "stamp_ns_of", "grid_to_msg", "grid_from_msg", "landmarks_to_markers", "landmarks_from_markers", "occupancy_grid_from_msg"]
 
 
 def _is_ros2(header: Any) -> bool:
@@ -192,6 +192,17 @@ def grid_from_msg(msg: Any) -> tuple[np.ndarray, float, tuple[float, float]]:
     info = msg.info
     st = np.asarray(msg.data, dtype=np.int8).reshape(int(info.height), int(info.width))
     return st, float(info.resolution), (float(info.origin.position.x), float(info.origin.position.y))
+
+
+def occupancy_grid_from_msg(msg: Any) -> OccupancyGrid:
+    """An :class:`OccupancyGrid` of a ``nav_msgs/OccupancyGrid`` (an external ``/map``): occupied
+    (>= 65) and free (0..19, map_server's thresholds) cells get log-odds of their probability,
+    unknown (-1) 0. The map's origin rotation is taken as zero (as map_server writes it)."""
+    st, res, origin = grid_from_msg(msg)
+    p = np.where(st < 0, 50, np.clip(st, 1, 99)).astype(np.float64) / 100.0
+    lo = np.log(p / (1 - p)).astype(np.float32)
+    lo[(st >= 20) & (st < 65)] = 0.0
+    return OccupancyGrid(lo, res, origin)
 
 
 #: Marker types and actions (visualization_msgs/Marker)

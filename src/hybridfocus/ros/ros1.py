@@ -99,12 +99,14 @@ class CuriosityNode(NodeShell):
         Camera and LiDAR in the base frame where ``/tf_static`` has no transform for them.
     options : RobotOptions, optional
         All of the robot loop's options (instead of ``goals``, ``map_resolution_m``, ``map_classes``, ``mount``).
+    map_topic : str, optional
+        A ``nav_msgs/OccupancyGrid`` from elsewhere (gmapping, slam_toolbox) for the goals.
     """
 
     def __init__(self, pipeline: Any, image_topic: str, *, compressed: bool = False, rospy: Any = None,
                  scan_topic: str | None = None, odom_topic: str | None = None, hfov_deg: float | None = None,
                  goals: CuriosityGoals | None = None, map_resolution_m: float = 0.05, map_classes: Any = None,
-                 mount: Any = None, options: Any = None) -> None:
+                 mount: Any = None, options: Any = None, map_topic: str | None = None) -> None:
         self.rospy = r = import_rospy() if rospy is None else rospy
         from geometry_msgs.msg import PointStamped
         from sensor_msgs.msg import CompressedImage, Image
@@ -140,6 +142,8 @@ class CuriosityNode(NodeShell):
 
             self._OccupancyGrid = OccupancyGrid
             self.pub_map = r.Publisher("~map", OccupancyGrid, queue_size=1, latch=True)
+            if map_topic is not None:
+                r.Subscriber(map_topic, OccupancyGrid, self.on_external_map, queue_size=1)
             try:
                 from visualization_msgs.msg import Marker, MarkerArray
 

@@ -52,7 +52,7 @@ class CuriosityNode2(NodeShell):
     def __init__(self, node: Any, pipeline: Any, image_topic: str, *, compressed: bool = False, reliable: bool = False,
                  scan_topic: str | None = None, odom_topic: str | None = None, hfov_deg: float | None = None,
                  goals: CuriosityGoals | None = None, map_resolution_m: float = 0.05, map_classes: Any = None,
-                 mount: Any = None, options: Any = None) -> None:
+                 mount: Any = None, options: Any = None, map_topic: str | None = None) -> None:
         from geometry_msgs.msg import PointStamped
         from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
         from sensor_msgs.msg import CompressedImage, Image
@@ -90,6 +90,9 @@ class CuriosityNode2(NodeShell):
 
             self._OccupancyGrid = OccupancyGrid
             self.pub_map = node.create_publisher(OccupancyGrid, "~/map", latched)
+            if map_topic is not None:
+                node.create_subscription(OccupancyGrid, map_topic, self.on_external_map,
+                                         QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
             try:
                 from visualization_msgs.msg import Marker, MarkerArray
 
