@@ -17,7 +17,7 @@ from hybridfocus.pipeline import build_bottom_up_pipeline
 from hybridfocus.sim.mixed import MixedScene
 from hybridfocus.sim.underwater import make_survey
 
-SECTIONS = ("run", "thumbnails", "novelty", "track", "score-map", "timings", "parameters")
+SECTIONS = ("run", "thumbnails", "novelty", "track", "score-map", "topics", "timings", "parameters")
 
 
 @pytest.fixture(scope="module")
@@ -38,8 +38,17 @@ def test_run_writes_a_self_contained_report(run_dir):
     # nothing to fetch: every image is a data: URI, no script, no external style sheet or font
     assert not re.search(r"(src|href)\s*=\s*['\"](?!data:)", page)
     assert "<script" not in page and "@import" not in page and "url(" not in page
-    assert page.count("data:image/jpeg;base64,") == 12  # the thumbnails
+    assert page.count("data:image/jpeg;base64,") == 13  # the thumbnails and the topics' patches
     assert "complete" in page and "predictive_z" in page
+    # topics.csv: one row per frame, the shares of each frame's words sum to 1
+    import csv
+
+    with open(run_dir / "topics.csv") as fh:
+        rows = list(csv.reader(fh))
+    assert rows[0][:3] == ["frame", "t_s", "words"] and len(rows) == 41
+    shares = np.array([[float(v) for v in r[3:]] for r in rows[1:]])
+    assert shares.shape[1] == 8 and np.allclose(shares.sum(axis=1), 1.0, atol=1e-3)
+    assert (run_dir / "topic_patches.png").stat().st_size > 1000
 
 
 def test_report_command_and_an_interrupted_run(tmp_path, run_dir, caplog):
@@ -68,7 +77,8 @@ def test_report_command_and_an_interrupted_run(tmp_path, run_dir, caplog):
                     on_step=stop)
     write_report(out)
     page = (out / "report.html").read_text()
-    assert "interrupted" in page and page.count("data:image/jpeg;base64,") == 12
+    assert "interrupted" in page and page.count("data:image/jpeg;base64,") == 13
+    assert len((out / "topics.csv").read_text().splitlines()) == 14  # header + the 13 frames done
     assert json.loads((out / "summary.json").read_text())["frames"] == 13
 
 

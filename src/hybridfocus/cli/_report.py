@@ -9,6 +9,7 @@ focus drawn).
 from __future__ import annotations
 
 import argparse
+import csv
 import json
 import logging
 from pathlib import Path
@@ -83,6 +84,25 @@ def _thumbnails(d: Path, summary: dict[str, Any], focus: dict[str, np.ndarray] |
         cap.release()
 
 
+def _topics(d: Path) -> tuple[dict[str, np.ndarray] | None, np.ndarray | None]:
+    """topics.csv (t_s, shares) and topic_patches.png of a run folder, where they are readable."""
+    topics = patches = None
+    if (d / "topics.csv").is_file():
+        try:
+            with open(d / "topics.csv", encoding="utf-8") as fh:
+                rows = [r for r in csv.reader(fh)][1:]
+            a = np.array([[float(v) for v in r] for r in rows if r], dtype=np.float64).reshape(len(rows), -1) if rows else None
+            if a is not None and a.shape[1] > 3:
+                topics = {"t_s": a[:, 1], "share": a[:, 3:]}
+        except (OSError, ValueError) as exc:
+            log.warning("report: topics.csv unreadable (%s)", exc)
+    if (d / "topic_patches.png").is_file():
+        import cv2
+
+        patches = cv2.imread(str(d / "topic_patches.png"), cv2.IMREAD_COLOR)
+    return topics, patches
+
+
 def write_report(d: Path, path: Path | None = None) -> Path:
     """Write the report of run folder ``d`` (atomically) and return its path."""
     from ..io import read_focus_csv, read_perplexity
@@ -115,8 +135,9 @@ def write_report(d: Path, path: Path | None = None) -> Path:
             landmarks = json.loads((d / "landmarks.json").read_text())
         except ValueError as exc:
             log.warning("report: landmarks.json unreadable (%s)", exc)
+    topics, patches = _topics(d)
     page = build_report_html(summary, focus, pplx, _thumbnails(d, summary, focus), title=f"hybridfocus run: {d.name}",
-                             robot_map=robot_map, landmarks=landmarks)
+                             robot_map=robot_map, landmarks=landmarks, topics=topics, topic_patches=patches)
     path = d / "report.html" if path is None else Path(path)
     with atomic_path(path) as tmp:
         tmp.write_text(page, encoding="utf-8")

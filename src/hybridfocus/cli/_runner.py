@@ -119,6 +119,11 @@ def execute_run(
 
         mcap_w = FoxgloveMcapWriter(mcap)
         outputs["mcap"] = Path(mcap)
+    model = getattr(bottom, "model", None)
+    if checkpoint_every is None and resume is None and callable(getattr(model, "cell_topic_counts", None)):
+        from ._topics_sink import TopicSink  # what the topics look like and how they share each frame
+
+        sinks = [TopicSink(out, model), *sinks]
     # bounded per-run statistics: nothing here grows with the number of frames
     c: RunCounters = RunCounters() if resume is None else resume["counters"]
     gate = getattr(getattr(getattr(pipeline, "bottom_up", pipeline), "interpreter", None), "gate_z", None)

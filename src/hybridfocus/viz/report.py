@@ -8,7 +8,8 @@ at 30 frames/s would carry 100 000 points per curve).
 
 Sections: the run (input, status, frames, speed, input losses), thumbnails with the focus, the
 novelty score over time with the gate, the focus track, the hybrid decisions over time, the score
-map of the most novel frame, for robot runs the occupancy grid with the landmarks and the path,
+map of the most novel frame, the topic mixture over time with each topic's image patches, for
+robot runs the occupancy grid with the landmarks and the path,
 per-stage timings, and the parameters.
 """
 
@@ -132,13 +133,26 @@ def _map_plot(values: np.ndarray, title: str) -> str:
     return _png(fig)
 
 
+def _topic_plot(t_s: np.ndarray, share: np.ndarray) -> str:
+    fig, ax = _figure(10.0, 2.8)
+    k = share.shape[1]
+    ax.stackplot(t_s, share.T, labels=[f"topic {i}" for i in range(k)], linewidth=0)
+    ax.set_xlim(float(t_s[0]), float(t_s[-1]) if len(t_s) > 1 else float(t_s[0]) + 1)
+    ax.set_ylim(0, 1)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("share of the words")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=7, frameon=False)
+    return _png(fig)
+
+
 def _table(rows: Sequence[tuple[str, Any]]) -> str:
     return "<table>" + "".join(f"<tr><th>{html.escape(str(k))}</th><td>{html.escape(str(v))}</td></tr>" for k, v in rows) + "</table>"
 
 
 def build_report_html(summary: dict[str, Any], focus: dict[str, np.ndarray] | None, perplexity: dict[str, Any] | None,
                       thumbnails: Sequence[tuple[int, float, np.ndarray]], title: str = "hybridfocus run",
-                      robot_map: np.ndarray | None = None, landmarks: Sequence[dict] = ()) -> str:
+                      robot_map: np.ndarray | None = None, landmarks: Sequence[dict] = (),
+                      topics: dict[str, np.ndarray] | None = None, topic_patches: np.ndarray | None = None) -> str:
     """The page, as a string.
 
     Parameters
@@ -155,6 +169,10 @@ def build_report_html(summary: dict[str, Any], focus: dict[str, np.ndarray] | No
         A robot run's map image (``map.png``: the occupancy grid, landmarks, path).
     landmarks : sequence of dict
         Its landmarks (``landmarks.json`` records).
+    topics : dict, optional
+        ``topics.csv``: ``t_s`` (frames,) and ``share`` (frames, K), the words' topic shares per frame.
+    topic_patches : ndarray, shape (H, W, 3), uint8, optional
+        ``topic_patches.png``: the cells each topic took most of.
     """
     parts = [f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>{html.escape(title)}</title>"
              f"<style>{_CSS}</style></head><body>", f"<h1>{html.escape(title)}</h1>"]
@@ -201,6 +219,13 @@ def build_report_html(summary: dict[str, Any], focus: dict[str, np.ndarray] | No
             parts.append("<section id='score-map'><h2>Score map of the most novel frame</h2>")
             label = f"{perplexity.get('kind', '')} map, row {k}"
             parts.append(f"<img class='plot' alt='score map' src='{_map_plot(v, label)}'></section>")
+    if topics is not None and len(topics.get("t_s", ())):
+        parts.append("<section id='topics'><h2>Topics</h2>")
+        parts.append(f"<img class='plot' alt='topic mixture over time' src='{_topic_plot(topics['t_s'], topics['share'])}'>")
+        if topic_patches is not None:
+            parts.append("<p class='muted'>Where each topic took the largest share of a cell's words (one cell per frame at most):</p>")
+            parts.append(f"<img alt='image patches per topic' src='{_jpeg(topic_patches, 700)}'>")
+        parts.append("</section>")
     robot = summary.get("robot") or {}
     if robot_map is not None or robot:
         parts.append("<section id='map'><h2>Map and landmarks</h2>")
