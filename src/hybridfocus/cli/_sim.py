@@ -130,7 +130,8 @@ def run_turtlebot(args: argparse.Namespace) -> int:
 
     from ..io.maps import write_landmarks_geojson, write_landmarks_json, write_map_pgm_yaml, write_map_png
     from ..io.writers import write_json_atomic
-    from ..mapping import NO_POSITION_REASONS, SemanticMapper
+    from ..mapping import NO_POSITION_REASONS
+    from ..robot import RobotLoop
     from ..sim.turtlebot import Lds01Model, TurtleBotSim, default_drive
     from ..sim.turtlebot_eval import evaluate_landmarks
 
@@ -147,10 +148,10 @@ def run_turtlebot(args: argparse.Namespace) -> int:
     idx = list(range(0, len(poses), args.every))
     if args.max_frames is not None:
         idx = idx[: args.max_frames]
-    mapper = SemanticMapper(
-        sim.camera, mount=sim.mount, resolution_m=args.resolution, gate_m=args.gate,
-        min_sightings=args.min_sightings, locate_kwargs={"bearing_model": args.bearing, "depth": args.depth},
-    )
+    # the robot loop the recordings and the live nodes run, fed with the simulator's boxes
+    loop = RobotLoop(None, camera=sim.camera, mount=sim.mount, resolution_m=args.resolution, gate_m=args.gate,
+                     min_sightings=args.min_sightings, goals=False,
+                     locate_kwargs={"bearing_model": args.bearing, "depth": args.depth})
     reasons = {r: 0 for r in ("located",) + NO_POSITION_REASONS}
     views = {o.name: 0 for o in sim.world.objects}
     n_boxes = 0
@@ -170,15 +171,19 @@ def run_turtlebot(args: argparse.Namespace) -> int:
         else:
             dets = sim.noisy_detections(f, box_noise_px=args.box_noise_px, min_visible_fraction=args.min_visible)
         n_boxes += len(dets)
-        for lb in mapper.update(f.scan, f.pose, dets):
-            reasons[lb.reason or "located"] += 1
+        loop.add_pose(f.stamp_ns, f.pose)
+        loop.add_scan(f.scan)
+        for _pose, _scan, located, _goal in loop.observe(f.stamp_ns, dets):
+            for lb in located:
+                reasons[lb.reason or "located"] += 1
         if args.save_frames and k % args.save_frames == 0 and f.image is not None:
             _save_frame(frames_dir / f"frame_{i:05d}.png", f.image, dets)
     elapsed = time.perf_counter() - t0
     if bag is not None:
         log.info("bag %s", bag.close())
 
-    smap = mapper.semantic_map
+    loop.flush()  # nothing waits here (each frame's pose and scan come with it); for the record
+    smap = loop.mapper.semantic_map
     grid = smap.grid.cropped(0.5)
     lms = [lm.to_dict() for lm in smap.landmarks]
     truth = [{"class": t["class"], "x_m": t["x_m"], "y_m": t["y_m"], "n": 1, "name": t["name"]} for t in sim.world.truth()]

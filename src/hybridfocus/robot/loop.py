@@ -342,6 +342,16 @@ class RobotLoop:
         last = done[-1]
         return LoopResult(**out, pose=last[0], scan=last[1], located=[lb for d in done for lb in d[2]], goal=last[3])
 
+    def observe(self, stamp_ns: int, detections: Any = None, focus: Any = None, decision: str | None = None) -> list[tuple]:
+        """Place what an image taken at ``stamp_ns`` showed, without a pipeline (a simulator's or
+        another detector's boxes, an external focus): the same matching and placing as
+        :meth:`step`. Returns one ``(pose, scan, located, goal)`` per observation placed now."""
+        from ..types import FocusPoint
+
+        f = focus if focus is not None else FocusPoint(None, 0.0, "none", int(stamp_ns))
+        self._waiting.append(_Observation(int(stamp_ns), detections, f, decision))
+        return self._observe_ready()
+
     def _covered(self, stamp_ns: int) -> bool:
         """Odometry has passed ``stamp_ns``, the scan nearest it has arrived (a scan at or after it,
         or odometry beyond it by the scan tolerance: no nearer scan can come), and odometry has
