@@ -92,3 +92,21 @@ def test_bad_scale_and_checkpoints_with_mcap_are_refused(tmp_path, mcap_run):
     clip = out.parent / "mixed.mp4"
     assert main(["run", str(clip), "--out", str(tmp_path / "o"), "--no-video", "--mcap", str(tmp_path / "o.mcap"),
                  "--checkpoint-every", "5"]) == 2
+
+
+def test_the_foxglove_layout_names_the_topics_the_writer_writes():
+    import json
+    from pathlib import Path
+
+    from hybridfocus.io.foxglove_mcap import MCAP_TOPICS, ROBOT_TOPICS
+
+    layout = json.loads((Path(__file__).resolve().parents[2] / "docs" / "foxglove_layout.json").read_text())
+    text = json.dumps(layout)
+    for topic in (*MCAP_TOPICS, *ROBOT_TOPICS[1:]):
+        assert topic in text, topic
+    panels = set(layout["configById"])
+
+    def leaves(node):
+        return [node] if isinstance(node, str) else leaves(node["first"]) + leaves(node["second"])
+
+    assert set(leaves(layout["layout"])) == panels  # every panel is placed, and only those

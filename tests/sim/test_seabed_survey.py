@@ -104,6 +104,16 @@ def test_short_closed_loop_run_writes_its_outputs(tmp_path):
     assert m["frames"] == 80 and m["status"] == "complete" and 0 < m["path_length_m"] <= 0.4 * 40 + 1e-6
     assert 0 < m["terrain_mutual_information"] <= m["terrain_entropy_bits"] + 1e-9
     assert (out / "trajectory.png").stat().st_size > 1000 and (out / "overlay.mp4").stat().st_size > 1000
+    # --mcap: the frames and the vehicle's pose for Foxglove
+    from mcap.reader import make_reader
+
+    mc = tmp_path / "s.mcap"
+    assert main(["sim", "survey", "--policy", "lawnmower", "--out", str(tmp_path / "mc"), "--duration-s", "10", "--no-video",
+                 "--mcap", str(mc)]) == 0
+    with open(mc, "rb") as fh:
+        summ = make_reader(fh).get_summary()
+    by_topic = {summ.channels[k].topic: v for k, v in summ.statistics.channel_message_counts.items()}
+    assert by_topic["/camera/image"] == 20 and by_topic["/tf"] == 20
     again = tmp_path / "again"
     assert main(["sim", "survey", "--policy", "curious", "--out", str(again), "--duration-s", "40", "--seed", "1", "--no-video"]) == 0
     m2 = json.loads((again / "metrics.json").read_text())

@@ -8,6 +8,7 @@ drives to random waypoints. Writes to OUT:
 
 - ``overlay.mp4``: each frame with the score heat map, the focus and the policy's mode (not with ``--no-video``);
 - ``trajectory.png``: the path over the terrain map, the area seen, the objects and their tracks, the visits;
+- ``--mcap FILE``: the frames, the score heat map, the focus and the vehicle's pose for Foxglove;
 - ``metrics.json``: ``novel_in_view_s``, ``novel_observed_fraction``, ``area_covered_m2``,
   ``path_length_m``, ``terrain_mutual_information`` (and per-object and per-path-length detail),
   the visits, the settings.
@@ -41,6 +42,8 @@ def register_survey(scenes: Any) -> None:
     s.add_argument("--duration-s", type=float, default=600.0, help="simulated seconds (default 600)")
     s.add_argument("--fps", type=float, default=2.0, help="camera frames per second (default 2)")
     s.add_argument("--no-video", action="store_true", help="do not write overlay.mp4")
+    s.add_argument("--mcap", default=None, metavar="FILE", help="also write the run as an MCAP file for Foxglove (frames, "
+                   "score heat map, focus; the vehicle's pose on /tf) (docs/report.md)")
     s.set_defaults(func=run_survey)
 
 
@@ -68,6 +71,14 @@ def run_survey(args: argparse.Namespace) -> int:
     run = SurveyRun(args.policy, build_bottom_up_pipeline(random_state=args.seed), seed=args.seed,
                     duration_s=args.duration_s, fps=args.fps)
     video = None if args.no_video else H264Writer(out / "overlay.mp4", fps=args.fps)
+    mcap = None
+    if args.mcap is not None:
+        from ..io.foxglove_mcap import FoxgloveMcapWriter
+
+        try:
+            mcap = FoxgloveMcapWriter(args.mcap)
+        except ImportError as exc:
+            raise CLIError(str(exc)) from None
     path = []
     prev = None
     t0 = time.perf_counter()
@@ -76,8 +87,11 @@ def run_survey(args: argparse.Namespace) -> int:
         n = int(round(args.duration_s * args.fps))
         for s in tqdm(run.run(), total=n, desc=f"sim survey ({args.policy})", unit="frame", leave=False):
             path.append((s.pose.x_m, s.pose.y_m))
+            shown = prev.image if prev is not None else s.image
+            if mcap is not None:
+                mcap.write(s.index, shown, s.step)
+                mcap.write_pose(prev.pose if prev is not None else s.pose, s.step)
             if video is not None:
-                shown = prev.image if prev is not None else s.image
                 img = render_step(shown, s.step, text=False)
                 label = f"t={s.t_s:5.1f}s {args.policy}: {s.mode}" + (f"  in view: {len(s.in_view)}" if s.in_view else "")
                 cv2.putText(img, label, (4, img.shape[0] - 6), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (255, 255, 255), 1, cv2.LINE_AA)
@@ -90,6 +104,8 @@ def run_survey(args: argparse.Namespace) -> int:
     finally:
         if video is not None:
             video.close()
+        if mcap is not None:
+            mcap.close()
         elapsed = time.perf_counter() - t0
         m = run.metrics.to_dict()
         visits = list(getattr(run.policy, "visits", []))

@@ -148,6 +148,19 @@ class FoxgloveMcapWriter:
                          "decision": decision if isinstance(decision, str) else ""}, log_time=stamp)
         self.n_frames += 1
 
+    def write_pose(self, pose: Any, step: Any, parent: str = "map", child: str = "base_link") -> None:
+        """The vehicle's pose at the described frame (``/tf``: ``parent`` -> ``child``), for a simulator."""
+        from foxglove.channels import FrameTransformChannel
+        from foxglove.messages import FrameTransform, Quaternion, Timestamp, Vector3
+
+        if not hasattr(self, "_tf"):
+            self._tf = FrameTransformChannel(ROBOT_TOPICS[0], context=self._ctx)
+        stamp = int(step.perplexity.stamp_ns) if step.perplexity is not None else int(step.stamp_ns)
+        self._tf.log(FrameTransform(timestamp=Timestamp(stamp // 1_000_000_000, stamp % 1_000_000_000), parent_frame_id=parent,
+                                    child_frame_id=child, translation=Vector3(x=pose.x_m, y=pose.y_m, z=0.0),
+                                    rotation=Quaternion(x=0.0, y=0.0, z=math.sin(pose.yaw_rad / 2), w=math.cos(pose.yaw_rad / 2))),
+                     log_time=stamp)
+
     def write_robot(self, result: Any, loop: Any, map_period_s: float = 1.0) -> None:
         """A robot loop's step (:class:`~hybridfocus.robot.LoopResult`): pose, grid, landmarks, goal."""
         from foxglove.channels import FrameTransformChannel, GridChannel, PoseInFrameChannel, SceneUpdateChannel
@@ -155,8 +168,9 @@ class FoxgloveMcapWriter:
                                        PoseInFrame, Quaternion, SceneEntity, SceneUpdate, SpherePrimitive, TextPrimitive,
                                        Timestamp, Vector2, Vector3)
 
-        if not hasattr(self, "_tf"):
-            self._tf = FrameTransformChannel(ROBOT_TOPICS[0], context=self._ctx)
+        if not hasattr(self, "_grid"):
+            if not hasattr(self, "_tf"):
+                self._tf = FrameTransformChannel(ROBOT_TOPICS[0], context=self._ctx)
             self._grid = GridChannel(ROBOT_TOPICS[1], context=self._ctx)
             self._lms = SceneUpdateChannel(ROBOT_TOPICS[2], context=self._ctx)
             self._goal = PoseInFrameChannel(ROBOT_TOPICS[3], context=self._ctx)
