@@ -168,3 +168,17 @@ def test_cli_detector_unavailable_is_a_clear_error(tmp_path, monkeypatch, caplog
 def test_cli_rejects_bad_arguments(tmp_path):
     assert main(["sim", "turtlebot", "--out", str(tmp_path), "--noise", "-1"]) == 2
     assert main(["sim", "turtlebot", "--out", str(tmp_path), "--every", "0"]) == 2
+
+
+def test_cli_sim_turtlebot_writes_an_mcap_for_foxglove(tmp_path):
+    from mcap.reader import make_reader
+
+    from hybridfocus.cli import main
+
+    mc = tmp_path / "tb.mcap"
+    assert main(["sim", "turtlebot", "--out", str(tmp_path / "o"), "--max-frames", "40", "--mcap", str(mc)]) == 0
+    with open(mc, "rb") as fh:
+        summ = make_reader(fh).get_summary()
+    by_topic = {summ.channels[k].topic: v for k, v in summ.statistics.channel_message_counts.items()}
+    assert by_topic["/camera/image"] == 40 and by_topic["/tf"] == 40 and by_topic["/hybridfocus/annotations"] == 40
+    assert by_topic["/hybridfocus/map"] >= 7 and by_topic["/hybridfocus/landmarks"] >= 1
