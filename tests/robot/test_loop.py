@@ -124,18 +124,26 @@ def _errors(sim, landmarks):
     return np.array(errs)
 
 
-def test_loop_places_each_focus_with_the_scan_and_pose_of_its_time():
-    sim, events, truth = _spin_world()
-    loop = RobotLoop(_TruthPipeline(truth), camera=sim.camera, mount=sim.mount, goals=False, min_sightings=2)
-    image = np.zeros((sim.camera.height_px, sim.camera.width_px, 3), np.uint8)
+def _replay(loop, events, image=None):
+    """Hand a stream of (t, order, kind, value) events to the loop, in the stream's order."""
     for t, _, kind, value in events:
         if kind == "pose":
             loop.add_pose(t, value)
         elif kind == "scan":
             loop.add_scan(value)
-        else:
+        elif image is not None:
             loop.step(image, t)
     loop.flush()
+    return loop
+
+
+def _truth_loop(sim, truth):
+    return RobotLoop(_TruthPipeline(truth), camera=sim.camera, mount=sim.mount, goals=False, min_sightings=2)
+
+
+def test_loop_places_each_focus_with_the_scan_and_pose_of_its_time():
+    sim, events, truth = _spin_world()
+    loop = _replay(_truth_loop(sim, truth), events, np.zeros((sim.camera.height_px, sim.camera.width_px, 3), np.uint8))
     errs = _errors(sim, loop.landmarks)
     assert len(loop.landmarks) >= 5, loop.counts
     assert errs.max() < 0.03, errs
@@ -152,19 +160,8 @@ def test_late_odometry_and_scans_wait_for_each_other():
     sim, events, truth = _spin_world()
     delay = {"pose": 300_000_000, "scan": 250_000_000, "image": 0}
     late = sorted(events, key=lambda e: (e[0] + delay[e[2]], e[1]))
-    loops = []
-    for stream in (events, late):
-        loop = RobotLoop(_TruthPipeline(truth), camera=sim.camera, mount=sim.mount, goals=False, min_sightings=2)
-        image = np.zeros((sim.camera.height_px, sim.camera.width_px, 3), np.uint8)
-        for t, _, kind, value in stream:
-            if kind == "pose":
-                loop.add_pose(t, value)
-            elif kind == "scan":
-                loop.add_scan(value)
-            else:
-                loop.step(image, t)
-        loop.flush()
-        loops.append(loop)
+    image = np.zeros((sim.camera.height_px, sim.camera.width_px, 3), np.uint8)
+    loops = [_replay(_truth_loop(sim, truth), stream, image) for stream in (events, late)]
     a, b = ([(lm.label, lm.n, *lm.mean_xy_m) for lm in sorted(lp.landmarks, key=lambda m: tuple(m.mean_xy_m))] for lp in loops)
     assert len(a) >= 5 and np.allclose(np.array([x[1:] for x in a]), np.array([x[1:] for x in b]), atol=1e-9)
     assert [x[0] for x in a] == [x[0] for x in b]
@@ -192,13 +189,7 @@ def test_latest_scan_and_pose_misplace_a_turning_robots_objects():
 
 def test_loop_without_camera_builds_the_grid_only():
     sim, events, _ = _spin_world(duration_s=1.0)
-    loop = RobotLoop(None, goals=False)
-    for t, _, kind, value in events:
-        if kind == "pose":
-            loop.add_pose(t, value)
-        elif kind == "scan":
-            loop.add_scan(value)
-    loop.flush()
+    loop = _replay(RobotLoop(None, goals=False), events)  # no images: the sensors alone
     assert loop.counts["scans_mapped"] == 5
     assert (loop.grid.states() != 0).sum() > 100
     assert loop.landmarks == []

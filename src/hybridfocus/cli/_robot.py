@@ -23,7 +23,7 @@ from typing import Any
 
 from . import CLIError
 
-__all__ = ["add_robot_arguments", "run_robot_log", "MapSink", "write_map_outputs"]
+__all__ = ["add_robot_arguments", "robot_options", "run_robot_log", "MapSink", "write_map_outputs"]
 
 log = logging.getLogger("hybridfocus.run")
 
@@ -49,8 +49,10 @@ def robot_options(args: argparse.Namespace) -> Any:
     return options_from_args(RobotOptions, args)
 
 
-def mount_from_options(args: argparse.Namespace) -> Any:
-    return robot_options(args).mount()
+def extend_path(path_xy: list[tuple[float, float]], pose: Any) -> None:
+    """Append the robot's position when it has moved 5 cm since the last point (bounded by the distance driven)."""
+    if pose is not None and (not path_xy or math.hypot(pose.x_m - path_xy[-1][0], pose.y_m - path_xy[-1][1]) >= 0.05):
+        path_xy.append((pose.x_m, pose.y_m))
 
 
 def _fmt(v: float | None) -> str:
@@ -74,13 +76,8 @@ class MapSink:
         self.path_xy: list[tuple[float, float]] = []
         self.n_goal_rows = 0
 
-    def _track(self) -> None:
-        p = self.loop.latest_pose
-        if p is not None and (not self.path_xy or math.hypot(p.x_m - self.path_xy[-1][0], p.y_m - self.path_xy[-1][1]) >= 0.05):
-            self.path_xy.append((p.x_m, p.y_m))  # one point per 5 cm moved: bounded by the distance driven
-
     def write(self, frame: Any, result: Any) -> None:
-        self._track()
+        extend_path(self.path_xy, self.loop.latest_pose)
         d = getattr(result, "goal", None)
         if d is None or d.status == "none":
             return
@@ -95,7 +92,7 @@ class MapSink:
         if not self._fh.closed:
             self._fh.close()
         self.loop.flush()
-        self._track()
+        extend_path(self.path_xy, self.loop.latest_pose)
         self.outputs.update(write_map_outputs(self.loop, self.out, self.path_xy))
         return robot_summary(self.loop, self.info, goal_rows=self.n_goal_rows)
 
@@ -197,8 +194,7 @@ def _map_only(source: Any, loop: Any, out: Path, info: dict[str, Any]) -> dict[s
 
         def add_pose(self, ns: int, pose: Any) -> None:
             loop.add_pose(ns, pose)
-            if not path or math.hypot(pose.x_m - path[-1][0], pose.y_m - path[-1][1]) >= 0.05:
-                path.append((pose.x_m, pose.y_m))
+            extend_path(path, pose)
 
     source.listener = _Path()
     status = "running"

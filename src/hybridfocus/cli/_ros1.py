@@ -20,7 +20,7 @@ from . import CLIError
 from ._robot import robot_options
 from ._run import FOCUS_BUILDERS, _check_args, add_pipeline_arguments
 
-__all__ = ["register", "add_node_arguments", "check_node_args", "node_goals", "warm_up"]
+__all__ = ["register", "add_node_arguments", "check_node_args", "warm_up"]
 
 log = logging.getLogger("hybridfocus.ros1")
 
@@ -114,10 +114,6 @@ def warm_up(args: argparse.Namespace) -> float:
     return time.monotonic() - t0
 
 
-def node_goals(args: argparse.Namespace):
-    return robot_options(args).goals()
-
-
 def _main(args: argparse.Namespace) -> int:
     from ..ros.ros1 import CuriosityNode, import_rospy
 
@@ -154,10 +150,7 @@ def _main(args: argparse.Namespace) -> int:
     log.info("pipeline ready (kernels compiled or loaded in %.1f s)", warm_up(args))
     pipeline = FOCUS_BUILDERS[args.focus](args)
     node = CuriosityNode(pipeline, args.image, compressed=args.compressed, rospy=rospy, scan_topic=args.scan,
-                         odom_topic=args.odom, hfov_deg=args.hfov_deg, goals=node_goals(args),
-                         map_resolution_m=args.map_resolution, map_classes=args.map_classes,
-                         mount=robot_options(args).mount(), options=robot_options(args),
-                         map_topic=args.map_topic)
+                         odom_topic=args.odom, hfov_deg=args.hfov_deg, options=robot_options(args), map_topic=args.map_topic)
     log.info("listening on %s (%s focus); publishing %s, %s", args.image, args.focus,
              node.pub_focus.resolved_name, node.pub_perplexity.resolved_name)
     node.max_frames = args.max_frames

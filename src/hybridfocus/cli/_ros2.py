@@ -12,7 +12,7 @@ import time
 
 from ._robot import robot_options
 from ._run import FOCUS_BUILDERS
-from ._ros1 import add_node_arguments, apply_ros_parameters, check_node_args, node_goals, parameter_options, warm_up
+from ._ros1 import add_node_arguments, apply_ros_parameters, check_node_args, parameter_options, warm_up
 
 __all__ = ["register"]
 
@@ -60,9 +60,7 @@ def _main(args: argparse.Namespace) -> int:
         log.info("pipeline ready (kernels compiled or loaded in %.1f s)", warm_up(args))
         pipeline = FOCUS_BUILDERS[args.focus](args)
         shell = CuriosityNode2(node, pipeline, args.image, compressed=args.compressed, reliable=args.reliable, scan_topic=args.scan,
-                               odom_topic=args.odom, hfov_deg=args.hfov_deg, goals=node_goals(args),
-                               map_resolution_m=args.map_resolution, map_classes=args.map_classes,
-                               mount=robot_options(args).mount(), options=robot_options(args),
+                               odom_topic=args.odom, hfov_deg=args.hfov_deg, options=robot_options(args),
                                map_topic=args.map_topic)
         log.info("listening on %s (%s focus); publishing %s, %s", args.image, args.focus,
                  shell.pub_focus.topic_name, shell.pub_perplexity.topic_name)

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import logging
 import os
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Iterator
 
@@ -373,11 +374,17 @@ class BagSource(FrameSource):
 
     def _frames(self) -> Iterator[tuple[int | None, np.ndarray]]:
         t0: int | None = None
-        try:
+        with self._read_errors():
             for i, (msg, log_ns) in enumerate(self._messages()):
                 ns = self._stamp(msg, log_ns)
                 t0 = ns if t0 is None else t0
                 yield ns - t0, self._decode(msg, i)
+
+    @contextmanager
+    def _read_errors(self) -> Iterator[None]:
+        """Whatever a reader or a message decoder raises mid-log becomes a FrameSourceError naming the log."""
+        try:
+            yield
         except FrameSourceError:
             raise
         except Exception as exc:

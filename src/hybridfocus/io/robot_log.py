@@ -151,28 +151,18 @@ class RobotLogSource(BagSource):
 
     def replay_sensors(self) -> None:
         """Hand every scan and pose to the listener (a log without a camera, or to build the map alone)."""
-        try:
+        with self._read_errors():
             for kind, ns, value in self._events(images=False):
                 self._feed(kind, ns, value)
-        except FrameSourceError:
-            raise
-        except Exception as exc:
-            raise FrameSourceError(f"{self.name}: reading failed ({type(exc).__name__}: {exc}); "
-                                   "the recording may be cut short or damaged") from None
 
     def _frames(self) -> Iterator[tuple[int | None, np.ndarray]]:
         if not self.has_images:
             raise FrameSourceError(f"{self.name} holds no camera topic; replay its scans and odometry with replay_sensors()")
         i = 0
-        try:
+        with self._read_errors():
             for kind, ns, value in self._events(images=True):
                 if kind == "image":
                     yield ns, self._decode(value, i)
                     i += 1
                 else:
                     self._feed(kind, ns, value)
-        except FrameSourceError:
-            raise
-        except Exception as exc:
-            raise FrameSourceError(f"{self.name}: reading failed ({type(exc).__name__}: {exc}); "
-                                   "the recording may be cut short or damaged") from None

@@ -31,6 +31,7 @@ import numpy as np
 from .._rng import check_random_state
 from .._validation import check_nonneg, check_positive
 from ..geometry import focal_px_from_hfov
+from ..navigate.survey import seabed_point
 from ..types import Pose2D
 
 __all__ = ["TERRAIN_CLASSES", "SeabedConfig", "SeabedWorld", "DownwardView", "Unicycle", "NovelObject"]
@@ -236,13 +237,9 @@ class DownwardView:
         return self.image_wh[0] * g, self.image_wh[1] * g
 
     def pixel_to_seabed(self, xy_px: np.ndarray, pose: Pose2D) -> np.ndarray:
-        """Seabed points (..., 2) of image points (x, y) (..., 2) seen from ``pose``."""
-        p = np.asarray(xy_px, dtype=np.float64)
-        w, h = self.image_wh
-        g = self.metres_per_px
-        fwd = (h / 2.0 - p[..., 1]) * g
-        left = (w / 2.0 - p[..., 0]) * g
-        return pose.transform_xy(np.stack([fwd, left], axis=-1))
+        """Seabed points (..., 2) of image points (x, y) (..., 2) seen from ``pose``
+        (:func:`~hybridfocus.navigate.survey.seabed_point`)."""
+        return seabed_point(xy_px, pose, self.focal_px, self.altitude_m, self.image_wh)
 
     def seabed_to_pixel(self, xy_m: np.ndarray, pose: Pose2D) -> np.ndarray:
         """Image points (x, y) (..., 2) of seabed points (..., 2) seen from ``pose``."""

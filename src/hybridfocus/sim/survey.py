@@ -33,7 +33,7 @@ from typing import Any, Iterator
 import numpy as np
 
 from .._validation import check_positive
-from ..navigate.survey import CuriousPolicy, LawnmowerPolicy, RandomPolicy, Target, lawnmower_plan, seabed_point
+from ..navigate.survey import CuriousPolicy, LawnmowerPolicy, RandomPolicy, Target, lawnmower_plan
 from ..types import Pose2D
 from .seabed import TERRAIN_CLASSES, DownwardView, SeabedConfig, SeabedWorld, Unicycle
 
@@ -228,7 +228,7 @@ class SurveyRun:
             target = None
             d = getattr(step, "perplexity_frame", None)
             if step.focus.has_focus and d is not None and d in poses:
-                xy = seabed_point(step.focus.xy_px, poses[d], self.view.focal_px, self.view.altitude_m, self.view.image_wh)
+                xy = self.view.pixel_to_seabed(step.focus.xy_px, poses[d])
                 pm = getattr(step, "perplexity", None)
                 target = Target(xy, float(step.focus.score), t, math.inf if pm is None else peak_isolation(pm.values))
                 m.focus_frames += 1
