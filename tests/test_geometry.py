@@ -51,3 +51,24 @@ def test_focal_length_inverts_the_field_of_view():
     for bad in (0, 180, math.nan):
         with pytest.raises(ValueError, match="hfov_deg"):
             focal_px_from_hfov(bad, 640)
+
+
+def test_one_pinhole_camera_from_focal_or_field_of_view():
+    import math
+
+    from hybridfocus.egomotion import DownwardCamera, ForwardCamera
+    from hybridfocus.geometry import PinholeCamera
+    from hybridfocus.mapping.geometry import CameraIntrinsics
+
+    assert CameraIntrinsics is PinholeCamera
+    a = PinholeCamera.from_focal_or_hfov((640, 480), hfov_deg=90.0)
+    assert a.focal_px == pytest.approx(320.0) and a.image_wh == (640, 480) and (a.cx_px, a.cy_px) == (320.0, 240.0)
+    b = PinholeCamera.from_focal_or_hfov((640, 480), focal_px=320.0)
+    assert b.fx_px == pytest.approx(a.fx_px) and b.fy_px == b.fx_px and b.hfov_deg == pytest.approx(90.0)
+    with pytest.raises(ValueError, match="one of them"):
+        PinholeCamera.from_focal_or_hfov((640, 480))
+    with pytest.raises(ValueError, match="one of them"):
+        PinholeCamera.from_focal_or_hfov((640, 480), 320.0, 90.0)
+    d = DownwardCamera.from_pinhole(a, 2.0)
+    assert d == DownwardCamera.from_fov(math.radians(90.0), 2.0, (640, 480)) and d.metres_per_px == pytest.approx(2.0 / 320.0)
+    assert ForwardCamera.from_pinhole(a, depth_m=3.0) == ForwardCamera.from_fov(math.radians(90.0), (640, 480), depth_m=3.0)

@@ -1,4 +1,4 @@
-"""The image-plane geometry every layer shares (L0): the cell grid and the pinhole focal length.
+"""The image-plane geometry every layer shares (L0): the cell grid and the pinhole camera.
 
 Conventions (``docs/conventions.md``): pixel (x, y) with x to the right and y down, pixel
 centres at ``i + 0.5``; a cell of edge ``s`` px covers ``[c s, (c + 1) s) x [r s, (r + 1) s)``
@@ -9,11 +9,14 @@ float64 ``(x, y)`` pairs, cells int ``(row, col)`` pairs.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
+from ._validation import check_int, check_nonneg, check_positive
+
 __all__ = ["grid_shape", "cell_areas_px", "cell_centres_xy_px", "cells_box_xyxy_px", "cells_of_points",
-           "focal_px_from_hfov"]
+           "focal_px_from_hfov", "PinholeCamera"]
 
 
 def grid_shape(image_wh: tuple[int, int], cell_px: int) -> tuple[int, int]:
@@ -84,3 +87,73 @@ def focal_px_from_hfov(hfov_deg: float, width_px: int) -> float:
     if int(width_px) < 1:
         raise ValueError(f"width_px must be >= 1, got {width_px}")
     return (int(width_px) / 2.0) / math.tan(math.radians(a) / 2.0)
+
+
+@dataclass(frozen=True)
+class PinholeCamera:
+    """Pinhole intrinsics of a camera (pixels; principal point in continuous pixel coordinates).
+
+    Attributes
+    ----------
+    width_px, height_px : int
+        Image size.
+    fx_px, fy_px : float
+        Focal lengths in pixels.
+    cx_px, cy_px : float
+        Principal point; ``width_px / 2`` is the centre line of the image (pixel centres
+        sit at ``c + 0.5``, see ``docs/conventions.md``).
+    """
+
+    width_px: int
+    height_px: int
+    fx_px: float
+    fy_px: float
+    cx_px: float
+    cy_px: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "width_px", check_int("width_px", self.width_px, minimum=1))
+        object.__setattr__(self, "height_px", check_int("height_px", self.height_px, minimum=1))
+        for name in ("fx_px", "fy_px"):
+            object.__setattr__(self, name, check_positive(name, getattr(self, name)))
+        for name in ("cx_px", "cy_px"):
+            object.__setattr__(self, name, check_nonneg(name, getattr(self, name)))
+
+    @classmethod
+    def from_hfov(cls, hfov_deg: float, width_px: int, height_px: int) -> "PinholeCamera":
+        """Square-pixel pinhole camera with the given horizontal field of view, centred principal point."""
+        hfov = check_positive("hfov_deg", hfov_deg)
+        if hfov >= 180:
+            raise ValueError(f"hfov_deg must be < 180 for a pinhole camera, got {hfov}")
+        w = check_int("width_px", width_px, minimum=1)
+        h = check_int("height_px", height_px, minimum=1)
+        f = focal_px_from_hfov(hfov, w)
+        return cls(w, h, f, f, w / 2.0, h / 2.0)
+
+    @classmethod
+    def from_focal_or_hfov(cls, image_wh: tuple[int, int], focal_px: float | None = None,
+                           hfov_deg: float | None = None) -> "PinholeCamera":
+        """Square pixels, centred principal point, from the focal length in pixels or the
+        horizontal field of view (exactly one of them)."""
+        if (focal_px is None) == (hfov_deg is None):
+            raise ValueError(f"give the camera's focal_px or its hfov_deg (one of them), got focal_px={focal_px}, hfov_deg={hfov_deg}")
+        w = check_int("width_px", image_wh[0], minimum=1)
+        h = check_int("height_px", image_wh[1], minimum=1)
+        if hfov_deg is not None:
+            return cls.from_hfov(hfov_deg, w, h)
+        return cls(w, h, focal_px, focal_px, w / 2.0, h / 2.0)
+
+    @property
+    def image_wh(self) -> tuple[int, int]:
+        """(width, height) in pixels."""
+        return self.width_px, self.height_px
+
+    @property
+    def focal_px(self) -> float:
+        """The horizontal focal length (the one focal length of square pixels)."""
+        return self.fx_px
+
+    @property
+    def hfov_deg(self) -> float:
+        """Horizontal field of view in degrees (symmetric about the principal point only if centred)."""
+        return math.degrees(math.atan(self.cx_px / self.fx_px) + math.atan((self.width_px - self.cx_px) / self.fx_px))

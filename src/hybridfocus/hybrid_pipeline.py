@@ -59,12 +59,21 @@ class HybridStepResult(StepResult):
         Detections of the described frame when the detector ran in this step, else None.
     motion : ImageMotion or None
         Ego-motion from the previously described frame to this one.
+    detected : Detections or None
+        The boxes as the detector gave them, on the image of ``detected_stamp_ns``: the same as
+        ``detections`` when the detector ran inline; with the detector beside the loop, the
+        earlier frame's boxes before they were moved to this one (what a map places, with the
+        pose and scan of that earlier time).
+    detected_stamp_ns : int or None
+        The stamp of the image ``detected`` was found on.
     """
 
     bottom_up_focus: FocusPoint | None = None
     hybrid: HybridDecision | None = None
     detections: Detections | None = None
     motion: ImageMotion | None = None
+    detected: Detections | None = None
+    detected_stamp_ns: int | None = None
 
     @property
     def decision(self) -> str:
@@ -140,8 +149,8 @@ class HybridPipeline:
         self.detect_new_targets = bool(detect_new_targets)
         self.detect_beside = bool(detect_beside)
         self._pool: Any = None
-        # a request on the worker: (future, frame it describes, motion since then, frame it is used at)
-        self._pending: tuple[Any, int, ImageMotion, int] | None = None
+        # a request on the worker: (future, frame it describes, that frame's stamp, motion since then, frame it is used at)
+        self._pending: tuple[Any, int, int, ImageMotion, int] | None = None
         self._latest_detected = -1  # described frame of the newest detections handed to the hybrid focus
         if not callable(clock):
             raise TypeError("clock must be a callable returning seconds")
@@ -193,13 +202,15 @@ class HybridPipeline:
         motion = self.motion.update(stamp, described)
         t1 = clock()
         dets = None
+        detected: tuple[Detections, int] | None = None
         candidates = r.interpretation if r.interpretation is not None else r.perplexity
         if self.detector is not None and self.detect_beside:
-            dets = self._detect_beside(described, int(r.perplexity_frame), motion, candidates)
+            dets, detected = self._detect_beside(described, int(r.perplexity_frame), stamp, motion, candidates)
         elif self.detector is not None:
             due = self._since_detection is None or self._since_detection + 1 >= self.detect_every
             if due or (self.detect_new_targets and self.hybrid.wants_detection(candidates, motion)):
                 dets = self.detector.detect(described)
+                detected = (dets, stamp)
                 self.n_detections_ += 1
                 self._since_detection = 0
             else:
@@ -211,30 +222,36 @@ class HybridPipeline:
         timings["detect"] = (t2 - t1) * 1e3
         timings["hybrid"] = (t3 - t2) * 1e3
         timings["total"] = timings.get("total", 0.0) + (t3 - t0) * 1e3
-        return _result(r, decision.focus, timings, bottom_up_focus=r.focus, hybrid=decision, detections=dets, motion=motion)
+        extra = {} if detected is None else {"detected": detected[0], "detected_stamp_ns": int(detected[1])}
+        return _result(r, decision.focus, timings, bottom_up_focus=r.focus, hybrid=decision, detections=dets, motion=motion,
+                       **extra)
 
-    def _detect_beside(self, image: np.ndarray, frame: int, motion: ImageMotion, candidates: Any) -> Detections | None:
+    def _detect_beside(self, image: np.ndarray, frame: int, stamp_ns: int, motion: ImageMotion,
+                       candidates: Any) -> tuple[Detections | None, tuple[Detections, int] | None]:
         """Collect the worker's detections when they are due here, check a new target at once
-        (inline: it must be recognised before it is tracked), and send the next periodic request."""
+        (inline: it must be recognised before it is tracked), and send the next periodic request.
+        Returns the detections for this frame and ``(boxes as detected, their image's stamp)``."""
         dets = None
+        detected = None
         if self._pending is not None:
-            fut, asked_at, since, use_at = self._pending
+            fut, asked_at, asked_stamp, since, use_at = self._pending
             since = since.then(motion)
             if frame >= use_at:
                 found = fut.result()
                 self._pending = None
                 if asked_at > self._latest_detected:  # not superseded by a newer inline check
                     dets = _moved(found, since, self.hybrid.image_wh)
+                    detected = (found, asked_stamp)
                     self._latest_detected = asked_at
             else:
-                self._pending = (fut, asked_at, since, use_at)
+                self._pending = (fut, asked_at, asked_stamp, since, use_at)
         # the collected detections are older than this frame: a new target is checked on this one
         if self.detect_new_targets and self.hybrid.wants_detection(candidates, motion):
             dets = self.detector.detect(image)
             self.n_detections_ += 1
             self._latest_detected = frame
             self._since_detection = 0
-            return dets
+            return dets, (dets, stamp_ns)
         due = self._since_detection is None or self._since_detection + 1 >= self.detect_every
         if self._pending is None and due:
             if self._pool is None:
@@ -242,13 +259,13 @@ class HybridPipeline:
 
                 self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="hybridfocus-detector")
             # the image is the caller's: the worker gets its own copy
-            self._pending = (self._pool.submit(self.detector.detect, image.copy()), frame,
+            self._pending = (self._pool.submit(self.detector.detect, image.copy()), frame, stamp_ns,
                              ImageMotion.identity(motion.source, 1.0), frame + self.detect_every)
             self.n_detections_ += 1
             self._since_detection = 0
         else:
             self._since_detection = 0 if self._since_detection is None else self._since_detection + 1
-        return dets
+        return dets, detected
 
     def close(self) -> None:
         """Stop the detector worker (waiting for a request in flight); the pipeline can still step."""
@@ -262,8 +279,8 @@ class HybridPipeline:
         state = dict(self.__dict__)
         state["_pool"] = None
         if self._pending is not None:
-            fut, asked_at, since, use_at = self._pending
-            state["_pending"] = (_Done(fut.result()), asked_at, since, use_at)
+            fut, *rest = self._pending
+            state["_pending"] = (_Done(fut.result()), *rest)
         return state
 
     def __del__(self) -> None:

@@ -147,3 +147,20 @@ def test_replaying_the_sim_bag_gives_the_simulators_landmarks(turtlebot_bag, tmp
     g1, g2 = read_map_pgm_yaml(turtlebot_bag / "sim" / "map.yaml"), read_map_pgm_yaml(out / "map.yaml")
     occ1 = g1.cell_centre_xy_m(*np.nonzero(g1.states() == CELL_OCCUPIED))
     assert np.mean(g2.state_at(occ1) == CELL_OCCUPIED) > 0.95
+
+
+def test_detections_from_beside_the_loop_are_placed_at_their_own_time(turtlebot_bag, tmp_path):
+    # the worker's boxes are one frame old when they arrive: moved by the ego-motion estimate they
+    # put the motorcycle 6 cm off; placed with their own image's pose and scan they stay within 2 cm
+    # (not exactly the inline run's: the last frame's request is never collected, and the checks
+    # before a new target run inline, on other frames)
+    out = tmp_path / "beside"
+    assert run_cli("run", turtlebot_bag / "tb.bag", "--scan", "/scan", "--odom", "/odom", "--hfov-deg", "62.2",
+                   "--focus", "hybrid", "--detect-every", "1", "--detect-beside", "--map-classes", "cat,cup,motorcycle,person",
+                   "--no-video", "--no-report", "--out", out) == 0
+    sim = json.loads((turtlebot_bag / "sim" / "landmarks.json").read_text())
+    got = json.loads((out / "landmarks.json").read_text())
+    assert sorted(r["class"] for r in got) == sorted(r["class"] for r in sim)
+    for a in sim:
+        d = min(np.hypot(a["x_m"] - b["x_m"], a["y_m"] - b["y_m"]) for b in got if b["class"] == a["class"])
+        assert d < 0.02, (a, got)

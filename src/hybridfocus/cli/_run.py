@@ -35,7 +35,9 @@ from typing import Any, Callable
 
 import numpy as np
 
+from ..pipeline_options import CuriosityOptions, HybridOptions
 from . import CLIError
+from ._options import add_options, options_from_args
 from ._runner import execute_run, summarise_timings
 
 __all__ = ["register", "execute_run", "FOCUS_BUILDERS", "summarise_timings"]
@@ -44,27 +46,8 @@ log = logging.getLogger("hybridfocus.run")
 
 
 def _curiosity_kwargs(args: argparse.Namespace) -> dict[str, Any]:
-    """Options of the bottom-up stages, shared by every focus mode: the preset, and the options
-    given on the command line (None: the preset's value); :func:`_check_args` has checked them."""
-    return {
-        "preset": getattr(args, "preset", "novelty"),
-        "n_topics": args.topics,
-        "budget_ms": args.budget_ms,
-        "refine_samples": getattr(args, "refine_samples", None),
-        "warmup_s": args.warmup_s,
-        "k_lo": args.k_lo,
-        "k_hi": args.k_hi,
-        "gate_z": getattr(args, "gate_z", None),
-        "cell_z": getattr(args, "cell_z", None),
-        "isolation_z": getattr(args, "isolation_z", None),
-        "score": getattr(args, "score", None),
-        "scoring": args.scoring,
-        "cell_size_px": args.cell_px,
-        "random_state": args.seed,
-        "words": getattr(args, "words", None),
-        "alpha": args.alpha,
-        "beta": args.beta,
-    }
+    """Keyword arguments of the bottom-up builder, from the :class:`CuriosityOptions` of ``args``."""
+    return options_from_args(CuriosityOptions, args).build_kwargs()
 
 
 def _build_bottom_up(args: argparse.Namespace) -> Any:
@@ -85,18 +68,16 @@ def _camera_factory(args: argparse.Namespace) -> Callable[[tuple[int, int]], Any
         )
     if args.focal_px is None and args.hfov_deg is None:
         raise CLIError(f"{where}: give the camera's focal length with --focal-px F or its horizontal field of view with --hfov-deg A")
-    if args.hfov_deg is not None and not 0 < args.hfov_deg < 180:
-        raise CLIError(f"--hfov-deg must be in (0, 180), got {args.hfov_deg}")
     if args.camera == "downward" and args.altitude_m is None:
         raise CLIError(f"{where} and --camera downward: give the camera's height above the ground with --altitude-m H")
 
     def make(wh: tuple[int, int]) -> Any:
-        from ..geometry import focal_px_from_hfov
+        from ..geometry import PinholeCamera
 
-        focal = args.focal_px if args.focal_px is not None else focal_px_from_hfov(args.hfov_deg, wh[0])
+        pinhole = PinholeCamera.from_focal_or_hfov(wh, args.focal_px, args.hfov_deg)
         if args.camera == "downward":
-            return DownwardCamera(focal, args.altitude_m, wh)
-        return ForwardCamera(focal, wh, depth_m=args.depth_m)
+            return DownwardCamera.from_pinhole(pinhole, args.altitude_m)
+        return ForwardCamera.from_pinhole(pinhole, depth_m=args.depth_m)
 
     return make
 
@@ -146,16 +127,10 @@ def _build_hybrid(args: argparse.Namespace) -> Any:
     from ..hybrid_pipeline import build_hybrid_pipeline
 
     motion = _motion_source(args)
-    detector = load_detector(args.model, conf_threshold=args.conf)
-    return build_hybrid_pipeline(
-        detector,
-        classes=args.classes,
-        detect_every=args.detect_every,
-        detect_beside=args.detect_beside,
-        motion=motion,
-        hybrid_kwargs={"overlap": args.overlap, "confirm_frames": args.confirm_frames},
-        **_curiosity_kwargs(args),
-    )
+    opts = options_from_args(HybridOptions, args)
+    detector = load_detector(opts.model, conf_threshold=opts.conf)
+    return build_hybrid_pipeline(detector, motion=motion, **opts.build_kwargs(live=bool(getattr(args, "live_source", False))),
+                                 **_curiosity_kwargs(args))
 
 
 def detector_available() -> bool:
@@ -175,61 +150,22 @@ FOCUS_BUILDERS: dict[str, Callable[[argparse.Namespace], Any]] = {"bottom-up": _
 
 
 def add_pipeline_arguments(p: argparse.ArgumentParser, focus: str | None = None, live: bool = False) -> None:
-    """Options shared by ``run``, ``demo`` and the ROS nodes. Pipeline options default to the
-    ``--preset``'s values (``focus=None``: hybrid when a detector is available, else bottom-up;
-    ``live``: refine in a time budget by default, for sources that do not wait)."""
+    """Options shared by ``run``, ``demo``, ``batch`` and the ROS nodes: the fields of
+    :class:`~hybridfocus.pipeline_options.CuriosityOptions` and
+    :class:`~hybridfocus.pipeline_options.HybridOptions` (defaults: the ``--preset``'s), the focus
+    mode and the run's length (``focus=None``: hybrid when a detector is available, else
+    bottom-up; ``live``: refine in a time budget and detect beside the loop by default, for
+    sources that do not wait)."""
     from ..pipeline import PRESETS
-    from ..types import PERPLEXITY_KINDS
 
-    nov, th = PRESETS["novelty"], PRESETS["thesis"]
     g = p.add_argument_group("pipeline (defaults: the --preset's)")
     focus_help = "run: hybrid when a detector is available, else bottom-up; demo: bottom-up" if focus is None else focus
     g.add_argument("--focus", default=focus, help="focus mode: " + ", ".join(sorted(FOCUS_BUILDERS)) + f" (default: {focus_help})")
-    g.add_argument("--preset", choices=tuple(PRESETS), default="novelty",
-                   help="option set: novelty (default: place-novelty score, calibrated gate; docs/running.md) or thesis "
-                        "(the seed thesis / ROST: topic perplexity, band k_lo..k_hi, 30 s warm-up)")
-    g.add_argument("--score", default=None, choices=PERPLEXITY_KINDS,
-                   help=f"curiosity score, a perplexity kind of the topic model (novelty: {nov['score']}; thesis: {th['score']})")
-    budget_help = ("topic refinement time per frame, ms (default for live sources: the preset's "
-                   f"{nov['budget_ms']:g}; files refine a fixed --refine-samples per frame, for identical replays)")
-    g.add_argument("--budget-ms", type=float, default=nov["budget_ms"] if live else None, help=budget_help)
-    g.add_argument("--refine-samples", type=int, default=None, metavar="N",
-                   help=f"word resamples per frame for files (deterministic; default {nov['refine_samples']})")
-    g.add_argument("--topics", type=int, default=None, metavar="K", help=f"number of topics (novelty: {nov['n_topics']}; thesis: {th['n_topics']})")
-    g.add_argument("--warmup-s", type=float, default=None, help=f"warm-up of the interpreter's statistics, s of stream time (novelty: {nov['warmup_s']:g}; thesis: {th['warmup_s']:g})")
-    g.add_argument("--gate-z", type=float, default=None, help=f"novelty gate: a frame has a focus only when its most novel cell is this many robust sigmas above the running statistics (default {nov['gate_z']:g}; novelty interpreter)")
-    g.add_argument("--isolation-z", default=None, metavar="Z|off",
-                   help=f"novelty gate: the most novel cell must also stand this many sigmas above everything outside its own region "
-                        f"(a new object is one peak; a broad change lifts several) (default {nov['isolation_z']:g}; 'off': the peak alone; "
-                        "novelty interpreter)")
-    g.add_argument("--cell-z", type=float, default=None, help=f"cells above this many sigmas form the focus regions (default {nov['cell_z']:g}; novelty interpreter)")
-    g.add_argument("--k-lo", type=float, default=None, help=f"thesis interpreter: lower band edge, sigmas above the mean (default {th['k_lo']:g})")
-    g.add_argument("--k-hi", type=float, default=None, help=f"thesis interpreter: upper band edge (default {th['k_hi']:g}; 'inf' for none)")
-    g.add_argument("--scoring", choices=("mass", "area", "peak"), default="mass", help="thesis interpreter: how groups of cells are ranked (default mass)")
-    g.add_argument("--cell-px", type=int, default=None, help=f"cell size, pixels (novelty: {nov['cell_size_px']}; thesis: {th['cell_size_px']})")
-    g.add_argument("--seed", type=int, default=0, help="random seed of the topic model (default 0)")
-    g.add_argument("--words", default=None, help=f"visual word types, comma-separated from orb,hue,intensity,texture (novelty: {nov['words']}; thesis: {th['words']}, ROST's)")
-    g.add_argument("--alpha", type=float, default=None, help="topic model: Dirichlet prior of the cell topic mixtures (default 0.1, ROST's)")
-    g.add_argument("--beta", type=float, default=None, help=f"topic model: Dirichlet prior of the topic word distributions (novelty: {nov['beta']:g}; thesis: {th['beta']:g})")
+    add_options(g, CuriosityOptions, {"budget_ms": PRESETS["novelty"]["budget_ms"]} if live else None)
     g.add_argument("--no-video", action="store_true", help="do not write overlay.mp4")
     g.add_argument("--max-frames", type=int, default=None, help="stop after this many frames")
     h = p.add_argument_group("hybrid focus (--focus hybrid)")
-    h.add_argument("--detect-every", type=int, default=3, metavar="N", help="run the detector at least every N frames, and before a new target starts (default 3)")
-    h.add_argument("--detect-beside", action="store_true", help="run the detector on a second core beside the loop (about twice the frames/s on two cores); "
-                   "its detections are then --detect-every frames old, moved by the ego-motion, so a known object or an object of interest just come into view can be missed for that long")
-    h.add_argument("--classes", default=None, help="objects of interest (top-down task), e.g. bottle,cup: when detected they are the focus")
-    h.add_argument("--model", default=None, metavar="PATH", help="detector model (.onnx NanoDet/YOLO, .pt ultralytics); default: the shipped NanoDet-m COCO")
-    from ..detect.base import DEFAULT_CONF
-
-    h.add_argument("--conf", type=float, default=DEFAULT_CONF, help=f"detector confidence threshold (default {DEFAULT_CONF:g})")
-    h.add_argument("--overlap", type=float, default=0.5, help="a curious region at least this much inside a known object's box is skipped (default 0.5)")
-    h.add_argument("--confirm-frames", type=int, default=5, metavar="N", help="frames a target must be held to become a novel target (default 5)")
-    h.add_argument("--motion", default=None, metavar="FILE", help="ego-motion CSV: t_s,x_m,y_m,yaw_rad (robot poses) or t_s,dx_px,dy_px (image shifts); default: estimated from the images")
-    h.add_argument("--camera", choices=("downward", "forward"), default=None, help="camera model for a pose file: downward (metres -> pixels by altitude) or forward (yaw -> horizontal shift)")
-    h.add_argument("--focal-px", type=float, default=None, help="focal length in pixels (pose files)")
-    h.add_argument("--hfov-deg", type=float, default=None, help="horizontal field of view in degrees, instead of --focal-px")
-    h.add_argument("--altitude-m", type=float, default=None, help="height of a downward camera above the ground, metres")
-    h.add_argument("--depth-m", type=float, default=None, help="typical scene distance of a forward camera, metres (adds the sideways term)")
+    add_options(h, HybridOptions, {"detect_beside": True} if live else None)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -259,6 +195,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _check_args(args: argparse.Namespace) -> None:
+    """Resolve the focus mode and check the options once (:class:`CuriosityOptions`,
+    :class:`HybridOptions`; a bad value is a CLIError naming its flag)."""
     if args.focus is None:
         # `run` and the ROS nodes default to the hybrid focus when they can; `demo` shows the bottom-up loop
         auto = getattr(args, "command", "run") in ("run", "ros1", "ros2")
@@ -268,66 +206,11 @@ def _check_args(args: argparse.Namespace) -> None:
     if args.focus not in FOCUS_BUILDERS:
         known = ", ".join(sorted(FOCUS_BUILDERS))
         raise CLIError(f"--focus {args.focus!r} is not available; choose one of: {known}")
-    if args.detect_every < 1:
-        raise CLIError(f"--detect-every must be >= 1, got {args.detect_every}")
-    if not 0.0 <= args.conf <= 1.0:
-        raise CLIError(f"--conf must be in [0, 1], got {args.conf}")
-    if not 0.0 < args.overlap <= 1.0:
-        raise CLIError(f"--overlap must be in (0, 1], got {args.overlap}")
-    if args.confirm_frames < 1:
-        raise CLIError(f"--confirm-frames must be >= 1, got {args.confirm_frames}")
-    for name in ("focal_px", "altitude_m", "depth_m"):
-        v = getattr(args, name)
-        if v is not None and not (v > 0 and math.isfinite(v)):
-            raise CLIError(f"--{name.replace('_', '-')} must be > 0, got {v}")
-    if args.focus != "hybrid":
-        used = [opt for opt, v in (("--motion", args.motion), ("--classes", args.classes), ("--model", args.model)) if v is not None]
-        if used:
-            raise CLIError(f"{', '.join(used)} only apply to --focus hybrid (this run uses --focus {args.focus})")
-    if args.budget_ms is not None and not (args.budget_ms >= 0 and math.isfinite(args.budget_ms)):
-        raise CLIError(f"--budget-ms must be >= 0, got {args.budget_ms}")
-    if args.refine_samples is not None and args.refine_samples < 0:
-        raise CLIError(f"--refine-samples must be >= 0, got {args.refine_samples}")
-    if args.topics is not None and args.topics < 2:
-        raise CLIError(f"--topics must be >= 2, got {args.topics}")
-    if args.cell_px is not None and args.cell_px < 4:
-        raise CLIError(f"--cell-px must be >= 4, got {args.cell_px}")
-    if args.warmup_s is not None and not (args.warmup_s >= 0 and math.isfinite(args.warmup_s)):
-        raise CLIError(f"--warmup-s must be >= 0, got {args.warmup_s}")
-    for name in ("alpha", "beta"):
-        v = getattr(args, name)
-        if v is not None and not (v > 0 and math.isfinite(v)):
-            raise CLIError(f"--{name} must be a finite number > 0, got {v}")
-    for name in ("gate_z", "cell_z"):
-        v = getattr(args, name, None)
-        if v is not None and not math.isfinite(v):
-            raise CLIError(f"--{name.replace('_', '-')} must be a finite number, got {v}")
-    cell_z = args.cell_z if args.cell_z is not None else _preset_value(args, "cell_z")
-    if args.gate_z is not None and cell_z is not None and args.gate_z < cell_z:
-        raise CLIError(f"--gate-z ({args.gate_z}) must be >= --cell-z: the gate keeps the best of the accepted cells")
-    if getattr(args, "words", None) is not None:
-        from ..words import parse_word_types
-
-        try:
-            parse_word_types(args.words)
-        except ValueError as exc:
-            raise CLIError(f"--words: {exc}") from None
-    interp = _preset_value(args, "interpreter")
-    thesis_only = [o for o, v in (("--k-lo", args.k_lo), ("--k-hi", args.k_hi)) if v is not None]
-    iso = getattr(args, "isolation_z", None)
-    if iso is not None and iso != "off":
-        try:
-            args.isolation_z = float(iso)
-        except ValueError:
-            raise CLIError(f"--isolation-z takes a number or 'off', got {iso!r}") from None
-        if not math.isfinite(args.isolation_z):
-            raise CLIError(f"--isolation-z must be a finite number or 'off', got {iso!r}")
-    novelty_only = [o for o, v in (("--gate-z", args.gate_z), ("--cell-z", args.cell_z), ("--isolation-z", iso)) if v is not None]
-    if interp == "novelty" and thesis_only:
-        raise CLIError(f"{', '.join(thesis_only)} set the thesis interpreter's band; this run uses --preset {args.preset} "
-                       "(the novelty gate: --gate-z, --cell-z); use --preset thesis")
-    if interp == "thesis" and novelty_only:
-        raise CLIError(f"{', '.join(novelty_only)} set the novelty gate; --preset thesis uses the band --k-lo/--k-hi")
+    curiosity = options_from_args(CuriosityOptions, args)
+    args.isolation_z = curiosity.isolation_z  # normalised: a number or "off"
+    hybrid = options_from_args(HybridOptions, args)
+    if args.focus != "hybrid" and hybrid.set_options():
+        raise CLIError(f"{', '.join(hybrid.set_options())} only apply to --focus hybrid (this run uses --focus {args.focus})")
     if args.max_frames is not None and args.max_frames < 1:
         raise CLIError(f"--max-frames must be >= 1, got {args.max_frames}")
     if getattr(args, "fps", None) is not None and not (args.fps > 0 and math.isfinite(args.fps)):
@@ -350,6 +233,7 @@ def _main(args: argparse.Namespace) -> int:
     if getattr(source, "is_live", False) and args.budget_ms is None:
         # a camera does not wait: refine in the time budget (files replay identically instead)
         args.budget_ms = _preset_value(args, "budget_ms")
+    args.live_source = bool(getattr(source, "is_live", False))  # the detector runs beside a live loop by default
     every = getattr(args, "checkpoint_every", None)
     resume = None
     if every is not None and every < 1:
@@ -406,7 +290,7 @@ def _write_report(out: Path) -> None:
 
 
 def _params(args: argparse.Namespace) -> dict[str, Any]:
-    skip = {"func", "verbose", "command", "_argv"}
+    skip = {"func", "verbose", "command", "_argv", "live_source"}
     return {k: v for k, v in vars(args).items() if k not in skip}
 
 

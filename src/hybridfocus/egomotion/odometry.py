@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from .._validation import as_array, check_finite, check_int, check_positive
-from ..geometry import focal_px_from_hfov
+from ..geometry import PinholeCamera, focal_px_from_hfov
 from ..types import Pose2D
 from ._timeline import _check_times, _Timeline
 from .image_motion import ImageMotion
@@ -105,6 +105,11 @@ class DownwardCamera:
         w, _ = _check_wh(image_wh)
         return cls(focal_px_from_hfov(math.degrees(hfov), w), altitude_m, image_wh, **kwargs)
 
+    @classmethod
+    def from_pinhole(cls, camera: PinholeCamera, altitude_m: float, **kwargs: Any) -> "DownwardCamera":
+        """Build from a :class:`~hybridfocus.geometry.PinholeCamera` (square pixels, centred principal point)."""
+        return cls(camera.focal_px, altitude_m, camera.image_wh, **kwargs)
+
     @property
     def metres_per_px(self) -> float:
         """Ground sampling distance ``h / f``."""
@@ -164,6 +169,11 @@ class ForwardCamera:
             raise ValueError(f"hfov_rad must be < pi, got {hfov}")
         w, _ = _check_wh(image_wh)
         return cls(focal_px_from_hfov(math.degrees(hfov), w), image_wh, **kwargs)
+
+    @classmethod
+    def from_pinhole(cls, camera: PinholeCamera, **kwargs: Any) -> "ForwardCamera":
+        """Build from a :class:`~hybridfocus.geometry.PinholeCamera` (square pixels, centred principal point)."""
+        return cls(camera.focal_px, camera.image_wh, **kwargs)
 
     def image_motion(self, delta: Pose2D) -> ImageMotion:
         """Image motion for a robot motion ``delta`` (in the earlier robot frame)."""

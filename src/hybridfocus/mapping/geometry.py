@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._validation import check_int, check_nonneg, check_positive, check_probability
-from ..geometry import focal_px_from_hfov
+from ..geometry import PinholeCamera, focal_px_from_hfov
 from ..types import LaserScan2D, Pose2D
 
 __all__ = [
@@ -66,51 +66,8 @@ def wrap_angle_rad(angle_rad: float | np.ndarray) -> float | np.ndarray:
     return float(a) if np.ndim(a) == 0 else a
 
 
-@dataclass(frozen=True)
-class CameraIntrinsics:
-    """Pinhole intrinsics of a camera (pixels; principal point in continuous pixel coordinates).
-
-    Attributes
-    ----------
-    width_px, height_px : int
-        Image size.
-    fx_px, fy_px : float
-        Focal lengths in pixels.
-    cx_px, cy_px : float
-        Principal point; ``width_px / 2`` is the centre line of the image (pixel centres
-        sit at ``c + 0.5``, see ``docs/conventions.md``).
-    """
-
-    width_px: int
-    height_px: int
-    fx_px: float
-    fy_px: float
-    cx_px: float
-    cy_px: float
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "width_px", check_int("width_px", self.width_px, minimum=1))
-        object.__setattr__(self, "height_px", check_int("height_px", self.height_px, minimum=1))
-        for name in ("fx_px", "fy_px"):
-            object.__setattr__(self, name, check_positive(name, getattr(self, name)))
-        for name in ("cx_px", "cy_px"):
-            object.__setattr__(self, name, check_nonneg(name, getattr(self, name)))
-
-    @classmethod
-    def from_hfov(cls, hfov_deg: float, width_px: int, height_px: int) -> "CameraIntrinsics":
-        """Square-pixel pinhole camera with the given horizontal field of view, centred principal point."""
-        hfov = check_positive("hfov_deg", hfov_deg)
-        if hfov >= 180:
-            raise ValueError(f"hfov_deg must be < 180 for a pinhole camera, got {hfov}")
-        w = check_int("width_px", width_px, minimum=1)
-        h = check_int("height_px", height_px, minimum=1)
-        f = focal_px_from_hfov(hfov, w)
-        return cls(w, h, f, f, w / 2.0, h / 2.0)
-
-    @property
-    def hfov_deg(self) -> float:
-        """Horizontal field of view in degrees (symmetric about the principal point only if centred)."""
-        return math.degrees(math.atan(self.cx_px / self.fx_px) + math.atan((self.width_px - self.cx_px) / self.fx_px))
+#: the pinhole camera of :mod:`hybridfocus.geometry` (the name this module has always used)
+CameraIntrinsics = PinholeCamera
 
 
 @dataclass(frozen=True)

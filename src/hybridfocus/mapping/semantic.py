@@ -25,9 +25,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._validation import check_int, check_nonneg, check_probability
+from ..geometry import PinholeCamera
 from ..types import Detections, FocusPoint, LaserScan2D, Pose2D
 from .geometry import (
-    CameraIntrinsics,
     SensorMount,
     _locate,
     bearing_from_hfov,
@@ -65,7 +65,7 @@ class LocatedBox:
     range_m: float = float("nan")
 
 
-def _box_bearings(x0: float, x1: float, camera: CameraIntrinsics, model: str) -> tuple[float, float]:
+def _box_bearings(x0: float, x1: float, camera: PinholeCamera, model: str) -> tuple[float, float]:
     if model == "pinhole":
         a0, a1 = bearing_from_pinhole(x0, camera), bearing_from_pinhole(x1, camera)
     else:
@@ -79,7 +79,7 @@ def locate_detections(
     detections: Detections,
     scan: LaserScan2D,
     pose: Pose2D,
-    camera: CameraIntrinsics,
+    camera: PinholeCamera,
     *,
     stamp_ns: int | None = None,
     mount: SensorMount | None = None,
@@ -104,7 +104,7 @@ def locate_detections(
         The scan taken with the frame.
     pose : Pose2D
         Robot pose at the frame.
-    camera : CameraIntrinsics
+    camera : PinholeCamera
     stamp_ns : int, optional
         Sighting time (default: ``scan.stamp_ns``).
     mount : SensorMount, optional
@@ -165,7 +165,7 @@ def locate_focus(
     focus: FocusPoint,
     scan: LaserScan2D,
     pose: Pose2D,
-    camera: CameraIntrinsics,
+    camera: PinholeCamera,
     *,
     mount: SensorMount | None = None,
     bearing_model: str = "pinhole",
@@ -218,7 +218,7 @@ class SemanticMapper:
 
     Parameters
     ----------
-    camera : CameraIntrinsics or None
+    camera : PinholeCamera or None
         None: the grid only, until :attr:`camera` is set (boxes need it).
     mount : SensorMount, optional
     resolution_m : float
@@ -233,7 +233,7 @@ class SemanticMapper:
 
     def __init__(
         self,
-        camera: CameraIntrinsics,
+        camera: PinholeCamera,
         *,
         mount: SensorMount | None = None,
         resolution_m: float = 0.05,
@@ -241,8 +241,8 @@ class SemanticMapper:
         min_sightings: int = 1,
         locate_kwargs: dict | None = None,
     ) -> None:
-        if camera is not None and not isinstance(camera, CameraIntrinsics):
-            raise TypeError(f"camera must be CameraIntrinsics, got {type(camera).__name__}")
+        if camera is not None and not isinstance(camera, PinholeCamera):
+            raise TypeError(f"camera must be PinholeCamera, got {type(camera).__name__}")
         self.camera = camera
         self.mount = mount or SensorMount()
         self.resolution_m = resolution_m
@@ -297,7 +297,7 @@ class SemanticMapper:
         robot at the scan's time. ``stamp_ns``: the sightings' time (default: the scan's).
         """
         if self.camera is None:
-            raise ValueError("SemanticMapper.observe needs a camera: set SemanticMapper.camera (CameraIntrinsics) first")
+            raise ValueError("SemanticMapper.observe needs a camera: set SemanticMapper.camera (PinholeCamera) first")
         mount = self.mount if camera_mount is None else SensorMount(camera=camera_mount, lidar=self.mount.lidar)
         located: list[LocatedBox] = []
         if detections is not None and len(detections):

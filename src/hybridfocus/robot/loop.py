@@ -31,7 +31,8 @@ from typing import Any
 import numpy as np
 
 from .._validation import check_int, check_nonneg
-from ..mapping.geometry import CameraIntrinsics, SensorMount
+from ..geometry import PinholeCamera
+from ..mapping.geometry import SensorMount
 from ..mapping.landmarks import Landmark
 from ..mapping.occupancy import OccupancyGrid
 from ..mapping.semantic import LocatedBox, SemanticMapper, locate_focus
@@ -56,6 +57,7 @@ class _Observation:
     detections: Any
     focus: Any
     decision: str | None
+    seek: bool = True  # False: boxes of an earlier image only (the detector ran beside the loop); no goal step
 
 
 @dataclass(frozen=True, eq=False)
@@ -109,7 +111,7 @@ class RobotLoop:
     pipeline : object
         ``step(image_bgr, stamp_ns)`` returning a :class:`~hybridfocus.pipeline.StepResult`
         (:class:`~hybridfocus.pipeline.BottomUpPipeline` or :class:`~hybridfocus.hybrid_pipeline.HybridPipeline`).
-    camera : CameraIntrinsics, optional
+    camera : PinholeCamera, optional
         The camera. Without it (and without ``hfov_deg``) nothing is placed on the map: the
         grid is built from the scans alone.
     hfov_deg : float, optional
@@ -144,7 +146,7 @@ class RobotLoop:
         self,
         pipeline: Any,
         *,
-        camera: CameraIntrinsics | None = None,
+        camera: PinholeCamera | None = None,
         hfov_deg: float | None = None,
         focal_px: float | None = None,
         mount: SensorMount | None = None,
@@ -161,8 +163,8 @@ class RobotLoop:
     ) -> None:
         if pipeline is not None and not callable(getattr(pipeline, "step", None)):
             raise TypeError(f"pipeline must have step(image_bgr, stamp_ns), got {type(pipeline).__name__}")
-        if camera is not None and not isinstance(camera, CameraIntrinsics):
-            raise TypeError(f"camera must be CameraIntrinsics, got {type(camera).__name__}")
+        if camera is not None and not isinstance(camera, PinholeCamera):
+            raise TypeError(f"camera must be PinholeCamera, got {type(camera).__name__}")
         if hfov_deg is not None and not 0.0 < float(hfov_deg) < 180.0:
             raise ValueError(f"hfov_deg must be in (0, 180), got {hfov_deg}")
         if focal_px is not None and not (math.isfinite(float(focal_px)) and float(focal_px) > 0):
@@ -215,7 +217,7 @@ class RobotLoop:
         return self
 
     @property
-    def camera(self) -> CameraIntrinsics | None:
+    def camera(self) -> PinholeCamera | None:
         return self.mapper.camera
 
     @property
@@ -315,10 +317,7 @@ class RobotLoop:
         self.counts["frames"] += 1
         if self.mapper.camera is None and (self.hfov_deg is not None or self.focal_px is not None):
             h, w = image_bgr.shape[:2]
-            if self.hfov_deg is not None:
-                self.mapper.camera = CameraIntrinsics.from_hfov(self.hfov_deg, w, h)
-            else:
-                self.mapper.camera = CameraIntrinsics(w, h, self.focal_px, self.focal_px, w / 2.0, h / 2.0)
+            self.mapper.camera = PinholeCamera.from_focal_or_hfov((w, h), self.focal_px, self.hfov_deg)
         described = r.perplexity_frame
         d_stamp = int(r.perplexity.stamp_ns) if (described is not None and r.perplexity is not None) else None
         d_image = None
@@ -334,7 +333,18 @@ class RobotLoop:
                "described_stamp_ns": d_stamp, "described_image": d_image, "decision": decision}
         if d_stamp is None:
             return LoopResult(**out)
-        self._waiting.append(_Observation(d_stamp, getattr(r, "detections", None), r.focus, decision))
+        dets = getattr(r, "detections", None)
+        found_at = getattr(r, "detected_stamp_ns", None)
+        if found_at is not None and int(found_at) != d_stamp:
+            # the boxes were found on an earlier image (the detector runs beside the loop): placed
+            # with that image's pose and scan, not moved to this one by the ego-motion estimate
+            from ..types import FocusPoint
+
+            early = _Observation(int(found_at), r.detected, FocusPoint(None, 0.0, "none", int(found_at)), None, seek=False)
+            at = next((i for i, o in enumerate(self._waiting) if o.stamp_ns > early.stamp_ns), len(self._waiting))
+            self._waiting.insert(at, early)
+            dets = None
+        self._waiting.append(_Observation(d_stamp, dets, r.focus, decision))
         done = self._observe_ready()
         if not done:
             return LoopResult(**out)
@@ -393,7 +403,7 @@ class RobotLoop:
             located = self.mapper.observe(matched, p_scan, self._mapped(o.detections), o.focus if curious else None,
                                           camera_mount=cam, stamp_ns=o.stamp_ns)
             self.counts["sightings"] += sum(lb.sighting is not None for lb in located)
-            if self.goals is not None:
+            if self.goals is not None and o.seek:
                 target = [lb for lb in located if lb.index == -1]
                 if not curious and o.focus.has_focus and not o.focus.label:  # a goal, though not a landmark
                     target = [locate_focus(o.focus, matched, p_scan, self.mapper.camera,

@@ -30,7 +30,7 @@ import numpy as np
 
 from .._rng import check_random_state
 from .._validation import check_nonneg, check_positive
-from ..geometry import focal_px_from_hfov
+from ..geometry import PinholeCamera
 from ..navigate.survey import seabed_point
 from ..types import Pose2D
 
@@ -224,7 +224,8 @@ class DownwardView:
     def __init__(self, image_wh: tuple[int, int] = (256, 192), hfov_deg: float = 60.0, altitude_m: float = 2.0) -> None:
         self.image_wh = (int(image_wh[0]), int(image_wh[1]))
         self.altitude_m = check_positive("altitude_m", altitude_m)
-        self.focal_px = focal_px_from_hfov(hfov_deg, self.image_wh[0])
+        self.camera = PinholeCamera.from_hfov(hfov_deg, *self.image_wh)
+        self.focal_px = self.camera.focal_px
 
     @property
     def metres_per_px(self) -> float:

@@ -28,7 +28,8 @@ import numpy as np
 
 from .._rng import check_random_state
 from .._validation import check_int, check_nonneg, check_positive, check_probability
-from ..mapping.geometry import CameraIntrinsics, SensorMount, wrap_angle_rad
+from ..geometry import PinholeCamera
+from ..mapping.geometry import SensorMount, wrap_angle_rad
 from ..types import Detections, LaserScan2D, Pose2D
 from .turtlebot_render import cast_rays, load_textures, render_view
 
@@ -49,7 +50,7 @@ __all__ = [
 
 WAFFLE_PI_MOUNT = SensorMount(camera=Pose2D(0.076, 0.0, 0.0), lidar=Pose2D(-0.064, 0.0, 0.0))
 WAFFLE_PI_CAMERA_HEIGHT_M = 0.103
-RPI_CAMERA = CameraIntrinsics.from_hfov(62.2, 640, 480)
+RPI_CAMERA = PinholeCamera.from_hfov(62.2, 640, 480)
 
 
 @dataclass(frozen=True)
@@ -341,7 +342,7 @@ class TurtleBotSim:
     ----------
     world : TurtleBotWorld, optional
         Default :func:`default_world`.
-    camera : CameraIntrinsics
+    camera : PinholeCamera
     mount : SensorMount
     camera_height_m : float
     lidar : Lds01Model, optional
@@ -356,7 +357,7 @@ class TurtleBotSim:
         self,
         world: TurtleBotWorld | None = None,
         *,
-        camera: CameraIntrinsics = RPI_CAMERA,
+        camera: PinholeCamera = RPI_CAMERA,
         mount: SensorMount = WAFFLE_PI_MOUNT,
         camera_height_m: float = WAFFLE_PI_CAMERA_HEIGHT_M,
         lidar: Lds01Model | None = None,

@@ -1,0 +1,85 @@
+"""CuriosityOptions / HybridOptions: one definition for the flags, the ROS parameters, the builders."""
+
+from __future__ import annotations
+
+import argparse
+
+import pytest
+
+from hybridfocus.cli import CLIError
+from hybridfocus.cli._options import add_options, options_from_args
+from hybridfocus.cli._run import add_pipeline_arguments
+from hybridfocus.detect.base import DEFAULT_CONF
+from hybridfocus.pipeline import PRESETS, build_bottom_up_pipeline
+from hybridfocus.pipeline_options import CuriosityOptions, HybridOptions
+
+
+def _parse(*argv, live=False):
+    p = argparse.ArgumentParser()
+    add_pipeline_arguments(p, live=live)
+    return p.parse_args(list(argv))
+
+
+def test_defaults_are_the_dataclasses_and_presets_resolve():
+    args = _parse()
+    c, h = options_from_args(CuriosityOptions, args), options_from_args(HybridOptions, args)
+    assert c == CuriosityOptions() and h == HybridOptions()
+    assert h.conf == DEFAULT_CONF  # restated in pipeline_options without importing the detector
+    assert c.value("topics") == PRESETS["novelty"]["n_topics"] and c.value("cell_px") == PRESETS["novelty"]["cell_size_px"]
+    t = options_from_args(CuriosityOptions, _parse("--preset", "thesis", "--k-lo", "1.5"))
+    assert t.interpreter == "thesis" and t.value("topics") == 32 and t.value("k_hi") == PRESETS["thesis"]["k_hi"]
+    assert t.value("k_lo") == 1.5
+
+
+def test_build_kwargs_build_the_pipeline_the_flags_describe():
+    c = options_from_args(CuriosityOptions, _parse("--topics", "5", "--cell-px", "48", "--isolation-z", "off", "--seed", "3"))
+    assert c.isolation_z == "off"
+    pipe = build_bottom_up_pipeline(**c.build_kwargs())
+    assert pipe.model.n_topics == 5 and pipe.model.cell_size_px == 48
+    assert getattr(pipe.interpreter, "isolation_z", None) is None
+    c2 = options_from_args(CuriosityOptions, _parse("--isolation-z", "2.5"))
+    assert c2.isolation_z == 2.5
+    assert build_bottom_up_pipeline(**c2.build_kwargs()).interpreter.isolation_z == 2.5
+
+
+def test_the_detector_runs_beside_live_sources_and_inline_for_files_unless_told():
+    h = options_from_args(HybridOptions, _parse())
+    assert h.build_kwargs(live=False)["detect_beside"] is False and h.build_kwargs(live=True)["detect_beside"] is True
+    assert options_from_args(HybridOptions, _parse("--detect-beside")).build_kwargs(live=False)["detect_beside"] is True
+    assert options_from_args(HybridOptions, _parse("--no-detect-beside")).build_kwargs(live=True)["detect_beside"] is False
+    live = _parse(live=True)  # the ROS nodes' parser
+    assert live.detect_beside is True and live.budget_ms == PRESETS["novelty"]["budget_ms"]
+
+
+@pytest.mark.parametrize("cls, argv, message", [
+    (CuriosityOptions, ("--topics", "1"), "--topics must be >= 2, got 1"),
+    (CuriosityOptions, ("--budget-ms", "nan"), "--budget-ms must be >= 0"),
+    (CuriosityOptions, ("--alpha", "0"), "--alpha must be a finite number > 0"),
+    (CuriosityOptions, ("--gate-z", "1", "--cell-z", "2"), "--gate-z .* must be >= --cell-z"),
+    (CuriosityOptions, ("--isolation-z", "high"), "--isolation-z takes a number or 'off'"),
+    (CuriosityOptions, ("--k-lo", "2"), "--k-lo set the thesis interpreter's band"),
+    (CuriosityOptions, ("--preset", "thesis", "--gate-z", "5"), "--gate-z set the novelty gate"),
+    (CuriosityOptions, ("--words", "orb,smell"), "--words: "),
+    (HybridOptions, ("--detect-every", "0"), "--detect-every must be >= 1"),
+    (HybridOptions, ("--overlap", "0"), r"--overlap must be in \(0, 1\]"),
+    (HybridOptions, ("--conf", "2"), r"--conf must be in \[0, 1\]"),
+    (HybridOptions, ("--hfov-deg", "190"), r"--hfov-deg must be in \(0, 180\)"),
+    (HybridOptions, ("--focal-px", "500", "--hfov-deg", "60"), "not both"),
+    (HybridOptions, ("--altitude-m", "-1"), "--altitude-m must be > 0"),
+])
+def test_bad_values_are_named_once_by_their_flag(cls, argv, message):
+    args = _parse(*argv)
+    with pytest.raises(CLIError, match=message):
+        options_from_args(cls, args)
+    with pytest.raises(ValueError, match=message):  # the same check without the CLI
+        cls.from_namespace(args)
+
+
+def test_every_field_is_a_flag_and_a_ros_parameter_name():
+    p = argparse.ArgumentParser()
+    add_options(p, CuriosityOptions)
+    add_options(p, HybridOptions)
+    dests = {a.dest for a in p._actions}
+    from dataclasses import fields
+
+    assert {f.name for f in fields(CuriosityOptions)} | {f.name for f in fields(HybridOptions)} <= dests
