@@ -13,8 +13,8 @@ Measured, interleaved in rounds so that a change of machine load hits both alike
   per-stage milliseconds;
 * ``run_no_video`` - the whole ``hybridfocus run --no-video`` on the survey encoded as H.264
   (decoding, the loop, focus.csv / perplexity.npz writing), frames per second; the same with
-  ``--mcap`` (``mcap_cost_fraction``, target <= 0.10) and the time ``report.html`` takes at the end
-  (``report_cost_fraction`` of the run).
+  ``--mcap`` (``mcap_cost_fraction``, target <= 0.10), with ``--rerun`` (``rerun_cost_fraction``,
+  target <= 0.10) and the time ``report.html`` takes at the end (``report_cost_fraction`` of the run).
 
 Targets (issue 4): loop <= 3 x orb, and >= 30 frames/s. Prints one JSON document.
 """
@@ -115,21 +115,22 @@ def main(argv: list[str] | None = None) -> dict:
         # the whole run without and with the viewers' outputs, interleaved (report.html: once at the end)
         from hybridfocus.cli._report import write_report
 
-        run_s: dict[str, list[float]] = {"plain": [], "mcap": [], "report": []}
+        run_s: dict[str, list[float]] = {"plain": [], "mcap": [], "rerun": [], "report": []}
         for r in range(2):
-            for kind in ("plain", "mcap"):
+            for kind in ("plain", "mcap", "rerun"):
                 pipe = build()
                 out = Path(tmp) / f"out-{kind}-{r}"
                 with open_source(video) as src:
                     t0 = time.perf_counter()
                     summary = execute_run(src, out, pipe, video=False, progress=False,
-                                          mcap=out / "run.mcap" if kind == "mcap" else None)
+                                          mcap=out / "run.mcap" if kind == "mcap" else None,
+                                          rerun=out / "run.rrd" if kind == "rerun" else None)
                     run_s[kind].append(time.perf_counter() - t0)
                 if kind == "plain":
                     t0 = time.perf_counter()
                     write_report(out)
                     run_s["report"].append(time.perf_counter() - t0)
-        plain, with_mcap, report_s = (float(np.median(run_s[k])) for k in ("plain", "mcap", "report"))
+        plain, with_mcap, with_rerun, report_s = (float(np.median(run_s[k])) for k in ("plain", "mcap", "rerun", "report"))
 
     orb_med = float(np.median(orb_ms))
     loop_med = float(np.median(loop_ms))
@@ -153,10 +154,12 @@ def main(argv: list[str] | None = None) -> dict:
         "run_no_video_fps": summary["frames"] / plain,
         "run_mcap_fps": summary["frames"] / with_mcap,
         "mcap_cost_fraction": (with_mcap - plain) / plain,
+        "run_rerun_fps": summary["frames"] / with_rerun,
+        "rerun_cost_fraction": (with_rerun - plain) / plain,
         "report_s": report_s,
         "report_cost_fraction": report_s / plain,
         "targets": {"loop_le_3x_orb": loop_med <= 3 * orb_med, "loop_ge_30_fps": 1e3 / loop_med >= 30,
-                    "mcap_le_10pct": (with_mcap - plain) / plain <= 0.10},
+                    "mcap_le_10pct": (with_mcap - plain) / plain <= 0.10, "rerun_le_10pct": (with_rerun - plain) / plain <= 0.10},
         "machine": machine_info(pinned_cpu=cpu, opencv=cv2.__version__),
     }
     return emit(report, args.out)

@@ -185,6 +185,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--no-report", action="store_true", help="do not write DIR/report.html (a self-contained page of the run)")
     p.add_argument("--mcap", default=None, metavar="FILE", help="also write the run as an MCAP file that Foxglove opens as it is "
                    "(frames, score heat map, focus and detections as image annotations; docs/report.md)")
+    p.add_argument("--rerun", default=None, metavar="FILE.rrd", help="also write the run as a Rerun recording (the same content; "
+                   "needs the rerun extra: pip install 'hybridfocus[rerun]'; docs/report.md)")
     c = p.add_argument_group("checkpoints (file inputs, with --no-video)")
     c.add_argument("--checkpoint-every", type=int, default=None, metavar="N",
                    help="save the run's whole state to DIR/checkpoint.pkl every N frames (removed when the run completes)")
@@ -251,7 +253,8 @@ def _main(args: argparse.Namespace) -> int:
             pipeline = FOCUS_BUILDERS[args.focus](args)
         try:
             summary = execute_run(source, Path(args.out), pipeline, video=not args.no_video, params=_params(args),
-                                  checkpoint_every=every, resume=resume, mcap=None if args.mcap is None else Path(args.mcap))
+                                  checkpoint_every=every, resume=resume, mcap=None if args.mcap is None else Path(args.mcap),
+                                  rerun=None if getattr(args, "rerun", None) is None else Path(args.rerun))
         finally:
             if not getattr(args, "no_report", False) and (Path(args.out) / "summary.json").exists():
                 _write_report(Path(args.out))
@@ -265,7 +268,8 @@ def _main_robot(args: argparse.Namespace) -> int:
 
     def run(source: Any, out: Path, loop: Any, sinks: list) -> dict[str, Any]:
         return execute_run(source, out, loop, video=not args.no_video, params=_params(args),
-                           mcap=None if args.mcap is None else Path(args.mcap), sinks=sinks)
+                           mcap=None if args.mcap is None else Path(args.mcap),
+                           rerun=None if args.rerun is None else Path(args.rerun), sinks=sinks)
 
     out = Path(args.out)
     try:

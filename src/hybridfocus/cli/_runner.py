@@ -54,6 +54,7 @@ def execute_run(
     checkpoint_every: int | None = None,
     resume: dict[str, Any] | None = None,
     mcap: Path | None = None,
+    rerun: Path | None = None,
     sinks: list[Sink] | tuple[Sink, ...] = (),
 ) -> dict[str, Any]:
     """Run ``pipeline`` over ``source`` and write the outputs into ``out``.
@@ -78,6 +79,8 @@ def execute_run(
         not with ``video``). It is removed when the run completes.
     mcap : Path, optional
         Also write the run as an MCAP file for Foxglove (:mod:`hybridfocus.io.foxglove_mcap`).
+    rerun : Path, optional
+        Also write the run as a Rerun recording (:mod:`hybridfocus.io.rerun_rrd`).
     sinks : list, optional
         More outputs (:class:`Sink`): each gets ``(frame, result)`` per frame (``result`` is what
         ``pipeline.step`` returned: a :class:`~hybridfocus.robot.LoopResult` for a robot loop) and is
@@ -98,8 +101,9 @@ def execute_run(
     from ..io import FocusCsvWriter, H264Writer, PerplexityNpzWriter, write_json_atomic
     from ._checkpoint import CHECKPOINT_NAME, RunCounters, save_checkpoint
 
-    if (checkpoint_every is not None or resume is not None) and (video or mcap is not None):
-        raise CLIError("--checkpoint-every and --resume need --no-video and no --mcap: a video or MCAP being written cannot be continued")
+    if (checkpoint_every is not None or resume is not None) and (video or mcap is not None or rerun is not None):
+        raise CLIError("--checkpoint-every and --resume need --no-video and no --mcap or --rerun: a video or recording being written "
+                       "cannot be continued")
     out = Path(out)
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -108,17 +112,15 @@ def execute_run(
     outputs = {"focus": out / "focus.csv", "perplexity": out / "perplexity.npz", "summary": out / "summary.json"}
     if video:
         outputs["overlay"] = out / "overlay.mp4"
+    from ._viewers import open_viewers
+
+    viewers = open_viewers(mcap, rerun)  # recordings for a viewer: Foxglove's MCAP, Rerun's .rrd
+    outputs.update({k: Path(v) for k, v in (("mcap", mcap), ("rerun", rerun)) if v is not None})
     csv_w = FocusCsvWriter(outputs["focus"], resume_at=None if resume is None else resume["csv_pos"])
     bottom = getattr(pipeline, "bottom_up", pipeline)
     npz_w = PerplexityNpzWriter(outputs["perplexity"], kind=str(getattr(bottom, "score", "topic")),
                                 resume_at=None if resume is None else resume["part_pos"])
     vid_w = None
-    mcap_w = None
-    if mcap is not None:
-        from ..io.foxglove_mcap import FoxgloveMcapWriter
-
-        mcap_w = FoxgloveMcapWriter(mcap)
-        outputs["mcap"] = Path(mcap)
     model = getattr(bottom, "model", None)
     if checkpoint_every is None and resume is None and callable(getattr(model, "cell_topic_counts", None)):
         from ._topics_sink import TopicSink  # what the topics look like and how they share each frame
@@ -153,17 +155,17 @@ def execute_run(
                 if c.grid is None:
                     c.grid = _grid_of(pipeline, frame.image)
                 npz_w.append(np.full(c.grid, np.nan, np.float32), t_s, novelty=novelty)
-            if video or mcap_w is not None:
+            if video or viewers:
                 described = step.perplexity_frame
                 shown = prev_image if (described is not None and described != frame.index and prev_image is not None) else frame.image
                 if video:
                     if vid_w is None:
                         vid_w = H264Writer(outputs["overlay"], fps=_video_fps(source))
                     vid_w.write(_overlay(shown, step))
-                if mcap_w is not None:
-                    mcap_w.write(frame.index, shown, step)
+                for viewer in viewers:
+                    viewer.write(frame.index, shown, step)
                     if step is not result:  # a robot loop: pose, map, landmarks, goal
-                        mcap_w.write_robot(result, pipeline)
+                        viewer.write_robot(result, pipeline)
                 prev_image = frame.image
             c.timings.add(step.timings_ms)
             c.n_words.add(step.n_words)
@@ -201,8 +203,8 @@ def execute_run(
             (out / CHECKPOINT_NAME).unlink(missing_ok=True)
         if vid_w is not None:
             vid_w.close()
-        if mcap_w is not None:
-            mcap_w.close()
+        for viewer in viewers:
+            viewer.close()
         extra: dict[str, Any] = {}
         for sink in sinks:
             extra[getattr(sink, "name", type(sink).__name__)] = sink.close(status)

@@ -79,6 +79,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     t.add_argument("--mcap", default=None, metavar="FILE",
                    help="also write the run as an MCAP file for Foxglove: the frames with their boxes, the robot's pose, the "
                         "occupancy grid and the landmarks (docs/report.md)")
+    t.add_argument("--rerun", default=None, metavar="FILE.rrd", help="also write the run as a Rerun recording (the same content "
+                   "as --mcap)")
     t.add_argument("--save-frames", type=int, default=0, metavar="N",
                    help="also write every N-th rendered frame with its boxes to OUT/frames/ (0: none)")
     t.set_defaults(func=run_turtlebot)
@@ -141,7 +143,7 @@ def run_turtlebot(args: argparse.Namespace) -> int:
     _check(args)
     out = Path(args.out).expanduser()
     out.mkdir(parents=True, exist_ok=True)
-    need_images = args.detector or args.save_frames > 0 or args.bag is not None or args.mcap is not None
+    need_images = args.detector or args.save_frames > 0 or args.bag is not None or args.mcap is not None or args.rerun is not None
     sim = TurtleBotSim(lidar=Lds01Model(noise_scale=args.noise), render=need_images, random_state=args.seed)
     detector, detectable = None, sim.class_names
     if args.detector:
@@ -161,7 +163,9 @@ def run_turtlebot(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     frames_dir = out / "frames"
     bag = _open_bag(args.bag, sim) if args.bag is not None else None
-    mcap = _open_mcap(args.mcap) if args.mcap is not None else None
+    from ._viewers import open_viewers
+
+    viewers = open_viewers(args.mcap, args.rerun)
     for k, i in enumerate(tqdm(idx, desc="sim turtlebot", unit="frame", leave=False)):
         f = sim.frame(poses[i], int(stamps[i]) + BAG_EPOCH_NS, i)
         if bag is not None:
@@ -180,16 +184,16 @@ def run_turtlebot(args: argparse.Namespace) -> int:
         for _pose, _scan, located, _goal in loop.observe(f.stamp_ns, dets):
             for lb in located:
                 reasons[lb.reason or "located"] += 1
-        if mcap is not None:
-            _record_mcap(mcap, loop, f, dets)
+        for viewer in viewers:
+            _record_viewer(viewer, loop, f, dets)
         if args.save_frames and k % args.save_frames == 0 and f.image is not None:
             _save_frame(frames_dir / f"frame_{i:05d}.png", f.image, dets)
     elapsed = time.perf_counter() - t0
     if bag is not None:
         log.info("bag %s", bag.close())
-    if mcap is not None:
-        mcap.close()
-        log.info("mcap %s", args.mcap)
+    for viewer in viewers:
+        viewer.close()
+        log.info("%-6s %s", "rerun" if viewer.path.suffix == ".rrd" else "mcap", viewer.path)
 
     loop.flush()  # nothing waits here (each frame's pose and scan come with it); for the record
     smap = loop.mapper.semantic_map
@@ -261,25 +265,16 @@ def _open_bag(path: str, sim: Any) -> Any:
     return bag
 
 
-def _open_mcap(path: str) -> Any:
-    from ..io.foxglove_mcap import FoxgloveMcapWriter
-
-    try:
-        return FoxgloveMcapWriter(path)
-    except (ImportError, ValueError) as exc:
-        raise CLIError(f"--mcap: {exc}") from None
-
-
-def _record_mcap(mcap: Any, loop: Any, f: Any, dets: Any) -> None:
-    """One simulated frame in the MCAP: the image with its boxes, then the robot's topics."""
+def _record_viewer(viewer: Any, loop: Any, f: Any, dets: Any) -> None:
+    """One simulated frame in a viewer's recording: the image with its boxes, then the robot's topics."""
     from types import SimpleNamespace
 
     from ..types import FocusPoint
 
     step = SimpleNamespace(perplexity=None, stamp_ns=f.stamp_ns, focus=FocusPoint(None, 0.0, "none", f.stamp_ns),
                            detections=dets, novelty=float("nan"), decision=None)
-    mcap.write(f.index, f.image, step, frame_id=CAMERA_FRAME)
-    mcap.write_robot(SimpleNamespace(described_stamp_ns=f.stamp_ns, stamp_ns=f.stamp_ns, pose=f.pose, goal=None), loop)
+    viewer.write(f.index, f.image, step, frame_id=CAMERA_FRAME)
+    viewer.write_robot(SimpleNamespace(described_stamp_ns=f.stamp_ns, stamp_ns=f.stamp_ns, pose=f.pose, goal=None), loop)
 
 
 def _record(bag: Any, f: Any) -> None:

@@ -44,6 +44,7 @@ def register_survey(scenes: Any) -> None:
     s.add_argument("--no-video", action="store_true", help="do not write overlay.mp4")
     s.add_argument("--mcap", default=None, metavar="FILE", help="also write the run as an MCAP file for Foxglove (frames, "
                    "score heat map, focus; the vehicle's pose on /tf) (docs/report.md)")
+    s.add_argument("--rerun", default=None, metavar="FILE.rrd", help="also write the run as a Rerun recording (the same content)")
     s.set_defaults(func=run_survey)
 
 
@@ -71,14 +72,9 @@ def run_survey(args: argparse.Namespace) -> int:
     run = SurveyRun(args.policy, build_bottom_up_pipeline(random_state=args.seed), seed=args.seed,
                     duration_s=args.duration_s, fps=args.fps)
     video = None if args.no_video else H264Writer(out / "overlay.mp4", fps=args.fps)
-    mcap = None
-    if args.mcap is not None:
-        from ..io.foxglove_mcap import FoxgloveMcapWriter
+    from ._viewers import open_viewers
 
-        try:
-            mcap = FoxgloveMcapWriter(args.mcap)
-        except ImportError as exc:
-            raise CLIError(str(exc)) from None
+    viewers = open_viewers(args.mcap, args.rerun)
     path = []
     prev = None
     t0 = time.perf_counter()
@@ -88,9 +84,9 @@ def run_survey(args: argparse.Namespace) -> int:
         for s in tqdm(run.run(), total=n, desc=f"sim survey ({args.policy})", unit="frame", leave=False):
             path.append((s.pose.x_m, s.pose.y_m))
             shown = prev.image if prev is not None else s.image
-            if mcap is not None:
-                mcap.write(s.index, shown, s.step)
-                mcap.write_pose(prev.pose if prev is not None else s.pose, s.step)
+            for viewer in viewers:
+                viewer.write(s.index, shown, s.step)
+                viewer.write_pose(prev.pose if prev is not None else s.pose, s.step)
             if video is not None:
                 img = render_step(shown, s.step, text=False)
                 label = f"t={s.t_s:5.1f}s {args.policy}: {s.mode}" + (f"  in view: {len(s.in_view)}" if s.in_view else "")
@@ -104,8 +100,8 @@ def run_survey(args: argparse.Namespace) -> int:
     finally:
         if video is not None:
             video.close()
-        if mcap is not None:
-            mcap.close()
+        for viewer in viewers:
+            viewer.close()
         elapsed = time.perf_counter() - t0
         m = run.metrics.to_dict()
         visits = list(getattr(run.policy, "visits", []))
