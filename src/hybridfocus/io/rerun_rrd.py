@@ -13,9 +13,9 @@ entity                   archetype              content
 ``camera/image``         ``EncodedImage``       the described frame, JPEG (scaled by ``scale``)
 ``camera/heatmap``       ``Image`` (RGB)        the score map, one pixel a cell (magma, NaN black)
 ``camera/focus``         ``Points2D``,          the focus point and its region box (image
-                         ``Boxes2D``            pixels of the JPEG); cleared without a focus
+                         ``Boxes2D``            pixels of the JPEG); cleared when it is gone
 ``camera/detections``    ``Boxes2D`` (XYXY)     the detections, labelled ``"label conf"``;
-                                                cleared on frames without any
+                                                cleared when they are gone
 ``plots/novelty``        ``Scalars``            the described frame's novelty (NaN: not logged)
 ``plots/score``          ``Scalars``            the focus score
 ``decision``             ``TextLog``            the hybrid decision, when there is one
@@ -129,6 +129,7 @@ class RerunWriter:
         self._frame: int | None = None
         self._t_map_ns: int | None = None
         self._mapped, self._lm_key, self._robot_shown = 0, (), False
+        self._shown: dict[str, bool] = {}  # entities holding something now (a Clear only then)
 
     # ---- time
     def _set_time(self, frame_index: int | None, stamp_ns: int) -> None:
@@ -182,15 +183,17 @@ class RerunWriter:
             self._rec.log("camera/focus", rr.Points2D(np.asarray(f.xy_px, np.float64).reshape(1, 2) * s, radii=6.0,
                                                       colors=[_YELLOW]),
                           rr.Boxes2D(array=box, array_format=rr.Box2DFormat.XYXY, colors=[_YELLOW] * len(box)))
-        else:
+        elif self._shown.get("camera/focus"):
             self._rec.log("camera/focus", rr.Clear(recursive=False))
+        self._shown["camera/focus"] = f.has_focus
         dets = getattr(step, "detections", None)
         if dets is not None and len(dets.xyxy):
             self._rec.log("camera/detections", rr.Boxes2D(
                 array=np.asarray(dets.xyxy, np.float64) * s, array_format=rr.Box2DFormat.XYXY, colors=[_BLUE] * len(dets.xyxy),
                 labels=[f"{label} {conf:.2f}" for label, conf in zip(dets.labels, dets.confidence)]))
-        else:
+        elif self._shown.get("camera/detections"):
             self._rec.log("camera/detections", rr.Clear(recursive=False))
+        self._shown["camera/detections"] = dets is not None and len(dets.xyxy) > 0
         novelty = float(getattr(step, "novelty", math.nan))
         if math.isfinite(novelty):
             self._rec.log("plots/novelty", rr.Scalars(novelty))
