@@ -10,7 +10,7 @@ import pytest
 
 from hybridfocus.cli import main
 from hybridfocus.sim.seabed import TERRAIN_CLASSES, DownwardView, SeabedConfig, SeabedWorld, Unicycle
-from hybridfocus.sim.survey import mutual_information_bits, peak_isolation
+from hybridfocus.sim.survey import mutual_information_bits, peak_over_far_cells
 from hybridfocus.types import Pose2D
 
 
@@ -84,15 +84,15 @@ def test_mutual_information_on_planted_labels():
     assert mutual_information_bits(np.zeros((3, 3))) == 0.0
 
 
-def test_peak_isolation():
+def test_peak_over_far_cells():
     z = np.zeros((5, 6))
     z[2, 3] = 9.0
     z[2, 4] = 8.0  # next to the peak: part of it
     z[0, 0] = 3.0
-    assert peak_isolation(z) == pytest.approx(6.0)
+    assert peak_over_far_cells(z) == pytest.approx(6.0)
     z[4, 0] = 8.5  # another rise far away: the peak no longer stands alone
-    assert peak_isolation(z) == pytest.approx(0.5)
-    assert peak_isolation(np.full((2, 2), np.nan)) == -math.inf
+    assert peak_over_far_cells(z) == pytest.approx(0.5)
+    assert peak_over_far_cells(np.full((2, 2), np.nan)) == -math.inf
 
 
 def test_short_closed_loop_run_writes_its_outputs(tmp_path):

@@ -41,6 +41,8 @@ from typing import Any
 
 import numpy as np
 
+from ..mapping.landmarks import landmarks_key
+
 __all__ = ["FoxgloveMcapWriter", "MCAP_TOPICS", "ROBOT_TOPICS"]
 
 MCAP_TOPICS = ("/camera/image", "/hybridfocus/heatmap", "/hybridfocus/annotations", "/hybridfocus/focus")
@@ -200,7 +202,7 @@ class FoxgloveMcapWriter:
                                 column_count=st.shape[1], cell_size=Vector2(x=g.resolution_m, y=g.resolution_m),
                                 row_stride=4 * st.shape[1], cell_stride=4, fields=fields, data=rgba.tobytes()), log_time=stamp)
         lms = loop.landmarks
-        key = tuple((lm.landmark_id, lm.n) for lm in lms)
+        key = landmarks_key(lms)
         if key != self._lm_key:
             self._lm_key = key
             from .maps import class_colour_bgr

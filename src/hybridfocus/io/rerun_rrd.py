@@ -55,6 +55,8 @@ from typing import Any
 
 import numpy as np
 
+from ..mapping.landmarks import landmarks_key
+
 __all__ = ["RerunWriter", "RERUN_ENTITIES", "ROBOT_ENTITIES"]
 
 log = logging.getLogger(__name__)
@@ -246,7 +248,7 @@ class RerunWriter:
             self._t_map_ns, self._mapped = stamp, mapped  # integer ns: exact on a wall clock too
             self._grid(rr, loop.grid)
         lms = loop.landmarks
-        key = tuple((lm.landmark_id, lm.n) for lm in lms)
+        key = landmarks_key(lms)
         if key != self._lm_key:
             self._lm_key = key
             from .maps import class_colour_bgr

@@ -24,7 +24,7 @@ import numpy as np
 
 from .._validation import as_array, check_finite, check_int, check_positive
 
-__all__ = ["Landmark", "LandmarkMap", "Sighting", "LANDMARK_KINDS", "CURIOUS_LABEL"]
+__all__ = ["Landmark", "LandmarkMap", "Sighting", "LANDMARK_KINDS", "CURIOUS_LABEL", "landmarks_key"]
 
 LANDMARK_KINDS = ("object", "curious")
 CURIOUS_LABEL = "curious"
@@ -130,6 +130,13 @@ class Landmark:
             "last_seen_ns": int(self.last_seen_ns),
             "max_confidence": float(self.max_confidence),
         }
+
+
+
+def landmarks_key(landmarks: "list[Landmark]") -> tuple:
+    """What identifies a set of confirmed landmarks for its viewers: ``(id, sightings)`` of each.
+    Publishers and recorders send the landmarks again only when this changes."""
+    return tuple((lm.landmark_id, lm.n) for lm in landmarks)
 
 
 class LandmarkMap:

@@ -243,6 +243,11 @@ class RobotLoop:
         return self.mapper.landmarks_.confirmed(self.mapper.min_sightings)
 
     @property
+    def n_waiting(self) -> int:
+        """Described frames waiting for the pose and the scan of their time."""
+        return len(self._waiting)
+
+    @property
     def latest_pose(self) -> Pose2D | None:
         t = self.poses.last_stamp_ns
         return None if t is None else self.poses.at(t)

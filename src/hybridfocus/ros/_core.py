@@ -18,6 +18,7 @@ import numpy as np
 from ..io.bag import image_from_compressed, image_from_msg
 from ..io.frames import _to_bgr
 from ..mapping import SensorMount
+from ..mapping.landmarks import landmarks_key
 from ..navigate import CuriosityGoals, GoalDecision
 from ..robot import GOAL_DECISIONS, LoopResult, RobotLoop
 from ..robot.options import RobotOptions
@@ -197,7 +198,7 @@ class CuriosityCore:
             del self._frame_ids[k]
         d = result.goal
         self.n_goals += d is not None and d.status == "new"
-        if self.loop.hold_observations and len(self.loop._waiting) >= self.loop.max_waiting:
+        if self.loop.hold_observations and self.loop.n_waiting >= self.loop.max_waiting:
             self._tf_done, self.loop.hold_observations = True, False  # no usable /tf_static in time: the options' mount
         return CoreOutput(step, described, result.decision, d, result)
 
@@ -362,7 +363,7 @@ class NodeShell:
         if self.pub_landmarks is not None and any(lb.sighting is not None for lb in res.located):
             with self.core._lock:
                 lms = loop.landmarks
-            key = tuple((lm.landmark_id, lm.n) for lm in lms)
+            key = landmarks_key(lms)
             if key != getattr(self, "_landmarks_sent", ()):  # the confirmed landmarks changed
                 self._landmarks_sent = key
                 self.pub_landmarks.publish(landmarks_to_markers(lms, stamp, frame, self._MarkerArray, self._Marker))

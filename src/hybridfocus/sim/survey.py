@@ -37,7 +37,7 @@ from ..navigate.survey import CuriousPolicy, LawnmowerPolicy, RandomPolicy, Targ
 from ..types import Pose2D
 from .seabed import TERRAIN_CLASSES, DownwardView, SeabedConfig, SeabedWorld, Unicycle
 
-__all__ = ["SurveyRun", "SurveyStep", "SurveyMetrics", "mutual_information_bits", "make_policy", "peak_isolation"]
+__all__ = ["SurveyRun", "SurveyStep", "SurveyMetrics", "mutual_information_bits", "make_policy", "peak_over_far_cells"]
 
 
 def mutual_information_bits(joint: np.ndarray) -> float:
@@ -114,7 +114,7 @@ def make_policy(name: str, plan: np.ndarray, area_m: tuple[float, float, float, 
     raise ValueError(f"unknown policy {name!r}; choose one of curious, lawnmower, random")
 
 
-def peak_isolation(values: np.ndarray) -> float:
+def peak_over_far_cells(values: np.ndarray) -> float:
     """How far a score map's peak stands above every cell two or more cells away (Chebyshev) from
     it; ``inf`` when there is no such cell, ``-inf`` for a map without finite cells."""
     z = np.where(np.isfinite(values), values, -np.inf)
@@ -230,7 +230,7 @@ class SurveyRun:
             if step.focus.has_focus and d is not None and d in poses:
                 xy = self.view.pixel_to_seabed(step.focus.xy_px, poses[d])
                 pm = getattr(step, "perplexity", None)
-                target = Target(xy, float(step.focus.score), t, math.inf if pm is None else peak_isolation(pm.values))
+                target = Target(xy, float(step.focus.score), t, math.inf if pm is None else peak_over_far_cells(pm.values))
                 m.focus_frames += 1
                 m.targets += 1
             wp = self.policy.waypoint(t, pose, target)
