@@ -34,7 +34,7 @@ log = logging.getLogger("hybridfocus.cli.sim")
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the ``sim`` subcommand and its ``turtlebot`` scene."""
-    p = subparsers.add_parser("sim", help="run a simulated world (turtlebot: semantic mapping; survey: curiosity-driven navigation)",
+    p = subparsers.add_parser("sim", help="run a simulated world (turtlebot: semantic mapping; survey, room: curiosity-driven navigation)",
                               description="Simulated worlds.")
     scenes = p.add_subparsers(dest="scene", metavar="SCENE")
     t = scenes.add_parser(
@@ -84,9 +84,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     t.add_argument("--save-frames", type=int, default=0, metavar="N",
                    help="also write every N-th rendered frame with its boxes to OUT/frames/ (0: none)")
     t.set_defaults(func=run_turtlebot)
+    from ._room import register_room
     from ._survey import register_survey
 
     register_survey(scenes)
+    register_room(scenes)
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
 
 

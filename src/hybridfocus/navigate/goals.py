@@ -154,6 +154,15 @@ class CuriosityGoals:
         self.visited_: list[np.ndarray] = []
         return self
 
+    def abandon(self) -> np.ndarray | None:
+        """Give the current goal up (the robot could not get there in time, or found no way): its
+        target counts as visited, so it gets no goal again. Returns the target (None without one)."""
+        done = self.target_
+        if done is not None:
+            self.visited_.append(done)
+        self.goal_, self.target_ = None, None
+        return done
+
     def _is_visited(self, xy: np.ndarray) -> bool:
         return any(float(np.hypot(*(xy - v))) <= self.visited_radius_m for v in self.visited_)
 

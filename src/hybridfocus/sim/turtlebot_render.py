@@ -26,6 +26,8 @@ TEXTURE_SOURCES = {
     "chelsea": ("chelsea", None),
     "coffee": ("coffee", None),
     "motorcycle": ("stereo_motorcycle", None),
+    # a stained tissue slide: a pattern and colours no COCO class has (the "new object" of sim room)
+    "stained": ("immunohistochemistry", None),
 }
 TEXTURE_SIZE_PX = 256
 
