@@ -181,3 +181,28 @@ def test_options_of_the_other_interpreter_are_refused_not_ignored():
     with pytest.raises(ValueError, match="gate_z.*thesis interpreter"):
         build_bottom_up_pipeline(preset="thesis", gate_z=5.0)
     assert build_bottom_up_pipeline(preset="thesis", k_lo=1.5).interpreter.k_lo == 1.5
+
+
+def test_a_new_object_stays_new_past_the_memory_lag_with_the_defaults():
+    """Default ``memory_exclude="focus"``: the focus region is left out of later place memories, so
+    the object is still found 25+ frames after it came (its own frames no longer are its memory);
+    with ``memory_exclude="none"`` it fades once the memory lag has passed."""
+    from hybridfocus.focus import focus_hit
+    from hybridfocus.pipeline import build_bottom_up_pipeline
+    from hybridfocus.sim.underwater import make_survey
+
+    frames = list(make_survey(texture="gravel", obj="crate", seed=1003, n_frames=62, onset=12, fps=10.0,
+                              object_size_px=96, entry="appear"))
+
+    def late_hits(**kw):
+        pipe = build_bottom_up_pipeline(random_state=0, **kw)
+        hits = []
+        for f in frames:
+            r = pipe.step(f.image, f.stamp_ns)
+            d = r.perplexity_frame
+            if d is not None and d >= 12 + 30:  # more than memory_lag (25) frames after the onset
+                hits.append(r.focus.has_focus and focus_hit(frames[d].mask, r.focus.xy_px, 16))
+        return float(np.mean(hits))
+
+    kept, forgotten = late_hits(), late_hits(memory_exclude="none")
+    assert kept >= 0.6 and kept >= forgotten + 0.3, (kept, forgotten)

@@ -37,6 +37,13 @@ def test_build_kwargs_build_the_pipeline_the_flags_describe():
     pipe = build_bottom_up_pipeline(**c.build_kwargs())
     assert pipe.model.n_topics == 5 and pipe.model.cell_size_px == 48
     assert getattr(pipe.interpreter, "isolation_z", None) is None
+    # the novelty preset leaves the focus out of later memories and picks the peak's region
+    d = build_bottom_up_pipeline(**options_from_args(CuriosityOptions, _parse()).build_kwargs())
+    assert d.memory_exclude == "focus" and d.interpreter.focus_group == "peak"
+    o = build_bottom_up_pipeline(**options_from_args(CuriosityOptions, _parse("--memory-exclude", "none", "--focus-group",
+                                                                                "mass")).build_kwargs())
+    assert o.memory_exclude is None and o.interpreter.focus_group == "mass"
+    assert build_bottom_up_pipeline(preset="thesis").memory_exclude is None
     c2 = options_from_args(CuriosityOptions, _parse("--isolation-z", "2.5"))
     assert c2.isolation_z == 2.5
     assert build_bottom_up_pipeline(**c2.build_kwargs()).interpreter.isolation_z == 2.5
@@ -60,6 +67,7 @@ def test_the_detector_runs_beside_live_sources_and_inline_for_files_unless_told(
     (CuriosityOptions, ("--k-lo", "2"), "--k-lo set the thesis interpreter's band"),
     (CuriosityOptions, ("--preset", "thesis", "--gate-z", "5"), "--gate-z set the novelty gate"),
     (CuriosityOptions, ("--words", "orb,smell"), "--words: "),
+    (CuriosityOptions, ("--preset", "thesis", "--focus-group", "peak"), "--focus-group set the novelty gate"),
     (HybridOptions, ("--detect-every", "0"), "--detect-every must be >= 1"),
     (HybridOptions, ("--overlap", "0"), r"--overlap must be in \(0, 1\]"),
     (HybridOptions, ("--conf", "2"), r"--conf must be in \[0, 1\]"),

@@ -151,6 +151,12 @@ class BottomUpPipeline:
         at quarter resolution; other scores use none.
     clock : callable returning float seconds
         Times the stages (default ``time.perf_counter``).
+    memory_exclude : {"focus", "accepted"} or None
+        After each frame is interpreted, leave these of its cells (the focus region's, or
+        every accepted cell's) out of later place memories
+        (:meth:`~hybridfocus.topics.SpatioTemporalTopicModel.exclude_cells`), so that a new thing
+        stays new at its place while it is flagged; None (default here; the novelty preset's
+        is ``focus``): every cell is remembered.
 
     Attributes
     ----------
@@ -173,6 +179,7 @@ class BottomUpPipeline:
         score: str = "topic",
         motion: Any = None,
         clock: Callable[[], float] = time.perf_counter,
+        memory_exclude: str | None = None,
     ) -> None:
         if not callable(getattr(extractor, "extract", None)):
             raise TypeError(f"extractor must have extract(image_bgr, stamp_ns), got {type(extractor).__name__}")
@@ -196,6 +203,10 @@ class BottomUpPipeline:
         self.refine_sweeps = refine_sweeps
         self.refine_samples = refine_samples
         self.perplexity_of = check_in("perplexity_of", perplexity_of, ("previous", "current"))
+        # leave the cells the interpreter flags out of later place memories, so that a new thing
+        # stays new at its place while it is flagged (None: every cell is remembered)
+        self.memory_exclude = None if memory_exclude in (None, "none", "off", False) else check_in(
+            "memory_exclude", memory_exclude, ("focus", "accepted"))
         self.score = check_in("score", score, PERPLEXITY_KINDS)
         if motion is None and self.score in PLACE_SCORES:
             from .egomotion import PhaseCorrelationMotion
@@ -299,6 +310,8 @@ class BottomUpPipeline:
             focus = interp.focus
         else:
             focus = self.interpreter.update(pmap)
+        if self.memory_exclude is not None and interp is not None and not interp.warming_up:
+            self._exclude(interp, focus)
         t5 = clock()
         timings = {
             "words": (t_reg - t0) * 1e3,
@@ -311,6 +324,22 @@ class BottomUpPipeline:
         }
         novelty = float(getattr(interp, "novelty", float("nan"))) if interp is not None else float("nan")
         return StepResult(index, stamp_ns, focus, pmap, pframe, interp, len(words), n_resamples, timings, novelty, origin)
+
+    def _exclude(self, interp: Any, focus: FocusPoint) -> None:
+        mode = self.memory_exclude
+        acc = getattr(interp, "accepted", None)
+        if acc is None or not callable(getattr(self.model, "exclude_cells", None)):
+            return
+        if mode == "accepted":  # every accepted cell, gate open or not
+            mask = np.asarray(acc, bool)
+        else:  # "focus": the focus region's cells
+            if not focus.has_focus or focus.region_cells is None:
+                return
+            mask = np.zeros(np.shape(acc), bool)
+            cells = np.asarray(focus.region_cells).reshape(-1, 2)
+            mask[cells[:, 0], cells[:, 1]] = True
+        if mask.any():
+            self.model.exclude_cells(mask, frame=-2 if self.perplexity_of == "previous" else -1)
 
     def __repr__(self) -> str:
         budget = (
@@ -343,6 +372,8 @@ PRESETS: dict[str, dict[str, Any]] = {
         "gate_z": 4.0,
         "isolation_z": 1.5,
         "cell_z": 2.0,
+        "memory_exclude": "focus",
+        "focus_group": "peak",
         "refine_samples": 40000,
         "budget_ms": 4.0,
     },
@@ -356,6 +387,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "beta": 1.0,
         "refine_window": 30,
         "memory_lag": 1,
+        "memory_exclude": None,
         "warmup_s": 30.0,
         "k_lo": 1.0,
         "k_hi": 2.0,
@@ -380,6 +412,8 @@ def build_bottom_up_pipeline(
     gate_z: float | None = None,
     cell_z: float | None = None,
     isolation_z: float | None = None,
+    focus_group: str | None = None,
+    memory_exclude: str | None = None,
     score: str | None = None,
     interpreter: str | None = None,
     words: str | None = None,
@@ -418,6 +452,13 @@ def build_bottom_up_pipeline(
         Novelty interpreter only: also require the peak's isolation to reach this
         (:class:`~hybridfocus.focus.novelty.NoveltyInterpreter`); default: the preset's
         (novelty: 1.5); ``False`` / ``"off"``: the peak alone.
+    focus_group : {"peak", "mass"}, optional
+        Novelty interpreter: the focus is the accepted group holding the peak cell the gate was
+        decided on (``peak``, the novelty preset's) or the group of the largest z-mass (``mass``).
+    memory_exclude : {"focus", "accepted", "none"}, optional
+        Cells left out of later place memories once the interpreter has flagged them: the focus
+        region's (``focus``, the novelty preset's), every accepted cell's, or none; what is
+        flagged stays new at its place instead of becoming its own memory after ``memory_lag``.
     words : str, optional
         Word types, comma-separated (``hue,texture``; ROST: ``orb,hue,intensity``); ignored
         when ``extractor`` is given.
@@ -444,12 +485,13 @@ def build_bottom_up_pipeline(
         "n_topics": n_topics, "warmup_s": warmup_s, "k_lo": k_lo, "k_hi": k_hi, "gate_z": gate_z, "cell_z": cell_z,
         "score": score, "interpreter": interpreter, "words": words, "alpha": alpha, "beta": beta,
         "cell_size_px": cell_size_px, "refine_window": refine_window, "memory_lag": memory_lag,
+        "focus_group": focus_group, "memory_exclude": memory_exclude,
     }
     opts.update({k: v for k, v in given.items() if v is not None})
     check_in("interpreter", opts["interpreter"], INTERPRETERS)
     # options of the other interpreter would be silently ignored: refuse them
     other = {"novelty": {"k_lo": k_lo, "k_hi": k_hi, "scoring": None if scoring == "mass" else scoring},
-             "thesis": {"gate_z": gate_z, "cell_z": cell_z, "isolation_z": isolation_z}}[opts["interpreter"]]
+             "thesis": {"gate_z": gate_z, "cell_z": cell_z, "isolation_z": isolation_z, "focus_group": focus_group}}[opts["interpreter"]]
     if any(v is not None for v in other.values()):
         names = ", ".join(k for k, v in other.items() if v is not None)
         raise ValueError(f"{names} do(es) not apply to the {opts['interpreter']} interpreter (preset {preset!r}); "
@@ -473,7 +515,7 @@ def build_bottom_up_pipeline(
         iso = opts.get("isolation_z") if isolation_z is None else (None if isolation_z is False or isolation_z == "off" else isolation_z)
         iso_kw = {} if iso is None else {"isolation_z": float(iso)}
         interp: Any = NoveltyInterpreter(gate_z=opts["gate_z"], cell_z=opts["cell_z"], warmup_s=opts["warmup_s"],
-                                         warmup_frames=max(warmup_frames, 3), **iso_kw)
+                                         warmup_frames=max(warmup_frames, 3), focus_group=opts.get("focus_group", "mass"), **iso_kw)
     else:
         interp = PerplexityInterpreter(k_lo=opts.get("k_lo", 1.0), k_hi=opts.get("k_hi", 2.0), warmup_s=opts["warmup_s"],
                                        warmup_frames=warmup_frames, scoring=scoring)
@@ -488,4 +530,6 @@ def build_bottom_up_pipeline(
             pipeline_kwargs["refine_budget_s"] = None
             pipeline_kwargs["refine_samples"] = int(opts["refine_samples"])
     pipeline_kwargs.setdefault("score", opts["score"])
+    if opts.get("memory_exclude") is not None:
+        pipeline_kwargs.setdefault("memory_exclude", opts["memory_exclude"])
     return BottomUpPipeline(extractor, model, interp, clock=clock, **pipeline_kwargs)

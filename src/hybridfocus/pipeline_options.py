@@ -79,6 +79,12 @@ class CuriosityOptions:
         preset="isolation_z", metavar="Z|off", type=str))
     cell_z: float | None = field(default=None, metadata=_opt(
         "--cell-z", "cells above this many sigmas form the focus regions (novelty interpreter)", preset="cell_z", metavar="Z"))
+    focus_group: str | None = field(default=None, metadata=_opt(
+        "--focus-group", "which accepted region is the focus: the one holding the peak the gate was decided on, or the one of "
+        "the largest z-mass (novelty interpreter)", preset="focus_group", choices=("peak", "mass")))
+    memory_exclude: str | None = field(default=None, metadata=_opt(
+        "--memory-exclude", "cells left out of later place memories once flagged, so that what is new stays new at its place: "
+        "the focus region's, every accepted cell's, or none", preset="memory_exclude", choices=("focus", "accepted", "none")))
     k_lo: float | None = field(default=None, metadata=_opt(
         "--k-lo", "thesis interpreter: lower band edge, sigmas above the mean", preset="k_lo", metavar="K"))
     k_hi: float | None = field(default=None, metadata=_opt(
@@ -99,6 +105,10 @@ class CuriosityOptions:
             raise ValueError(f"--preset must be one of {sorted(PRESETS)}, got {self.preset!r}")
         if self.score is not None and self.score not in PERPLEXITY_KINDS:
             raise ValueError(f"--score must be one of {list(PERPLEXITY_KINDS)}, got {self.score!r}")
+        if self.focus_group is not None and self.focus_group not in ("peak", "mass"):
+            raise ValueError(f"--focus-group must be peak or mass, got {self.focus_group!r}")
+        if self.memory_exclude is not None and self.memory_exclude not in ("focus", "accepted", "none"):
+            raise ValueError(f"--memory-exclude must be focus, accepted or none, got {self.memory_exclude!r}")
         if self.scoring not in ("mass", "area", "peak"):
             raise ValueError(f"--scoring must be one of ['mass', 'area', 'peak'], got {self.scoring!r}")
         object.__setattr__(self, "isolation_z", _parse_isolation(self.isolation_z))
@@ -130,8 +140,8 @@ class CuriosityOptions:
             except ValueError as exc:
                 raise ValueError(f"--words: {exc}") from None
         thesis_only = [o for o, v in (("--k-lo", self.k_lo), ("--k-hi", self.k_hi)) if v is not None]
-        novelty_only = [o for o, v in (("--gate-z", self.gate_z), ("--cell-z", self.cell_z), ("--isolation-z", self.isolation_z))
-                        if v is not None]
+        novelty_only = [o for o, v in (("--gate-z", self.gate_z), ("--cell-z", self.cell_z), ("--isolation-z", self.isolation_z),
+                                       ("--focus-group", self.focus_group)) if v is not None]
         if self.interpreter == "novelty" and thesis_only:
             raise ValueError(f"{', '.join(thesis_only)} set the thesis interpreter's band; this run uses --preset {self.preset} "
                              "(the novelty gate: --gate-z, --cell-z); use --preset thesis")
@@ -160,7 +170,8 @@ class CuriosityOptions:
         return {
             "preset": self.preset, "n_topics": self.topics, "budget_ms": self.budget_ms, "refine_samples": self.refine_samples,
             "warmup_s": self.warmup_s, "k_lo": self.k_lo, "k_hi": self.k_hi, "gate_z": self.gate_z, "cell_z": self.cell_z,
-            "isolation_z": self.isolation_z, "score": self.score, "scoring": self.scoring, "cell_size_px": self.cell_px,
+            "isolation_z": self.isolation_z, "focus_group": self.focus_group, "memory_exclude": self.memory_exclude,
+            "score": self.score, "scoring": self.scoring, "cell_size_px": self.cell_px,
             "random_state": self.seed, "words": self.words, "alpha": self.alpha, "beta": self.beta,
         }
 

@@ -55,7 +55,7 @@ def reference_predictive(m, frame=-1):
             for dy in (-1, 0, 1):
                 for dx in (-1, 0, 1):
                     yy, xx = y + oy + dy, x + ox + dx
-                    if 0 <= yy < rows and 0 <= xx < cols:
+                    if 0 <= yy < rows and 0 <= xx < cols and not m._slot_excluded[sl, yy * cols + xx]:
                         g = wd * (1.0 if dx == dy == 0 else m.place_ring_weight)
                         c2 = yy * cols + xx
                         topics += g * m._hist[sl * nc + c2, :K]
@@ -78,14 +78,18 @@ def reference_predictive(m, frame=-1):
     return pred.reshape(rows, cols), surp.reshape(rows, cols), zs.reshape(rows, cols)
 
 
-@pytest.mark.parametrize("weighting,lag", [("age", 1), ("uniform", 3)])
-def test_kernel_matches_numpy_reference(weighting, lag):
+@pytest.mark.parametrize("weighting,lag,excluded", [("age", 1, False), ("uniform", 3, False), ("age", 2, True)])
+def test_kernel_matches_numpy_reference(weighting, lag, excluded):
     rng = np.random.default_rng(3)
     m = SpatioTemporalTopicModel(120, n_topics=5, cell_size_px=CS, refine_window=8, memory_weighting=weighting,
                                  memory_lag=lag, random_state=1)
     for t in range(10):
         m.partial_fit(words_of(rng, t, {(100, 90): 100}, shift_px=(5.0 * t, 2.0 * t)), origin_px=(5.0 * t, 2.0 * t))
         m.refine(n_sweeps=1)
+        if excluded:  # a few cells of each frame left out of later memories
+            m.exclude_cells(rng.random(m.grid_shape_) < 0.3)
+    if excluded:
+        assert m._slot_excluded.any()
     pred, surp, zs = reference_predictive(m)
     np.testing.assert_allclose(m.perplexity_map(-1, "predictive").values, pred, rtol=2e-5)
     np.testing.assert_allclose(m.perplexity_map(-1, "predictive_z").values, zs, rtol=2e-4, atol=1e-4)
@@ -171,3 +175,42 @@ def test_bad_origin_and_parameters():
                     (dict(place_word_prior=0.0), "place_word_prior"), (dict(place_scene_prior=-1.0), "place_scene_prior")):
         with pytest.raises(ValueError, match=msg):
             SpatioTemporalTopicModel(120, **kw).partial_fit(words_of(rng, 0, {}))
+
+
+def test_an_arrival_left_out_of_the_memory_stays_new_past_the_memory_lag():
+    """What the interpreter flags is left out of later memories (the pipeline's ``memory_exclude``):
+    the arrival keeps being compared with the place before it came, not with itself."""
+    def z_at_end(exclude):
+        rng = np.random.default_rng(0)
+        m = SpatioTemporalTopicModel(120, n_topics=4, cell_size_px=CS, refine_window=20, memory_lag=3, random_state=0)
+        arrival = cell_of((200, 140))
+        for t in range(16):
+            places = {(150, 100): 100}
+            if t >= 5:
+                places[(200, 140)] = np.arange(0, 8)
+            m.partial_fit(words_of(rng, t, places))
+            m.refine(n_sweeps=2)
+            if exclude and t >= 5:
+                mask = np.zeros(m.grid_shape_, bool)
+                mask[arrival] = True
+                m.exclude_cells(mask)
+        return m.perplexity_map(-1, "predictive_z").values[arrival]
+
+    remembered, left_out = z_at_end(False), z_at_end(True)
+    assert remembered < 3  # 11 frames after it came, more than the lag: it is its own memory now
+    assert left_out > 5 and left_out > remembered + 3
+
+
+def test_left_out_cells_survive_save_and_load(tmp_path):
+    rng = np.random.default_rng(1)
+    m = SpatioTemporalTopicModel(120, n_topics=4, cell_size_px=CS, refine_window=6, random_state=0)
+    for t in range(4):
+        m.partial_fit(words_of(rng, t, {}))
+    mask = np.zeros(m.grid_shape_, bool)
+    mask[1, 2] = True
+    m.exclude_cells(mask, frame=-2)
+    m.save(tmp_path / "m.npz")
+    m2 = SpatioTemporalTopicModel.load(tmp_path / "m.npz")
+    np.testing.assert_array_equal(m2._slot_excluded, m._slot_excluded)
+    with pytest.raises(ValueError, match="mask must have"):
+        m.exclude_cells(np.zeros((2, 2), bool))

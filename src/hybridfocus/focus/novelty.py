@@ -141,6 +141,7 @@ class NoveltyInterpreter:
         min_sigma: float = 0.05,
         image_wh: tuple[int, int] | None = None,
         isolation_z: float | None = None,
+        focus_group: str = "mass",
     ) -> None:
         self.gate_z = gate_z
         self.cell_z = cell_z
@@ -150,6 +151,7 @@ class NoveltyInterpreter:
         self.min_sigma = min_sigma
         self.image_wh = image_wh
         self.isolation_z = isolation_z
+        self.focus_group = focus_group
         self._validate()
         self.reset()
 
@@ -166,6 +168,8 @@ class NoveltyInterpreter:
         check_nonneg("warmup_s", self.warmup_s)
         check_int("warmup_frames", self.warmup_frames, minimum=1)
         check_positive("min_sigma", self.min_sigma)
+        if self.focus_group not in ("mass", "peak"):
+            raise ValueError(f"focus_group must be 'mass' or 'peak', got {self.focus_group!r}")
         if self.isolation_z is not None and not math.isfinite(float(self.isolation_z)):
             raise ValueError(f"isolation_z must be finite or None, got {self.isolation_z}")
 
@@ -248,6 +252,10 @@ class NoveltyInterpreter:
         focus = FocusPoint.none(pmap.stamp_ns)
         if groups:
             best = groups[0]
+            if self.focus_group == "peak":
+                # the group that holds the peak cell, the cell the gate was decided on
+                r, c = np.unravel_index(int(np.argmax(np.where(ok, z, -np.inf))), z.shape)
+                best = next((g for g in groups if bool(np.any((g.cells[:, 0] == r) & (g.cells[:, 1] == c)))), best)
             focus = FocusPoint(xy_px=best.centroid_xy_px, score=novelty, source="bottom_up", stamp_ns=pmap.stamp_ns,
                                region_cells=best.cells, box_xyxy_px=best.box_xyxy_px)
         res = Interpretation(focus, groups, accepted, z, (float(self.cell_z), float(self.gate_z)), warming_up=False,

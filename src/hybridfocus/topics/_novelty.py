@@ -46,7 +46,7 @@ from numba import njit
 
 
 @njit(cache=True)
-def place_novelty(slot, past_slots, past_w, past_off, ring_weight, words_w, cell_start, hist, nwk, nk, alpha, beta,
+def place_novelty(slot, past_slots, past_w, past_off, ring_weight, words_w, cell_start, excluded, hist, nwk, nk, alpha, beta,
                   beta_v, prior_words, word_prior, scene_words, scene_prior, n_rows, n_cols, word_count, touched, out_pred,
                   out_surprise, out_past, out_z):
     """Predictive perplexity and Bayesian surprise of every cell of ``slot``.
@@ -65,6 +65,8 @@ def place_novelty(slot, past_slots, past_w, past_off, ring_weight, words_w, cell
         Weight of the 8 cells around the place.
     words_w : int32 (S, cap)
         Word ids, grouped by cell per slot (``cell_start``).
+    excluded : uint8 (S, R*C)
+        Cells left out of every place memory (non-zero: a focus the interpreter found there).
     hist : float32 (S*R*C + 1, Kp)
         Topic counts per cell.
     nwk : int32 (V, Kp); nk : float64 (K,)
@@ -128,6 +130,8 @@ def place_novelty(slot, past_slots, past_w, past_off, ring_weight, words_w, cell
                     if g == 0.0:
                         continue
                     c2 = yy * n_cols + xx
+                    if excluded[s2, c2] != 0:
+                        continue
                     row = s2 * n_cells + c2
                     for k in range(K):
                         past[k] += g * hist[row, k]

@@ -24,7 +24,8 @@ _ARRAYS = (
     "_n_nonempty", "_slot_stamp_ns", "_active_k", "_offsets", "_rng",
 )
 #: arrays added after version 2 was first written: files without them get the default
-_OPTIONAL = {"_slot_origin_px": lambda m: np.zeros((m._n_slots, 2))}
+_OPTIONAL = {"_slot_origin_px": lambda m: np.zeros((m._n_slots, 2)),
+             "_slot_excluded": lambda m: np.zeros((m._n_slots, m._cell_start.shape[1] - 1), dtype=np.uint8)}
 _SCALARS = ("n_frames_", "n_words_seen_", "n_resampled_", "_cap", "_n_slots", "_beta_v")
 
 

@@ -203,6 +203,7 @@ class SpatioTemporalTopicModel:
         self._n_nonempty = np.zeros(S, dtype=np.int32)
         self._slot_stamp_ns = np.zeros(S, dtype=np.int64)
         self._slot_origin_px = np.zeros((S, 2), dtype=np.float64)
+        self._slot_excluded = np.zeros((S, n_cells), dtype=np.uint8)
         self._active_k = np.array([K if self.gamma == 0 else 1], dtype=np.int64)
         self._offsets = neighbourhood_offsets(self.neighbourhood, tuple(int(v) for v in self.neighbourhood_radius))
         self._rng = make_xorshift_state(check_random_state(self.random_state))
@@ -239,6 +240,8 @@ class SpatioTemporalTopicModel:
         self._slot_n[s] = 0
         self._n_nonempty[s] = 0
         self._slot_time[s] = -1
+        if hasattr(self, "_slot_excluded"):
+            self._slot_excluded[s] = 0
 
     # ------------------------------------------------------------------ learning
     def partial_fit(self, words: WordObservations, origin_px: Any = None) -> "SpatioTemporalTopicModel":
@@ -482,12 +485,24 @@ class SpatioTemporalTopicModel:
             scene += wd * np.bincount(self._words_w[slot, :n], minlength=V)
         if scene.sum() > 0:
             scene /= scene.sum()
-        place_novelty(s, past, w, off, float(self.place_ring_weight), self._words_w, self._cell_start, self._hist,
+        excl = getattr(self, "_slot_excluded", None)
+        if excl is None or excl.shape != (self._n_slots, n_cells):
+            excl = self._slot_excluded = np.zeros((self._n_slots, n_cells), dtype=np.uint8)
+        place_novelty(s, past, w, off, float(self.place_ring_weight), self._words_w, self._cell_start, excl, self._hist,
                       self._nwk, self.nk_, float(self.alpha), float(self.beta), self._beta_v,
                       float(self.place_prior_words), float(self.place_word_prior), scene,
                       float(self.place_scene_prior), rows, cols,
                       np.zeros(int(self.vocabulary_size)), np.zeros(max(n_mem, 1), dtype=np.int64), *outs)
         return outs
+
+    def exclude_cells(self, mask: Any, frame: int = -1) -> None:
+        """Leave a frame's cells (bool (rows, cols), True: leave out) out of every later place memory."""
+        self._check_fitted()
+        s = self._slot_of_frame(frame)
+        m = np.asarray(mask, dtype=bool).reshape(-1)
+        if m.size != self._slot_excluded.shape[1]:
+            raise ValueError(f"mask must have {self._slot_excluded.shape[1]} cells, got {m.size}")
+        self._slot_excluded[s] |= m.astype(np.uint8)
 
     def frame_perplexity(self, frame: int = -1) -> float:
         """Topic perplexity of all words of a frame's temporal cell, pooled over its cells."""
