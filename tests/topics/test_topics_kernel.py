@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 from scipy import stats
 
 from hybridfocus.topics import SpatioTemporalTopicModel
-from hybridfocus.topics import _kernels as K_
+from hybridfocus.topics import _gibbs
 from hybridfocus.topics.model import neighbourhood_offsets
 from hybridfocus.types import WordObservations
 
@@ -63,13 +63,14 @@ def reference_conditional(model: SpatioTemporalTopicModel, slot: int, index: int
     return p / p.sum()
 
 
+@pytest.mark.parametrize("schedule", [_gibbs.refine_sweeps, _gibbs.refine_realtime], ids=["sweeps", "realtime"])
 @pytest.mark.parametrize("neighbourhood,g_sigma,K,gamma", [
     ("cross", 0.5, 4, 0.0),
     ("box", 1.0, 4, 0.0),
     ("cross", 0.5, 20, 0.0),  # three blocks of topics, the last padded
     ("cross", 0.5, 24, 3.0),  # topic growth: live topics and the new-topic slot
 ])
-def test_sampled_topic_follows_reference_conditional(neighbourhood, g_sigma, K, gamma):
+def test_sampled_topic_follows_reference_conditional(neighbourhood, g_sigma, K, gamma, schedule):
     rng = np.random.default_rng(3)
     V = 6
     model = SpatioTemporalTopicModel(V, K, alpha=0.3, beta=0.5, g_sigma=g_sigma, neighbourhood=neighbourhood,
@@ -91,7 +92,7 @@ def test_sampled_topic_follows_reference_conditional(neighbourhood, g_sigma, K, 
     for i in range(n_trials):
         trial = copy.deepcopy(model)
         trial._rng[0] = np.uint64(1 + 7919 * i)
-        K_.refine(0, 1, np.array([slot]), *trial._kernel_args())
+        schedule(trial._gibbs_state(), np.array([slot]), 1)  # the one word, once
         draws[i] = trial._words_z[slot, 0]
     observed = np.bincount(draws, minlength=K)
     assert not observed[~support].any()

@@ -12,7 +12,8 @@ import numpy as np
 
 from .._fileerrors import reading
 from .._atomic import atomic_path
-from ._kernels import new_scratch, padded_topics, slot_histograms
+from ._gibbs import new_scratch
+from ._kernels import padded_topics, slot_histograms
 
 FORMAT = "hybridfocus.SpatioTemporalTopicModel"
 FORMAT_VERSION = 2
@@ -103,5 +104,5 @@ def _load_model(cls: type, path: Path, vocabulary_size: int | None) -> Any:
         slot_histograms(int(s), model._words_z, model._cell_start, model._hist)
     for k, default in _OPTIONAL.items():
         setattr(model, k, np.ascontiguousarray(optional[k]) if k in optional else default(model))
-    model._scratch = new_scratch(K)
+    model._scratch = new_scratch(K, len(model._offsets), model._n_slots)
     return model

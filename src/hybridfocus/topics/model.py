@@ -18,6 +18,7 @@ import numpy as np
 from .._rng import check_random_state, make_xorshift_state
 from .._validation import check_in, check_int, check_nonneg, check_positive
 from ..types import PerplexityMap, WordObservations
+from . import _gibbs
 from . import _kernels as K_
 from ._novelty import place_novelty
 
@@ -206,7 +207,7 @@ class SpatioTemporalTopicModel:
         self._active_k = np.array([K if self.gamma == 0 else 1], dtype=np.int64)
         self._offsets = neighbourhood_offsets(self.neighbourhood, tuple(int(v) for v in self.neighbourhood_radius))
         self._rng = make_xorshift_state(check_random_state(self.random_state))
-        self._scratch = K_.new_scratch(K)
+        self._scratch = _gibbs.new_scratch(K, len(self._offsets), S)
         self.n_frames_ = 0
         self.n_words_seen_ = 0
         self.n_resampled_ = 0
@@ -320,13 +321,15 @@ class SpatioTemporalTopicModel:
         self.n_words_seen_ += n_new
         return self
 
-    def _kernel_args(self) -> tuple:
-        new_w = float(self.alpha) * float(self.gamma) / int(self.vocabulary_size)
+    def _gibbs_state(self) -> _gibbs.GibbsState:
+        """The samplers' view of the model (its arrays, updated in place)."""
         rows, cols = self.grid_shape_
-        return (
+        return _gibbs.GibbsState(
             self._words_w, self._words_z, self._cell_start, self._slot_time, self._nonempty, self._n_nonempty,
-            self._hist, self._nwk, self.nk_, self._active_k, self._offsets, float(self.g_sigma), float(self.alpha),
-            float(self.beta), self._beta_v, new_w, rows, cols, self._rng, *self._scratch,
+            self._hist, self._nwk, self.nk_, self._active_k, self._offsets, self._rng, *self._scratch,
+            alpha=float(self.alpha), beta=float(self.beta), beta_v=float(self._beta_v), g_sigma=float(self.g_sigma),
+            new_topic_weight=float(self.alpha) * float(self.gamma) / int(self.vocabulary_size),
+            n_rows=int(rows), n_cols=int(cols),
         )
 
     def _window_slots(self) -> np.ndarray:
@@ -363,13 +366,13 @@ class SpatioTemporalTopicModel:
                 f"got n_sweeps={n_sweeps}, n_samples={n_samples}, time_budget_s={time_budget_s}"
             )
         slots = self._window_slots()
-        args = self._kernel_args()
+        state = self._gibbs_state()
         if n_sweeps is not None:
             n = check_int("n_sweeps", n_sweeps, minimum=0)
-            done = int(K_.refine(0, n, slots, *args)) if n else 0
+            done = int(_gibbs.refine_sweeps(state, slots, n)) if n else 0
         elif n_samples is not None:
             n = check_int("n_samples", n_samples, minimum=0)
-            done = int(K_.refine(1, n, slots, *args)) if n else 0
+            done = int(_gibbs.refine_realtime(state, slots, n)) if n else 0
         else:
             budget = check_nonneg("time_budget_s", time_budget_s)
             done = 0
@@ -380,7 +383,7 @@ class SpatioTemporalTopicModel:
                 if left <= 0:
                     break
                 c0 = time.perf_counter()
-                got = int(K_.refine(1, chunk, slots, *args))
+                got = int(_gibbs.refine_realtime(state, slots, chunk))
                 done += got
                 if got == 0:
                     break

@@ -1,0 +1,394 @@
+"""Collapsed Gibbs samplers of the spatiotemporal topic model (numba), one kernel per schedule.
+
+:func:`refine_sweeps` (systematic sweeps) and :func:`refine_realtime` (ROST's realtime
+schedule) choose cells; both refine a cell with the shared :func:`_resample_cell` (inlined),
+over one state record, :class:`GibbsState`. The conditional (DESIGN.md) for word w in cell c,
+the word removed, is
+
+    p(k) ∝ (n_kw + β) / (n_k + βV) · (m_ck + α),   m_c = own counts + g_sigma · neighbours',
+
+computed densely in float32 over the live topics (vectorised, topics padded to blocks of
+``BLOCK``). The pool m is gathered once per visit: while a cell is refined only its own counts
+change and the pool follows them, so nothing is stale (exact sequential Gibbs).
+
+Where the time goes (profiled on the bench's corpora): the dense conditional is cheap; what
+cost was latency -- the topic-word row of each word and the histogram rows of each cell's pool
+missing the caches, and mispredicted branches in the draw (on corpora where most words change
+topic) flushing the work already started on the next word. So the kernels prefetch the pool rows
+of the next cell and the topic-word rows of the words ahead, and the draw has one data-dependent
+branch (does the word keep its topic?) and then counts running sums branch-free.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import llvmlite.binding as llb
+import numpy as np
+from llvmlite import ir
+from numba import njit, types
+from numba.core import cgutils
+from numba.extending import intrinsic
+
+from ._kernels import BLOCK, padded_topics, xorshift
+
+#: neighbour rows are summed this many at a time (one pass over the pool each)
+GROUP = 6
+#: words ahead whose topic-word rows are prefetched
+AHEAD = 3
+_PREFETCH = "llvm.prefetch.p0" if llb.llvm_version_info[0] >= 15 else "llvm.prefetch.p0i8"
+
+
+class GibbsState(NamedTuple):
+    """Everything a sampler reads and updates (the arrays are the model's, updated in place).
+
+    Layout as in :mod:`._kernels`; scratch: ``ma`` (pool + α), ``p`` (the conditional), ``idf``
+    (1/D_k, zero for dead topics), ``imf`` (1/(D_k - 1)) float32 (Kp,); ``rows`` int64 (2, n) the neighbour rows of the current and
+    the next cell (missing ones the zero row), n the offsets rounded up to whole ``GROUP``;
+    ``perm`` int64 (S,) the sweeps' slot order.
+
+    The kernels run without numba's reference counting (``_nrt=False``): they allocate nothing,
+    and the counting of every array of the record at each inlined call cost a third of the time.
+    """
+
+    words_w: np.ndarray
+    words_z: np.ndarray
+    cell_start: np.ndarray
+    slot_time: np.ndarray
+    nonempty: np.ndarray
+    n_nonempty: np.ndarray
+    hist: np.ndarray
+    nwk: np.ndarray
+    nk: np.ndarray
+    active_k: np.ndarray
+    offsets: np.ndarray
+    rng: np.ndarray
+    ma: np.ndarray
+    p: np.ndarray
+    idf: np.ndarray
+    imf: np.ndarray
+    rows: np.ndarray
+    perm: np.ndarray
+    alpha: float
+    beta: float
+    beta_v: float
+    g_sigma: float
+    new_topic_weight: float
+    n_rows: int
+    n_cols: int
+
+
+def new_scratch(n_topics: int, n_offsets: int, n_slots: int) -> tuple[np.ndarray, ...]:
+    """Scratch arrays of :class:`GibbsState`: ``ma``, ``p``, ``idf``, ``imf``, ``rows``, ``perm``."""
+    kp = padded_topics(n_topics)
+    n_rows = max(-(-n_offsets // GROUP), 1) * GROUP
+    vecs = tuple(np.zeros(kp, np.float32) for _ in range(4))
+    return vecs + (np.zeros((2, n_rows), np.int64), np.zeros(n_slots, np.int64))
+
+
+@intrinsic
+def _prefetch(typingctx, arr, i, j):
+    """Hint the cache line of ``arr[i, j]`` (2-D array) into the caches; no effect on results."""
+
+    def codegen(context, builder, sig, args):
+        aryty = sig.args[0]
+        ary = context.make_array(aryty)(context, builder, args[0])
+        idx = [context.cast(builder, v, t, types.intp) for v, t in zip(args[1:], sig.args[1:])]
+        ptr = cgutils.get_item_pointer(context, builder, aryty, ary, idx, wraparound=False)
+        i8p = ir.IntType(8).as_pointer()
+        i32 = ir.IntType(32)
+        fn = cgutils.get_or_insert_function(builder.module, ir.FunctionType(ir.VoidType(), [i8p, i32, i32, i32]),
+                                            _PREFETCH)
+        builder.call(fn, [builder.bitcast(ptr, i8p), i32(0), i32(3), i32(1)])
+        return context.get_dummy_value()
+
+    return types.void(arr, i, j), codegen
+
+
+@njit(cache=True, inline="always")
+def _prefetch_row(arr, row):
+    for j in range(0, arr.shape[1], 16):  # 16 float32 / int32 per 64-byte line
+        _prefetch(arr, row, j)
+    _prefetch(arr, row, arr.shape[1] - 1)  # rows need not start on a line
+
+
+@njit(cache=True, inline="always")
+def reciprocals(st):
+    """Fill ``idf`` and ``imf`` from ``nk`` (zero for the topics not yet live)."""
+    ka = st.active_k[0]
+    st.idf[:] = 0.0
+    st.imf[:] = 0.0
+    for k in range(ka):
+        st.idf[k] = 1.0 / (st.nk[k] + st.beta_v)
+        st.imf[k] = 1.0 / (max(st.nk[k] - 1.0, 0.0) + st.beta_v)
+
+
+@njit(cache=True, inline="always")
+def _pool_rows(st, slot, cell, b):
+    """Histogram rows of the neighbours of ``(slot, cell)`` into ``rows[b]`` and prefetch them."""
+    rows = st.rows
+    n_slots = st.slot_time.shape[0]
+    n_cells = st.cell_start.shape[1] - 1
+    zero_row = st.hist.shape[0] - 1
+    t = st.slot_time[slot]
+    y = cell // st.n_cols
+    xc = cell - y * st.n_cols
+    n_off = st.offsets.shape[0]
+    for j in range(rows.shape[1]):
+        row = zero_row
+        if j < n_off:
+            dt = st.offsets[j, 0]
+            xx = xc + st.offsets[j, 1]
+            yy = y + st.offsets[j, 2]
+            if xx >= 0 and yy >= 0 and xx < st.n_cols and yy < st.n_rows and t + dt >= 0:
+                s2 = slot + dt  # the slot of time t + dt, without a modulo
+                while s2 < 0:
+                    s2 += n_slots
+                while s2 >= n_slots:
+                    s2 -= n_slots
+                if st.slot_time[s2] == t + dt:
+                    row = s2 * n_cells + yy * st.n_cols + xx
+                    _prefetch_row(st.hist, row)
+        rows[b, j] = row
+    _prefetch_row(st.hist, slot * n_cells + cell)
+    start = st.cell_start[slot, cell]
+    for i in range(start, min(start + AHEAD, st.cell_start[slot, cell + 1])):
+        _prefetch_row(st.nwk, st.words_w[slot, i])
+
+
+@njit(cache=True, inline="always")
+def _resample_cell(st, slot, cell, b, x):
+    """Resample every word of ``(slot, cell)`` once, its neighbour rows in ``rows[b]``.
+
+    ``x`` is the xorshift64* state; returns it advanced.
+    """
+    hist = st.hist
+    nwk = st.nwk
+    nk = st.nk
+    ma = st.ma
+    p = st.p
+    idf = st.idf
+    imf = st.imf
+    K = nk.shape[0]
+    KP = ma.shape[0]
+    a32 = np.float32(st.alpha)
+    b32 = np.float32(st.beta)
+    g32 = np.float32(st.g_sigma)
+    zero = np.float32(0.0)
+    one = np.float32(1.0)
+    beta_v = st.beta_v
+    new_w = st.new_topic_weight
+    n_cells = st.cell_start.shape[1] - 1
+    own = slot * n_cells + cell
+    # ---- the pool with its prior: own histogram + g_sigma * neighbours' + alpha, GROUP rows a pass
+    for g in range(0, st.rows.shape[1], GROUP):
+        r0 = st.rows[b, g]
+        r1 = st.rows[b, g + 1]
+        r2 = st.rows[b, g + 2]
+        r3 = st.rows[b, g + 3]
+        r4 = st.rows[b, g + 4]
+        r5 = st.rows[b, g + 5]
+        if g == 0:
+            for k in range(KP):
+                ma[k] = hist[own, k] + a32 + g32 * (
+                    (hist[r0, k] + hist[r1, k]) + (hist[r2, k] + hist[r3, k]) + (hist[r4, k] + hist[r5, k]))
+        else:
+            for k in range(KP):
+                ma[k] += g32 * ((hist[r0, k] + hist[r1, k]) + (hist[r2, k] + hist[r3, k]) + (hist[r4, k] + hist[r5, k]))
+    # ---- resample each word of the cell
+    ka = st.active_k[0]
+    n_live = (ka + BLOCK - 1) // BLOCK * BLOCK
+    grow = new_w > 0.0 and ka < K
+    cap = st.words_w.shape[1]
+    # unsigned indices: numba skips the negative-index wraparound (about 5% of the word loop)
+    su = np.uint64(slot)
+    own_u = np.uint64(own)
+    for i_ in range(st.cell_start[slot, cell], st.cell_start[slot, cell + 1]):
+        i = np.uint64(i_)
+        _prefetch_row(nwk, st.words_w[su, np.uint64(min(i_ + AHEAD, cap - 1))])
+        w = np.uint32(st.words_w[su, i])
+        z = np.uint32(st.words_z[su, i])
+        # the word's removal from z is applied to p[z] and the total only, and stored only if
+        # the word moves, so the common case of a word keeping its topic stores nothing
+        c_rm = np.float32(nwk[w, z] - 1)
+        m_rm = ma[z] - one
+        inv_rm = imf[z]
+        pz = (c_rm + b32) * m_rm * inv_rm
+        tot = zero
+        for k in range(n_live):
+            v = (np.float32(nwk[w, k]) + b32) * ma[k] * idf[k]
+            p[k] = v
+            tot += v
+        tot += pz - p[z]  # float32 cancellation here: below 1e-5 relative, far below MC noise
+        x, u = xorshift(x)
+        u *= float(tot) + (new_w if grow else 0.0)
+        # intervals in the order: z, the other live topics, the new topic
+        if u < pz:
+            continue  # the state is exactly as before
+        u -= pz
+        if grow and u >= tot - pz:
+            znew = ka
+            ka += 1
+            st.active_k[0] = ka
+            n_live = (ka + BLOCK - 1) // BLOCK * BLOCK
+            grow = ka < K
+            ma[znew] = a32  # an unused topic is in no cell
+            idf[znew] = 1.0 / (nk[znew] + beta_v)
+            imf[znew] = 1.0 / (max(nk[znew] - 1.0, 0.0) + beta_v)
+        else:
+            # block sums of BLOCK topics, then a branch-free count of the running sums below u
+            # inside the chosen block (branch-free over the blocks too measured slower)
+            p[z] = zero
+            znew = -1
+            b0 = 0
+            while b0 < n_live:
+                bs = zero
+                for j in range(BLOCK):
+                    bs += p[b0 + j]
+                if u < bs or b0 + BLOCK >= n_live:
+                    acc = zero
+                    cnt = 0
+                    for j in range(BLOCK):
+                        acc += p[b0 + j]
+                        cnt += 1 if acc <= u else 0
+                    k = b0 + min(cnt, BLOCK - 1)
+                    while k > b0 and p[k] == zero:  # rounding past the end: a topic with mass
+                        k -= 1
+                    if p[k] > zero:
+                        znew = k
+                        break
+                u -= bs
+                b0 += BLOCK
+            if znew < 0:  # only topic z has mass
+                continue
+        st.words_z[su, i] = znew
+        zn = np.uint64(znew)
+        hist[own_u, z] -= one
+        hist[own_u, zn] += one
+        nwk[w, z] -= 1
+        nwk[w, zn] += 1
+        nk[z] -= 1.0
+        nk[zn] += 1.0
+        ma[z] = m_rm
+        ma[zn] += one
+        idf[z] = inv_rm
+        imf[z] = 1.0 / (max(nk[z] - 1.0, 0.0) + beta_v)
+        imf[zn] = idf[zn]
+        idf[zn] = 1.0 / (nk[zn] + beta_v)
+    return x
+
+
+@njit(cache=True, fastmath=True, _nrt=False)
+def refine_sweeps(st, order_slots, n_sweeps):
+    """``n_sweeps`` sweeps over every non-empty cell of ``order_slots``; returns the words resampled.
+
+    Each sweep visits the slots in a fresh random order and the cells of each slot in a fresh
+    random order (a fixed raster order drags topics along the scan direction and mixes worse).
+    """
+    reciprocals(st)
+    x = st.rng[0]
+    n_order = order_slots.shape[0]
+    perm = st.perm
+    for j in range(n_order):
+        perm[j] = order_slots[j]
+    done = 0
+    for _ in range(n_sweeps):
+        for j in range(n_order - 1, 0, -1):
+            x, u = xorshift(x)
+            jj = min(int(u * (j + 1)), j)
+            tmp = perm[j]
+            perm[j] = perm[jj]
+            perm[jj] = tmp
+        for j in range(n_order):
+            sj = perm[j]
+            for q in range(st.n_nonempty[sj] - 1, 0, -1):
+                x, u = xorshift(x)
+                jj = min(int(u * (q + 1)), q)
+                tc = st.nonempty[sj, q]
+                st.nonempty[sj, q] = st.nonempty[sj, jj]
+                st.nonempty[sj, jj] = tc
+        # the next cell's rows are found (and prefetched) while the current one is refined
+        j = 0
+        q = 0
+        while j < n_order and st.n_nonempty[perm[j]] == 0:
+            j += 1
+        if j == n_order:
+            break
+        b = 0
+        slot = nslot = perm[j]
+        cell = ncell = st.nonempty[slot, 0]
+        _pool_rows(st, slot, cell, b)
+        while True:
+            q += 1
+            while j < n_order and q >= st.n_nonempty[perm[j]]:
+                j += 1
+                q = 0
+            if j < n_order:
+                nslot = perm[j]
+                ncell = st.nonempty[nslot, q]
+                _pool_rows(st, nslot, ncell, 1 - b)
+            x = _resample_cell(st, slot, cell, b, x)
+            done += st.cell_start[slot, cell + 1] - st.cell_start[slot, cell]
+            if j >= n_order:
+                break
+            slot = nslot
+            cell = ncell
+            b = 1 - b
+    st.rng[0] = x
+    return done
+
+
+@njit(cache=True, inline="always")
+def _realtime_pick(st, order_slots, x):
+    """ROST's realtime pick: with probability 0.5 the newest slot (``order_slots[-1]``), else a
+    history slot with density ∝ rank in ``order_slots[:-1]`` (oldest first); then a random
+    non-empty cell of it. Returns (slot, cell or -1 when the slot is empty, x)."""
+    n_hist = order_slots.shape[0] - 1
+    x, u0 = xorshift(x)
+    if n_hist == 0 or u0 < 0.5:
+        slot = order_slots[n_hist]
+    else:
+        x, u1 = xorshift(x)
+        slot = order_slots[min(int(np.sqrt(u1) * n_hist), n_hist - 1)]
+    ne = st.n_nonempty[slot]
+    if ne == 0:
+        return slot, -1, x
+    x, u2 = xorshift(x)
+    return slot, st.nonempty[slot, min(int(u2 * ne), ne - 1)], x
+
+
+@njit(cache=True, fastmath=True, _nrt=False)
+def refine_realtime(st, order_slots, n_words):
+    """ROST's realtime schedule until at least ``n_words`` words were resampled (see
+    :func:`_realtime_pick`); returns the words resampled."""
+    reciprocals(st)
+    x = st.rng[0]
+    done = 0
+    misses = 0
+    slot = nslot = -1
+    cell = ncell = -1
+    b = 0
+    # the next pick is drawn (and its rows prefetched) while the current cell is refined
+    while cell < 0 and misses <= 1000:
+        slot, cell, x = _realtime_pick(st, order_slots, x)
+        misses += 1 if cell < 0 else 0
+    if cell < 0:
+        st.rng[0] = x
+        return 0
+    _pool_rows(st, slot, cell, b)
+    while True:
+        nslot, ncell, x = _realtime_pick(st, order_slots, x)
+        while ncell < 0 and misses <= 1000:
+            misses += 1
+            nslot, ncell, x = _realtime_pick(st, order_slots, x)
+        if ncell >= 0:
+            _pool_rows(st, nslot, ncell, 1 - b)
+        x = _resample_cell(st, slot, cell, b, x)
+        done += st.cell_start[slot, cell + 1] - st.cell_start[slot, cell]
+        if done >= n_words or ncell < 0:
+            break
+        slot = nslot
+        cell = ncell
+        b = 1 - b
+    st.rng[0] = x
+    return done
