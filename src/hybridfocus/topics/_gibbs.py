@@ -151,9 +151,26 @@ def _pool_rows(st, slot, cell, b):
                     _prefetch_row(st.hist, row)
         rows[b, j] = row
     _prefetch_row(st.hist, slot * n_cells + cell)
-    start = st.cell_start[slot, cell]
-    for i in range(start, min(start + AHEAD, st.cell_start[slot, cell + 1])):
-        _prefetch_row(st.nwk, st.words_w[slot, i])
+
+
+@njit(cache=True, inline="always")
+def _block_prefix(p, b0, u):
+    """Sum of the ``BLOCK`` (8) entries ``p[b0:b0 + 8]`` and how many of their running sums are <= u."""
+    s01 = p[b0] + p[b0 + 1]
+    s23 = p[b0 + 2] + p[b0 + 3]
+    s45 = p[b0 + 4] + p[b0 + 5]
+    s67 = p[b0 + 6] + p[b0 + 7]
+    s03 = s01 + s23
+    s47 = s45 + s67
+    c = 1 if p[b0] <= u else 0
+    c += 1 if s01 <= u else 0
+    c += 1 if s01 + p[b0 + 2] <= u else 0
+    c += 1 if s03 <= u else 0
+    c += 1 if s03 + p[b0 + 4] <= u else 0
+    c += 1 if s03 + s45 <= u else 0
+    c += 1 if s03 + (s45 + p[b0 + 6]) <= u else 0
+    c += 1 if s03 + s47 <= u else 0
+    return s03 + s47, c
 
 
 @njit(cache=True, inline="always")
@@ -236,31 +253,23 @@ def _resample_cell(st, slot, cell, b, x):
             idf[znew] = 1.0 / (nk[znew] + beta_v)
             imf[znew] = 1.0 / (max(nk[znew] - 1.0, 0.0) + beta_v)
         else:
-            # block sums of BLOCK topics, then a branch-free count of the running sums below u
-            # inside the chosen block (branch-free over the blocks too measured slower)
+            # the running sums below u: whole blocks first, then a branch-free count inside the
+            # chosen one; sums as trees (a chain of 8 float adds was the draw's critical path)
             p[z] = zero
-            znew = -1
+            uf = np.float32(u)
             b0 = 0
-            while b0 < n_live:
-                bs = zero
-                for j in range(BLOCK):
-                    bs += p[b0 + j]
-                if u < bs or b0 + BLOCK >= n_live:
-                    acc = zero
-                    cnt = 0
-                    for j in range(BLOCK):
-                        acc += p[b0 + j]
-                        cnt += 1 if acc <= u else 0
-                    k = b0 + min(cnt, BLOCK - 1)
-                    while k > b0 and p[k] == zero:  # rounding past the end: a topic with mass
-                        k -= 1
-                    if p[k] > zero:
-                        znew = k
-                        break
-                u -= bs
+            while True:
+                bs, c = _block_prefix(p, b0, uf)
+                if uf < bs or b0 + BLOCK >= n_live:
+                    break
+                uf -= bs
                 b0 += BLOCK
-            if znew < 0:  # only topic z has mass
+            k = b0 + min(c, BLOCK - 1)
+            while k > 0 and p[k] == zero:  # rounding past the end: back to a topic with mass
+                k -= 1
+            if p[k] == zero:  # only topic z has mass
                 continue
+            znew = k
         st.words_z[su, i] = znew
         zn = np.uint64(znew)
         hist[own_u, z] -= one
