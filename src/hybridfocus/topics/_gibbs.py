@@ -82,8 +82,8 @@ def new_scratch(n_topics: int, n_offsets: int, n_slots: int) -> tuple[np.ndarray
     """Scratch arrays of :class:`GibbsState`: ``ma``, ``p``, ``idf``, ``imf``, ``rows``, ``perm``."""
     kp = padded_topics(n_topics)
     n_rows = max(-(-n_offsets // GROUP), 1) * GROUP
-    vecs = tuple(np.zeros(kp, np.float32) for _ in range(4))
-    return vecs + (np.zeros((2, n_rows), np.int64), np.zeros(n_slots, np.int64))
+    ma, idf, imf = (np.zeros(kp, np.float32) for _ in range(3))
+    return (ma, np.zeros((2, kp), np.float32), idf, imf, np.zeros((2, n_rows), np.int64), np.zeros(n_slots, np.int64))
 
 
 @intrinsic
@@ -154,6 +154,17 @@ def _pool_rows(st, slot, cell, b):
 
 
 @njit(cache=True, inline="always")
+def _dense(nwk, ma, idf, w, p, row, n_live, b32):
+    """Conditional of word ``w`` (its removal not applied) into ``p[row, :n_live]``; returns its sum."""
+    tot = np.float32(0.0)
+    for k in range(n_live):
+        v = (np.float32(nwk[w, k]) + b32) * ma[k] * idf[k]
+        p[row, k] = v
+        tot += v
+    return tot
+
+
+@njit(cache=True, inline="always")
 def _block_prefix(p, b0, u):
     """Sum of the ``BLOCK`` (8) entries ``p[b0:b0 + 8]`` and how many of their running sums are <= u."""
     s01 = p[b0] + p[b0 + 1]
@@ -212,7 +223,9 @@ def _resample_cell(st, slot, cell, b, x):
         else:
             for k in range(KP):
                 ma[k] += g32 * ((hist[r0, k] + hist[r1, k]) + (hist[r2, k] + hist[r3, k]) + (hist[r4, k] + hist[r5, k]))
-    # ---- resample each word of the cell
+    # ---- resample each word of the cell, software-pipelined: the conditional of the next word
+    # is computed before this word's draw (so a mispredicted keep/move branch does not discard
+    # it), then patched at the two topics this word's move changed -- still exact sequential Gibbs
     ka = st.active_k[0]
     n_live = (ka + BLOCK - 1) // BLOCK * BLOCK
     grow = new_w > 0.0 and ka < K
@@ -220,29 +233,35 @@ def _resample_cell(st, slot, cell, b, x):
     # unsigned indices: numba skips the negative-index wraparound (about 5% of the word loop)
     su = np.uint64(slot)
     own_u = np.uint64(own)
-    for i_ in range(st.cell_start[slot, cell], st.cell_start[slot, cell + 1]):
+    start = st.cell_start[slot, cell]
+    end = st.cell_start[slot, cell + 1]
+    cur = np.uint64(0)
+    tot_c = _dense(nwk, ma, idf, np.uint32(st.words_w[su, np.uint64(start)]), p, cur, n_live, b32)
+    for i_ in range(start, end):
         i = np.uint64(i_)
+        nxt = np.uint64(1) - cur
         _prefetch_row(nwk, st.words_w[su, np.uint64(min(i_ + AHEAD, cap - 1))])
         w = np.uint32(st.words_w[su, i])
         z = np.uint32(st.words_z[su, i])
+        w1 = np.uint32(st.words_w[su, np.uint64(min(i_ + 1, cap - 1))])
+        tot_n = _dense(nwk, ma, idf, w1, p, nxt, n_live, b32) if i_ + 1 < end else zero
+        n_live_next = n_live
         # the word's removal from z is applied to p[z] and the total only, and stored only if
         # the word moves, so the common case of a word keeping its topic stores nothing
         c_rm = np.float32(nwk[w, z] - 1)
         m_rm = ma[z] - one
         inv_rm = imf[z]
         pz = (c_rm + b32) * m_rm * inv_rm
-        tot = zero
-        for k in range(n_live):
-            v = (np.float32(nwk[w, k]) + b32) * ma[k] * idf[k]
-            p[k] = v
-            tot += v
-        tot += pz - p[z]  # float32 cancellation here: below 1e-5 relative, far below MC noise
+        tot = tot_c + (pz - p[cur, z])  # float32 cancellation: below 1e-5 relative, far below MC noise
+        tot_c = tot_n
+        cur = nxt
         x, u = xorshift(x)
         u *= float(tot) + (new_w if grow else 0.0)
         # intervals in the order: z, the other live topics, the new topic
         if u < pz:
             continue  # the state is exactly as before
         u -= pz
+        pc = p[np.uint64(1) - cur]
         if grow and u >= tot - pz:
             znew = ka
             ka += 1
@@ -255,19 +274,19 @@ def _resample_cell(st, slot, cell, b, x):
         else:
             # the running sums below u: whole blocks first, then a branch-free count inside the
             # chosen one; sums as trees (a chain of 8 float adds was the draw's critical path)
-            p[z] = zero
+            pc[z] = zero
             uf = np.float32(u)
             b0 = 0
             while True:
-                bs, c = _block_prefix(p, b0, uf)
+                bs, c = _block_prefix(pc, b0, uf)
                 if uf < bs or b0 + BLOCK >= n_live:
                     break
                 uf -= bs
                 b0 += BLOCK
             k = b0 + min(c, BLOCK - 1)
-            while k > 0 and p[k] == zero:  # rounding past the end: back to a topic with mass
+            while k > 0 and pc[k] == zero:  # rounding past the end: back to a topic with mass
                 k -= 1
-            if p[k] == zero:  # only topic z has mass
+            if pc[k] == zero:  # only topic z has mass
                 continue
             znew = k
         st.words_z[su, i] = znew
@@ -284,6 +303,17 @@ def _resample_cell(st, slot, cell, b, x):
         imf[z] = 1.0 / (max(nk[z] - 1.0, 0.0) + beta_v)
         imf[zn] = idf[zn]
         idf[zn] = 1.0 / (nk[zn] + beta_v)
+        if i_ + 1 < end and znew >= n_live_next:
+            tot_c = _dense(nwk, ma, idf, w1, p, cur, n_live, b32)  # a new topic in a new block
+        elif i_ + 1 < end:
+            # the next word's conditional at the two changed topics
+            pn = p[cur]
+            v = (np.float32(nwk[w1, z]) + b32) * ma[z] * idf[z]
+            tot_c += v - pn[z]
+            pn[z] = v
+            v = (np.float32(nwk[w1, zn]) + b32) * ma[zn] * idf[zn]
+            tot_c += v - pn[zn]
+            pn[zn] = v
     return x
 
 
