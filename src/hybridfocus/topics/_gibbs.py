@@ -11,12 +11,17 @@ computed densely in float32 over the live topics (vectorised, topics padded to b
 ``BLOCK``). The pool m is gathered once per visit: while a cell is refined only its own counts
 change and the pool follows them, so nothing is stale (exact sequential Gibbs).
 
-Where the time goes (profiled on the bench's corpora): the dense conditional is cheap; what
-cost was latency -- the topic-word row of each word and the histogram rows of each cell's pool
-missing the caches, and mispredicted branches in the draw (on corpora where most words change
-topic) flushing the work already started on the next word. So the kernels prefetch the pool rows
-of the next cell and the topic-word rows of the words ahead, and the draw has one data-dependent
-branch (does the word keep its topic?) and then counts running sums branch-free.
+Where the time goes (profiled with ``perf`` and by variants on the bench's corpora, K = 32 and
+100): mostly not in the arithmetic -- running the pool gather, the dense conditional or the
+draw's search twice added 0-12%, 3-20% and 7-30% -- but in latency: chains of dependent cache misses for each
+randomly picked cell (its word range, then its words, then their topic-word rows), the serial
+float adds of the draw's running sums, and mispredicted keep/move branches (on corpora where most
+words change topic) discarding the next word's work. Hence: cells are picked a batch ahead and
+each cell's data is fetched in stages (:func:`_refine_picks`); the next word's conditional is
+computed before this word's draw and patched at the two topics a move changes; running sums
+are add trees (:func:`_block_prefix`). Spelling out the state record in inlined helpers costs
+nothing only because the kernels are compiled without reference counting (``_nrt=False``;
+with it, every array of the record was counted at each inlined call, a third of the time).
 """
 
 from __future__ import annotations
@@ -34,6 +39,9 @@ from ._kernels import BLOCK, padded_topics, xorshift
 
 #: neighbour rows are summed this many at a time (one pass over the pool each)
 GROUP = 6
+#: cells picked at a time
+PICK_BATCH = 64
+_NO_LIMIT = 1 << 62
 #: words ahead whose topic-word rows are prefetched
 AHEAD = 3
 _PREFETCH = "llvm.prefetch.p0" if llb.llvm_version_info[0] >= 15 else "llvm.prefetch.p0i8"
@@ -42,13 +50,11 @@ _PREFETCH = "llvm.prefetch.p0" if llb.llvm_version_info[0] >= 15 else "llvm.pref
 class GibbsState(NamedTuple):
     """Everything a sampler reads and updates (the arrays are the model's, updated in place).
 
-    Layout as in :mod:`._kernels`; scratch: ``ma`` (pool + α), ``p`` (the conditional), ``idf``
-    (1/D_k, zero for dead topics), ``imf`` (1/(D_k - 1)) float32 (Kp,); ``rows`` int64 (2, n) the neighbour rows of the current and
-    the next cell (missing ones the zero row), n the offsets rounded up to whole ``GROUP``;
-    ``perm`` int64 (S,) the sweeps' slot order.
-
-    The kernels run without numba's reference counting (``_nrt=False``): they allocate nothing,
-    and the counting of every array of the record at each inlined call cost a third of the time.
+    Layout as in :mod:`._kernels`. Scratch: ``ma`` (pool + α), ``idf`` (1/D_k, zero for dead
+    topics), ``imf`` (1/(D_k - 1)) float32 (Kp,); ``p`` float32 (2, Kp) the conditionals of this
+    and the next word; ``rows`` int64 (2, n) the neighbour rows of this and the next cell (missing
+    ones the zero row), n the offsets rounded up to whole ``GROUP``; ``perm`` int64 (S,) the
+    sweeps' slot order; ``picks`` int64 (2, ``PICK_BATCH``) a batch of picked (slot, cell).
     """
 
     words_w: np.ndarray
@@ -69,6 +75,7 @@ class GibbsState(NamedTuple):
     imf: np.ndarray
     rows: np.ndarray
     perm: np.ndarray
+    picks: np.ndarray
     alpha: float
     beta: float
     beta_v: float
@@ -79,11 +86,12 @@ class GibbsState(NamedTuple):
 
 
 def new_scratch(n_topics: int, n_offsets: int, n_slots: int) -> tuple[np.ndarray, ...]:
-    """Scratch arrays of :class:`GibbsState`: ``ma``, ``p``, ``idf``, ``imf``, ``rows``, ``perm``."""
+    """Scratch arrays of :class:`GibbsState`: ``ma``, ``p``, ``idf``, ``imf``, ``rows``, ``perm``, ``picks``."""
     kp = padded_topics(n_topics)
     n_rows = max(-(-n_offsets // GROUP), 1) * GROUP
     ma, idf, imf = (np.zeros(kp, np.float32) for _ in range(3))
-    return (ma, np.zeros((2, kp), np.float32), idf, imf, np.zeros((2, n_rows), np.int64), np.zeros(n_slots, np.int64))
+    return (ma, np.zeros((2, kp), np.float32), idf, imf, np.zeros((2, n_rows), np.int64), np.zeros(n_slots, np.int64),
+            np.zeros((2, PICK_BATCH), np.int64))
 
 
 @intrinsic
@@ -107,6 +115,7 @@ def _prefetch(typingctx, arr, i, j):
 
 @njit(cache=True, inline="always")
 def _prefetch_row(arr, row):
+    """Prefetch every cache line of ``arr[row]`` (2-D, 4-byte items)."""
     for j in range(0, arr.shape[1], 16):  # 16 float32 / int32 per 64-byte line
         _prefetch(arr, row, j)
     _prefetch(arr, row, arr.shape[1] - 1)  # rows need not start on a line
@@ -317,6 +326,42 @@ def _resample_cell(st, slot, cell, b, x):
     return x
 
 
+@njit(cache=True, inline="always")
+def _refine_picks(st, n_p, x, done, n_words):
+    """Refine the cells ``picks[:, :n_p]`` in order until ``done`` reaches ``n_words``.
+
+    Each cell's data is fetched in stages ahead of its visit: its word range three picks ahead,
+    its words two, its pool rows and its first words' topic-word rows one (unfetched, the chain
+    of dependent cache misses of a random cell cost a quarter of the time). Returns (x, done).
+    """
+    picks = st.picks
+    b = 0
+    _pool_rows(st, picks[0, 0], picks[1, 0], b)
+    for j in range(n_p):
+        if j + 3 < n_p:
+            _prefetch(st.cell_start, picks[0, j + 3], picks[1, j + 3])
+        if j + 2 < n_p:
+            s2 = picks[0, j + 2]
+            i2 = st.cell_start[s2, picks[1, j + 2]]
+            _prefetch(st.words_w, s2, i2)
+            _prefetch(st.words_z, s2, i2)
+        if j + 1 < n_p:
+            s1 = picks[0, j + 1]
+            c1 = picks[1, j + 1]
+            _pool_rows(st, s1, c1, 1 - b)
+            i1 = st.cell_start[s1, c1]
+            for i in range(i1, min(i1 + AHEAD, st.cell_start[s1, c1 + 1])):
+                _prefetch_row(st.nwk, st.words_w[s1, i])
+        slot = picks[0, j]
+        cell = picks[1, j]
+        x = _resample_cell(st, slot, cell, b, x)
+        done += st.cell_start[slot, cell + 1] - st.cell_start[slot, cell]
+        b = 1 - b
+        if done >= n_words:
+            break
+    return x, done
+
+
 @njit(cache=True, fastmath=True, _nrt=False)
 def refine_sweeps(st, order_slots, n_sweeps):
     """``n_sweeps`` sweeps over every non-empty cell of ``order_slots``; returns the words resampled.
@@ -328,6 +373,7 @@ def refine_sweeps(st, order_slots, n_sweeps):
     x = st.rng[0]
     n_order = order_slots.shape[0]
     perm = st.perm
+    picks = st.picks
     for j in range(n_order):
         perm[j] = order_slots[j]
     done = 0
@@ -346,33 +392,22 @@ def refine_sweeps(st, order_slots, n_sweeps):
                 tc = st.nonempty[sj, q]
                 st.nonempty[sj, q] = st.nonempty[sj, jj]
                 st.nonempty[sj, jj] = tc
-        # the next cell's rows are found (and prefetched) while the current one is refined
         j = 0
         q = 0
-        while j < n_order and st.n_nonempty[perm[j]] == 0:
-            j += 1
-        if j == n_order:
-            break
-        b = 0
-        slot = nslot = perm[j]
-        cell = ncell = st.nonempty[slot, 0]
-        _pool_rows(st, slot, cell, b)
         while True:
-            q += 1
-            while j < n_order and q >= st.n_nonempty[perm[j]]:
-                j += 1
-                q = 0
-            if j < n_order:
-                nslot = perm[j]
-                ncell = st.nonempty[nslot, q]
-                _pool_rows(st, nslot, ncell, 1 - b)
-            x = _resample_cell(st, slot, cell, b, x)
-            done += st.cell_start[slot, cell + 1] - st.cell_start[slot, cell]
-            if j >= n_order:
+            n_p = 0
+            while n_p < picks.shape[1] and j < n_order:
+                if q >= st.n_nonempty[perm[j]]:
+                    j += 1
+                    q = 0
+                    continue
+                picks[0, n_p] = perm[j]
+                picks[1, n_p] = st.nonempty[perm[j], q]
+                q += 1
+                n_p += 1
+            if n_p == 0:
                 break
-            slot = nslot
-            cell = ncell
-            b = 1 - b
+            x, done = _refine_picks(st, n_p, x, done, _NO_LIMIT)
     st.rng[0] = x
     return done
 
@@ -399,35 +434,24 @@ def _realtime_pick(st, order_slots, x):
 @njit(cache=True, fastmath=True, _nrt=False)
 def refine_realtime(st, order_slots, n_words):
     """ROST's realtime schedule until at least ``n_words`` words were resampled (see
-    :func:`_realtime_pick`); returns the words resampled."""
+    :func:`_realtime_pick`); returns the words resampled. The picks do not depend on the state,
+    so they are drawn a batch at a time."""
     reciprocals(st)
     x = st.rng[0]
+    picks = st.picks
     done = 0
     misses = 0
-    slot = nslot = -1
-    cell = ncell = -1
-    b = 0
-    # the next pick is drawn (and its rows prefetched) while the current cell is refined
-    while cell < 0 and misses <= 1000:
-        slot, cell, x = _realtime_pick(st, order_slots, x)
-        misses += 1 if cell < 0 else 0
-    if cell < 0:
-        st.rng[0] = x
-        return 0
-    _pool_rows(st, slot, cell, b)
-    while True:
-        nslot, ncell, x = _realtime_pick(st, order_slots, x)
-        while ncell < 0 and misses <= 1000:
-            misses += 1
-            nslot, ncell, x = _realtime_pick(st, order_slots, x)
-        if ncell >= 0:
-            _pool_rows(st, nslot, ncell, 1 - b)
-        x = _resample_cell(st, slot, cell, b, x)
-        done += st.cell_start[slot, cell + 1] - st.cell_start[slot, cell]
-        if done >= n_words or ncell < 0:
-            break
-        slot = nslot
-        cell = ncell
-        b = 1 - b
+    while done < n_words and misses <= 1000:
+        n_p = 0
+        while n_p < picks.shape[1] and misses <= 1000:
+            slot, cell, x = _realtime_pick(st, order_slots, x)
+            if cell < 0:
+                misses += 1
+                continue
+            picks[0, n_p] = slot
+            picks[1, n_p] = cell
+            n_p += 1
+        if n_p:
+            x, done = _refine_picks(st, n_p, x, done, n_words)
     st.rng[0] = x
     return done
