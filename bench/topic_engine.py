@@ -1,23 +1,32 @@
 #!/usr/bin/env python
 """Benchmark: hybridfocus SpatioTemporalTopicModel vs PyPI ``rostpy`` (modern ROST C++ core).
 
-Both engines get the identical corpus (cells (t, x, y) of words), the same K, alpha, beta,
-g_sigma and the same number of sweeps, one thread each, in this one process. Reports word
-resamples per second for both, their ratio, and the training perplexity of both models
-computed by one formula from their counts:
+Both engines get the identical corpus (cells (t, x, y) of words), the same K, alpha, beta and
+g_sigma, one thread each, in this one process. Ours runs both schedules on its own copy of the
+corpus: ``refine(n_sweeps=S)`` and ROST's realtime schedule ``refine(n_samples=S * words)`` (the
+same number of word resamples). rostpy exposes one refinement call to Python,
+``parallel_refine(r, threads)`` (one sweep over every cell; ``ROST_txy.refine`` takes a C++
+``Cell`` that Python cannot build), so its baseline for both schedules is S sweeps: the same
+number of word resamples. Reports word resamples per second for both, their ratio per corpus x K x
+schedule, and the training perplexity of both models computed by one formula from their counts:
 
     exp(-(1/N) sum_i log sum_k phi_kw theta_ck),
     phi_kw = (n_kw + beta) / (n_k + beta V), theta_ck = (n_ck + alpha) / (N_c + K alpha),
 
-pooled over a few corpus seeds (both samplers have run-to-run variance), then a streaming figure (300 cells x ~25 words per new frame, 60 000 word resamples per
-frame with ROST's realtime schedule). Prints one JSON line.
+pooled over ``--repeats`` corpus seeds (both samplers have run-to-run variance), then a streaming
+figure (300 cells x ~25 words per new frame, 60 000 word resamples per frame with ROST's realtime
+schedule). Prints one JSON line (stdout) and the table (stderr).
 
 Sampling rates use process CPU time (``time.process_time``), so that other load on the machine
 does not skew the ratio; both engines are single-threaded CPU-bound loops, where CPU time and
 wall time agree on a quiet machine. The streaming figure is wall time.
 
-Corpora: ``planted`` (spatially coherent topics: cells dominated by one topic, words that
-belong to few topics, drifting across frames like a camera) and ``uniform`` (random words).
+Corpora (frames of ROWS x COLS cells, a world of 4x4-cell patches with one dominant topic each
+that drifts across the frames like a camera, 15% of a cell's words from one other topic):
+``planted`` (12 topics owning disjoint blocks of V/12 words, Zipf-distributed within a block),
+``planted20x400`` (20 topics on random 400-word supports, which overlap; uniform within),
+``planted50`` (50 topics on random 200-word supports; uniform within) and ``uniform`` (random
+words, no structure).
 """
 
 from __future__ import annotations
@@ -40,18 +49,34 @@ from hybridfocus.types import WordObservations  # noqa: E402
 COLS, ROWS, CELL = 20, 15, 32
 
 
+CORPORA = ("planted", "planted20x400", "planted50", "uniform")
+#: (topics, words per topic support) of the corpora with random overlapping supports
+_SUPPORTED = {"planted20x400": (20, 400), "planted50": (50, 200)}
+
+
 def make_corpus(kind: str, n_frames: int, words_per_cell: int, V: int, seed: int) -> list[list[np.ndarray]]:
-    """Frames of cells (row-major, ROWS x COLS) of word ids."""
+    """Frames of cells (row-major, ROWS x COLS) of word ids (see the module docstring)."""
     rng = np.random.default_rng(seed)
     frames = []
     if kind == "uniform":
         for _ in range(n_frames):
             frames.append([rng.integers(0, V, words_per_cell) for _ in range(ROWS * COLS)])
         return frames
-    n_true = 12
-    vocab = rng.permutation(V)
-    own = np.array_split(vocab, n_true)  # each planted topic owns a block of words
-    # a world of patches, 4x4 cells each, one dominant topic per patch; the camera drifts over it
+    if kind == "planted":
+        n_true = 12
+        vocab = rng.permutation(V)
+        own = np.array_split(vocab, n_true)  # each planted topic owns a block of words
+
+        def draw(k: int) -> int:
+            return own[k][min(int(rng.zipf(1.6)) - 1, own[k].size - 1)]
+    elif kind in _SUPPORTED:
+        n_true, support = _SUPPORTED[kind]
+        own = np.stack([rng.choice(V, support, replace=False) for _ in range(n_true)])
+
+        def draw(k: int) -> int:
+            return own[k, rng.integers(support)]
+    else:
+        raise ValueError(f"corpus must be one of {CORPORA}, got {kind!r}")
     world = rng.integers(0, n_true, size=(64, 64))
     for t in range(n_frames):
         ox, oy = t // 2, t // 3
@@ -62,8 +87,7 @@ def make_corpus(kind: str, n_frames: int, words_per_cell: int, V: int, seed: int
                 n_minor = rng.binomial(words_per_cell, 0.15)
                 minor = rng.integers(0, n_true)
                 topics = np.r_[np.full(words_per_cell - n_minor, main), np.full(n_minor, minor)]
-                words = np.array([own[k][min(int(rng.zipf(1.6)) - 1, own[k].size - 1)] for k in topics])
-                cells.append(words)
+                cells.append(np.array([draw(k) for k in topics]))
         frames.append(cells)
     return frames
 
@@ -113,13 +137,15 @@ def run_rost(frames, V, K, alpha, beta, g_sigma, sweeps, rostpy):
     return n_words * sweeps / dt, perplexity(nkw, cells, alpha, beta)
 
 
-def run_ours(frames, V, K, alpha, beta, g_sigma, sweeps, seed):
+def run_ours(frames, V, K, alpha, beta, g_sigma, sweeps, seed, schedule="sweeps"):
+    """Our rate (words/s) and training perplexity after ``sweeps`` sweeps or as many realtime resamples."""
     m = SpatioTemporalTopicModel(V, K, alpha=alpha, beta=beta, g_sigma=g_sigma, refine_window=len(frames),
                                  random_state=seed)
     for t, cells in enumerate(frames):
         m.partial_fit(to_observations(cells, t, V))
+    n_words = sum(w.size for f in frames for w in f)
     t0 = time.process_time()
-    done = m.refine(n_sweeps=sweeps)
+    done = m.refine(n_sweeps=sweeps) if schedule == "sweeps" else m.refine(n_samples=sweeps * n_words)
     dt = time.process_time() - t0
     cells = []
     for s in m._window_slots():
@@ -146,14 +172,18 @@ def streaming(V, K, n_frames, seed):
             "target_ms": 6.0}
 
 
+SCHEDULES = ("sweeps", "realtime")
+
+
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[1])
     ap.add_argument("--frames", type=int, default=30)
     ap.add_argument("--words-per-cell", type=int, default=8)
     ap.add_argument("--vocab", type=int, default=5436)
     ap.add_argument("--topics", type=int, nargs="+", default=[32, 100])
     ap.add_argument("--sweeps", type=int, default=20)
-    ap.add_argument("--corpus", nargs="+", default=["planted", "uniform"])
+    ap.add_argument("--corpus", nargs="+", default=list(CORPORA), choices=CORPORA)
+    ap.add_argument("--schedule", nargs="+", default=list(SCHEDULES), choices=SCHEDULES)
     ap.add_argument("--seed", type=int, default=0)
     # one run's training perplexity varies by about 4% (sd) between seeds, for both engines alike:
     # with 3 seeds the pooled excess still moved by about 2%, too much for a 5% criterion
@@ -169,37 +199,57 @@ def main(argv=None) -> int:
     V = args.vocab
     # compile the kernels outside the timed region
     warm = make_corpus("uniform", 2, 2, V, 99)
-    run_ours(warm, V, 4, alpha, beta, g_sigma, 1, 0)
+    for schedule in SCHEDULES:
+        run_ours(warm, V, 4, alpha, beta, g_sigma, 1, 0, schedule)
     results = []
     for corpus in args.corpus:
+        corpora = [make_corpus(corpus, args.frames, args.words_per_cell, V, args.seed + rep) for rep in range(args.repeats)]
+        n_words = sum(w.size for f in corpora[0] for w in f)
         for K in args.topics:
-            rost_w = rost_t = ours_w = ours_t = 0.0
-            rost_ppx, ours_ppx = [], []
-            for rep in range(args.repeats):
-                frames = make_corpus(corpus, args.frames, args.words_per_cell, V, args.seed + rep)
-                n = sweeps_words = sum(w.size for f in frames for w in f) * args.sweeps
+            rost_t, rost_ppx = 0.0, []
+            ours = {s: ([], []) for s in args.schedule}  # seconds, perplexities
+            total = 0
+            for rep, frames in enumerate(corpora):
+                n = sum(w.size for f in frames for w in f) * args.sweeps
+                total += n
                 rate, ppx = run_rost(frames, V, K, alpha, beta, g_sigma, args.sweeps, rostpy)
-                rost_w, rost_t = rost_w + n, rost_t + n / rate
+                rost_t += n / rate
                 rost_ppx.append(ppx)
-                rate, ppx = run_ours(frames, V, K, alpha, beta, g_sigma, args.sweeps, args.seed + rep)
-                ours_w, ours_t = ours_w + sweeps_words, ours_t + sweeps_words / rate
-                ours_ppx.append(ppx)
-            rost_rate, our_rate = rost_w / rost_t, ours_w / ours_t
-            results.append({
-                "corpus": corpus, "K": K, "sweeps": args.sweeps, "repeats": args.repeats,
-                "words": int(sum(w.size for f in frames for w in f)),
-                "rost_words_per_s": round(rost_rate), "ours_words_per_s": round(our_rate),
-                "ratio": round(our_rate / rost_rate, 2),
-                "rost_perplexity": round(float(np.mean(rost_ppx)), 2),
-                "ours_perplexity": round(float(np.mean(ours_ppx)), 2),
-                "perplexity_excess": round(float(np.mean(ours_ppx) / np.mean(rost_ppx)) - 1.0, 4),
-            })
+                for schedule in args.schedule:
+                    rate, ppx = run_ours(frames, V, K, alpha, beta, g_sigma, args.sweeps, args.seed + rep, schedule)
+                    ours[schedule][0].append(n / rate)
+                    ours[schedule][1].append(ppx)
+            rost_rate = total / rost_t
+            for schedule in args.schedule:
+                secs, ppx = ours[schedule]
+                our_rate = total / sum(secs)
+                results.append({
+                    "corpus": corpus, "K": K, "schedule": schedule, "sweeps": args.sweeps, "repeats": args.repeats,
+                    "words": int(n_words),
+                    "rost_words_per_s": round(rost_rate), "ours_words_per_s": round(our_rate),
+                    "ratio": round(our_rate / rost_rate, 2),
+                    "rost_perplexity": round(float(np.mean(rost_ppx)), 2),
+                    "ours_perplexity": round(float(np.mean(ppx)), 2),
+                    "perplexity_excess": round(float(np.mean(ppx) / np.mean(rost_ppx)) - 1.0, 4),
+                })
+            print_rows(results[-len(args.schedule):])
     out = {"bench": "topic_engine", "V": V, "alpha": alpha, "beta": beta, "g_sigma": g_sigma,
-           "frames": args.frames, "cells_per_frame": ROWS * COLS, "threads": 1, "results": results,
+           "frames": args.frames, "cells_per_frame": ROWS * COLS, "threads": 1,
+           "rost_schedule": "parallel_refine(r, 1) per sweep, for both of our schedules", "results": results,
            "streaming_K32": streaming(V, 32, args.stream_frames, args.seed) if args.stream_frames else None,
-           "targets": {"ratio_min": 8.0, "perplexity_excess_max": 0.05, "stream_ms_max": 6.0}}
+           "targets": {"ratio_min": 8.0, "ratio_min_uniform": 6.0, "perplexity_excess_max": 0.05,
+                       "stream_ms_max": 6.0}}
     print(json.dumps(out))
     return 0
+
+
+def print_rows(rows: list[dict]) -> None:
+    """The table, one line per corpus x K x schedule, on stderr (stdout holds the JSON line)."""
+    for r in rows:
+        print(f"{r['corpus']:>14} K={r['K']:<4} {r['schedule']:>8}  rostpy {r['rost_words_per_s'] / 1e6:6.2f} M/s  "
+              f"ours {r['ours_words_per_s'] / 1e6:6.2f} M/s  ratio {r['ratio']:5.2f}  "
+              f"perplexity {r['rost_perplexity']:.1f} / {r['ours_perplexity']:.1f} "
+              f"({100 * r['perplexity_excess']:+.1f}%)", file=sys.stderr, flush=True)
 
 
 if __name__ == "__main__":
