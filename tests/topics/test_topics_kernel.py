@@ -63,14 +63,18 @@ def reference_conditional(model: SpatioTemporalTopicModel, slot: int, index: int
     return p / p.sum()
 
 
-@pytest.mark.parametrize("schedule", [_gibbs.refine_sweeps, _gibbs.refine_realtime], ids=["sweeps", "realtime"])
-@pytest.mark.parametrize("neighbourhood,g_sigma,K,gamma", [
+SCHEDULES = pytest.mark.parametrize("schedule", [_gibbs.refine_sweeps, _gibbs.refine_realtime],
+                                    ids=["sweeps", "realtime"])
+CONFIGS = pytest.mark.parametrize("neighbourhood,g_sigma,K,gamma", [
     ("cross", 0.5, 4, 0.0),
     ("box", 1.0, 4, 0.0),
     ("cross", 0.5, 20, 0.0),  # three blocks of topics, the last padded
     ("cross", 0.5, 24, 3.0),  # topic growth: live topics and the new-topic slot
 ])
-def test_sampled_topic_follows_reference_conditional(neighbourhood, g_sigma, K, gamma, schedule):
+
+
+def model_with_newest_cell(neighbourhood, g_sigma, K, gamma, words):
+    """A refined model whose newest frame holds only ``words``, all in cell (0, 1); and its slot."""
     rng = np.random.default_rng(3)
     V = 6
     model = SpatioTemporalTopicModel(V, K, alpha=0.3, beta=0.5, g_sigma=g_sigma, neighbourhood=neighbourhood,
@@ -79,25 +83,62 @@ def test_sampled_topic_follows_reference_conditional(neighbourhood, g_sigma, K, 
         n = 40
         model.partial_fit(obs(rng.integers(0, V, n), rng.uniform(0, 63.9, (n, 2)), t=t, V=V))
     model.refine(n_sweeps=5)  # a non-trivial state
-    # the newest frame: exactly one word, in cell (0, 1)
-    model.partial_fit(obs([2], [[40.0, 10.0]], t=3, V=V))
-    slot = int(model._window_slots()[-1])
-    expected = reference_conditional(model, slot, 0)
-    support = expected > 0
+    model.partial_fit(obs(words, [[40.0 + i, 10.0] for i in range(len(words))], t=3, V=V))
     if gamma > 0:
         assert model.n_active_topics_ < K
-    assert expected.max() > 1.5 * expected[support].min()  # the test can tell a wrong conditional from uniform
-    n_trials = 6000
-    draws = np.empty(n_trials, dtype=np.int64)
+    return model, int(model._window_slots()[-1])
+
+
+def draw_newest_cell(model, slot, schedule, n_trials, n_words):
+    """Labels of the newest cell's words after one visit, from ``n_trials`` seeds, int (n_trials, n_words)."""
+    out = np.empty((n_trials, n_words), dtype=np.int64)
     for i in range(n_trials):
         trial = copy.deepcopy(model)
         trial._rng[0] = np.uint64(1 + 7919 * i)
-        schedule(trial._gibbs_state(), np.array([slot]), 1)  # the one word, once
-        draws[i] = trial._words_z[slot, 0]
-    observed = np.bincount(draws, minlength=K)
+        # the only cell, once: one sweep, or as many realtime resamples as it has words
+        schedule(trial._gibbs_state(), np.array([slot]), 1 if schedule is _gibbs.refine_sweeps else n_words)
+        out[i] = trial._words_z[slot, :n_words]
+    return out
+
+
+@SCHEDULES
+@CONFIGS
+def test_sampled_topic_follows_reference_conditional(neighbourhood, g_sigma, K, gamma, schedule):
+    model, slot = model_with_newest_cell(neighbourhood, g_sigma, K, gamma, [2])
+    expected = reference_conditional(model, slot, 0)
+    support = expected > 0
+    assert expected.max() > 1.5 * expected[support].min()  # the test can tell a wrong conditional from uniform
+    n_trials = 6000
+    observed = np.bincount(draw_newest_cell(model, slot, schedule, n_trials, 1)[:, 0], minlength=K)
     assert not observed[~support].any()
     _, pvalue = stats.chisquare(observed[support], expected[support] * n_trials)
     assert pvalue > 1e-3, (observed / n_trials, expected)
+
+
+@SCHEDULES
+@CONFIGS
+def test_second_word_follows_reference_conditional_after_the_first(neighbourhood, g_sigma, K, gamma, schedule):
+    """Two words in one cell: the second word's conditional is computed before the first word's draw
+    and patched after its move; the joint of both new labels must be the sequential Gibbs one."""
+    model, slot = model_with_newest_cell(neighbourhood, g_sigma, K, gamma, [2, 2])
+    p1 = reference_conditional(model, slot, 0)
+    joint = np.zeros((K, K))
+    for k1 in np.flatnonzero(p1):
+        after = copy.deepcopy(model)
+        after._words_z[slot, 0] = k1
+        after._active_k[0] = max(after._active_k[0], k1 + 1)
+        joint[k1] = p1[k1] * reference_conditional(after, slot, 1)
+    n_trials = 6000
+    z = draw_newest_cell(model, slot, schedule, n_trials, 2)
+    observed = np.bincount(z[:, 0] * K + z[:, 1], minlength=K * K).astype(float)
+    expected = joint.ravel() * n_trials
+    assert not observed[expected == 0].any()
+    big = expected >= 5  # the rarer pairs pooled into one bin
+    obs_bins = np.r_[observed[big], observed[~big].sum()]
+    exp_bins = np.r_[expected[big], expected[~big].sum()]
+    keep = exp_bins > 0
+    _, pvalue = stats.chisquare(obs_bins[keep], exp_bins[keep])
+    assert pvalue > 1e-3, (observed.reshape(K, K) / n_trials, joint)
 
 
 def assert_consistent(model: SpatioTemporalTopicModel) -> None:
@@ -190,10 +231,12 @@ def lda_posterior(words_by_cell, V, K, alpha, beta):
     return {z: float(np.exp(v - top) / total) for z, v in logp.items()}
 
 
-def test_chain_samples_the_exact_lda_posterior_without_neighbours():
+@pytest.mark.parametrize("step", [{"n_sweeps": 1}, {"n_samples": 5}], ids=["sweeps", "realtime"])
+def test_chain_samples_the_exact_lda_posterior_without_neighbours(step):
     """With g_sigma = 0 the conditional is plain collapsed LDA, whose stationary distribution is
-    known exactly: the chain over multi-word cells (all three buckets, deferred removals,
-    sparse-list upkeep) must visit labelings with those probabilities."""
+    known exactly: the chain over multi-word cells (deferred removals, the pipelined next-word
+    conditional and its patches), by sweeps or by ROST's random cell picks, must visit labelings
+    with those probabilities."""
     V, K, alpha, beta = 3, 2, 0.5, 0.3
     cells = [[0, 0, 1], [2, 1]]
     m = SpatioTemporalTopicModel(V, K, alpha=alpha, beta=beta, g_sigma=0.0, random_state=5)
@@ -204,7 +247,7 @@ def test_chain_samples_the_exact_lda_posterior_without_neighbours():
     counts: dict[tuple, int] = {}
     n_sweeps = 30_000
     for _ in range(n_sweeps):
-        m.refine(n_sweeps=1)
+        m.refine(**step)
         # words are stored grouped by cell in arrival order: cell 0's three, then cell 1's two
         state = tuple(int(v) for v in m._words_z[slot, :5])
         counts[state] = counts.get(state, 0) + 1
