@@ -1,0 +1,457 @@
+"""Collapsed Gibbs samplers of the spatiotemporal topic model (numba), one kernel per schedule.
+
+:func:`refine_sweeps` (systematic sweeps) and :func:`refine_realtime` (ROST's realtime
+schedule) choose cells; both refine a cell with the shared :func:`_resample_cell` (inlined),
+over one state record, :class:`GibbsState`. The conditional (DESIGN.md) for word w in cell c,
+the word removed, is
+
+    p(k) ∝ (n_kw + β) / (n_k + βV) · (m_ck + α),   m_c = own counts + g_sigma · neighbours',
+
+computed densely in float32 over the live topics (vectorised, topics padded to blocks of
+``BLOCK``). The pool m is gathered once per visit: while a cell is refined only its own counts
+change and the pool follows them, so nothing is stale (exact sequential Gibbs).
+
+Where the time goes (profiled with ``perf`` and by variants on the bench's corpora, K = 32 and
+100): mostly not in the arithmetic -- running the pool gather, the dense conditional or the
+draw's search twice added 0-12%, 3-20% and 7-30% -- but in latency: chains of dependent cache misses for each
+randomly picked cell (its word range, then its words, then their topic-word rows), the serial
+float adds of the draw's running sums, and mispredicted keep/move branches (on corpora where most
+words change topic) discarding the next word's work. Hence: cells are picked a batch ahead and
+each cell's data is fetched in stages (:func:`_refine_picks`); the next word's conditional is
+computed before this word's draw and patched at the two topics a move changes; running sums
+are add trees (:func:`_block_prefix`). Spelling out the state record in inlined helpers costs
+nothing only because the kernels are compiled without reference counting (``_nrt=False``;
+with it, every array of the record was counted at each inlined call, a third of the time).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import llvmlite.binding as llb
+import numpy as np
+from llvmlite import ir
+from numba import njit, types
+from numba.core import cgutils
+from numba.extending import intrinsic
+
+from ._kernels import BLOCK, padded_topics, xorshift
+
+#: neighbour rows are summed this many at a time (one pass over the pool each)
+GROUP = 6
+#: cells picked at a time
+PICK_BATCH = 64
+_NO_LIMIT = 1 << 62
+#: words ahead whose topic-word rows are prefetched
+AHEAD = 3
+_PREFETCH = "llvm.prefetch.p0" if llb.llvm_version_info[0] >= 15 else "llvm.prefetch.p0i8"
+
+
+class GibbsState(NamedTuple):
+    """Everything a sampler reads and updates (the arrays are the model's, updated in place).
+
+    Layout as in :mod:`._kernels`. Scratch: ``ma`` (pool + α), ``idf`` (1/D_k, zero for dead
+    topics), ``imf`` (1/(D_k - 1)) float32 (Kp,); ``p`` float32 (2, Kp) the conditionals of this
+    and the next word; ``rows`` int64 (2, n) the neighbour rows of this and the next cell (missing
+    ones the zero row), n the offsets rounded up to whole ``GROUP``; ``perm`` int64 (S,) the
+    sweeps' slot order; ``picks`` int64 (2, ``PICK_BATCH``) a batch of picked (slot, cell).
+    """
+
+    words_w: np.ndarray
+    words_z: np.ndarray
+    cell_start: np.ndarray
+    slot_time: np.ndarray
+    nonempty: np.ndarray
+    n_nonempty: np.ndarray
+    hist: np.ndarray
+    nwk: np.ndarray
+    nk: np.ndarray
+    active_k: np.ndarray
+    offsets: np.ndarray
+    rng: np.ndarray
+    ma: np.ndarray
+    p: np.ndarray
+    idf: np.ndarray
+    imf: np.ndarray
+    rows: np.ndarray
+    perm: np.ndarray
+    picks: np.ndarray
+    alpha: float
+    beta: float
+    beta_v: float
+    g_sigma: float
+    new_topic_weight: float
+    n_rows: int
+    n_cols: int
+
+
+def new_scratch(n_topics: int, n_offsets: int, n_slots: int) -> tuple[np.ndarray, ...]:
+    """Scratch arrays of :class:`GibbsState`: ``ma``, ``p``, ``idf``, ``imf``, ``rows``, ``perm``, ``picks``."""
+    kp = padded_topics(n_topics)
+    n_rows = max(-(-n_offsets // GROUP), 1) * GROUP
+    ma, idf, imf = (np.zeros(kp, np.float32) for _ in range(3))
+    return (ma, np.zeros((2, kp), np.float32), idf, imf, np.zeros((2, n_rows), np.int64), np.zeros(n_slots, np.int64),
+            np.zeros((2, PICK_BATCH), np.int64))
+
+
+@intrinsic
+def _prefetch(typingctx, arr, i, j):
+    """Hint the cache line of ``arr[i, j]`` (2-D array) into the caches; no effect on results."""
+
+    def codegen(context, builder, sig, args):
+        aryty = sig.args[0]
+        ary = context.make_array(aryty)(context, builder, args[0])
+        idx = [context.cast(builder, v, t, types.intp) for v, t in zip(args[1:], sig.args[1:])]
+        ptr = cgutils.get_item_pointer(context, builder, aryty, ary, idx, wraparound=False)
+        i8p = ir.IntType(8).as_pointer()
+        i32 = ir.IntType(32)
+        fn = cgutils.get_or_insert_function(builder.module, ir.FunctionType(ir.VoidType(), [i8p, i32, i32, i32]),
+                                            _PREFETCH)
+        builder.call(fn, [builder.bitcast(ptr, i8p), i32(0), i32(3), i32(1)])
+        return context.get_dummy_value()
+
+    return types.void(arr, i, j), codegen
+
+
+@njit(cache=True, inline="always")
+def _prefetch_row(arr, row):
+    """Prefetch every cache line of ``arr[row]`` (2-D, 4-byte items)."""
+    for j in range(0, arr.shape[1], 16):  # 16 float32 / int32 per 64-byte line
+        _prefetch(arr, row, j)
+    _prefetch(arr, row, arr.shape[1] - 1)  # rows need not start on a line
+
+
+@njit(cache=True, inline="always")
+def reciprocals(st):
+    """Fill ``idf`` and ``imf`` from ``nk`` (zero for the topics not yet live)."""
+    ka = st.active_k[0]
+    st.idf[:] = 0.0
+    st.imf[:] = 0.0
+    for k in range(ka):
+        st.idf[k] = 1.0 / (st.nk[k] + st.beta_v)
+        st.imf[k] = 1.0 / (max(st.nk[k] - 1.0, 0.0) + st.beta_v)
+
+
+@njit(cache=True, inline="always")
+def _pool_rows(st, slot, cell, b):
+    """Histogram rows of the neighbours of ``(slot, cell)`` into ``rows[b]`` and prefetch them."""
+    rows = st.rows
+    n_slots = st.slot_time.shape[0]
+    n_cells = st.cell_start.shape[1] - 1
+    zero_row = st.hist.shape[0] - 1
+    t = st.slot_time[slot]
+    y = cell // st.n_cols
+    xc = cell - y * st.n_cols
+    n_off = st.offsets.shape[0]
+    for j in range(rows.shape[1]):
+        row = zero_row
+        if j < n_off:
+            dt = st.offsets[j, 0]
+            xx = xc + st.offsets[j, 1]
+            yy = y + st.offsets[j, 2]
+            if xx >= 0 and yy >= 0 and xx < st.n_cols and yy < st.n_rows and t + dt >= 0:
+                s2 = slot + dt  # the slot of time t + dt, without a modulo
+                while s2 < 0:
+                    s2 += n_slots
+                while s2 >= n_slots:
+                    s2 -= n_slots
+                if st.slot_time[s2] == t + dt:
+                    row = s2 * n_cells + yy * st.n_cols + xx
+                    _prefetch_row(st.hist, row)
+        rows[b, j] = row
+    _prefetch_row(st.hist, slot * n_cells + cell)
+
+
+@njit(cache=True, inline="always")
+def _dense(nwk, ma, idf, w, p, row, n_live, b32):
+    """Conditional of word ``w`` (its removal not applied) into ``p[row, :n_live]``; returns its sum."""
+    tot = np.float32(0.0)
+    for k in range(n_live):
+        v = (np.float32(nwk[w, k]) + b32) * ma[k] * idf[k]
+        p[row, k] = v
+        tot += v
+    return tot
+
+
+@njit(cache=True, inline="always")
+def _block_prefix(p, b0, u):
+    """Sum of the ``BLOCK`` (8) entries ``p[b0:b0 + 8]`` and how many of their running sums are <= u."""
+    s01 = p[b0] + p[b0 + 1]
+    s23 = p[b0 + 2] + p[b0 + 3]
+    s45 = p[b0 + 4] + p[b0 + 5]
+    s67 = p[b0 + 6] + p[b0 + 7]
+    s03 = s01 + s23
+    s47 = s45 + s67
+    c = 1 if p[b0] <= u else 0
+    c += 1 if s01 <= u else 0
+    c += 1 if s01 + p[b0 + 2] <= u else 0
+    c += 1 if s03 <= u else 0
+    c += 1 if s03 + p[b0 + 4] <= u else 0
+    c += 1 if s03 + s45 <= u else 0
+    c += 1 if s03 + (s45 + p[b0 + 6]) <= u else 0
+    c += 1 if s03 + s47 <= u else 0
+    return s03 + s47, c
+
+
+@njit(cache=True, inline="always")
+def _resample_cell(st, slot, cell, b, x):
+    """Resample every word of ``(slot, cell)`` once, its neighbour rows in ``rows[b]``.
+
+    ``x`` is the xorshift64* state; returns it advanced.
+    """
+    hist = st.hist
+    nwk = st.nwk
+    nk = st.nk
+    ma = st.ma
+    p = st.p
+    idf = st.idf
+    imf = st.imf
+    K = nk.shape[0]
+    KP = ma.shape[0]
+    a32 = np.float32(st.alpha)
+    b32 = np.float32(st.beta)
+    g32 = np.float32(st.g_sigma)
+    zero = np.float32(0.0)
+    one = np.float32(1.0)
+    beta_v = st.beta_v
+    new_w = st.new_topic_weight
+    n_cells = st.cell_start.shape[1] - 1
+    own = slot * n_cells + cell
+    # ---- the pool with its prior: own histogram + g_sigma * neighbours' + alpha, GROUP rows a pass
+    for g in range(0, st.rows.shape[1], GROUP):
+        r0 = st.rows[b, g]
+        r1 = st.rows[b, g + 1]
+        r2 = st.rows[b, g + 2]
+        r3 = st.rows[b, g + 3]
+        r4 = st.rows[b, g + 4]
+        r5 = st.rows[b, g + 5]
+        if g == 0:
+            for k in range(KP):
+                ma[k] = hist[own, k] + a32 + g32 * (
+                    (hist[r0, k] + hist[r1, k]) + (hist[r2, k] + hist[r3, k]) + (hist[r4, k] + hist[r5, k]))
+        else:
+            for k in range(KP):
+                ma[k] += g32 * ((hist[r0, k] + hist[r1, k]) + (hist[r2, k] + hist[r3, k]) + (hist[r4, k] + hist[r5, k]))
+    # ---- resample each word of the cell, software-pipelined: the conditional of the next word
+    # is computed before this word's draw (so a mispredicted keep/move branch does not discard
+    # it), then patched at the two topics this word's move changed -- still exact sequential Gibbs
+    ka = st.active_k[0]
+    n_live = (ka + BLOCK - 1) // BLOCK * BLOCK
+    grow = new_w > 0.0 and ka < K
+    cap = st.words_w.shape[1]
+    # unsigned indices: numba skips the negative-index wraparound (about 5% of the word loop)
+    su = np.uint64(slot)
+    own_u = np.uint64(own)
+    start = st.cell_start[slot, cell]
+    end = st.cell_start[slot, cell + 1]
+    cur = np.uint64(0)
+    tot_c = _dense(nwk, ma, idf, np.uint32(st.words_w[su, np.uint64(start)]), p, cur, n_live, b32)
+    for i_ in range(start, end):
+        i = np.uint64(i_)
+        nxt = np.uint64(1) - cur
+        _prefetch_row(nwk, st.words_w[su, np.uint64(min(i_ + AHEAD, cap - 1))])
+        w = np.uint32(st.words_w[su, i])
+        z = np.uint32(st.words_z[su, i])
+        w1 = np.uint32(st.words_w[su, np.uint64(min(i_ + 1, cap - 1))])
+        tot_n = _dense(nwk, ma, idf, w1, p, nxt, n_live, b32) if i_ + 1 < end else zero
+        n_live_next = n_live
+        # the word's removal from z is applied to p[z] and the total only, and stored only if
+        # the word moves, so the common case of a word keeping its topic stores nothing
+        c_rm = np.float32(nwk[w, z] - 1)
+        m_rm = ma[z] - one
+        inv_rm = imf[z]
+        pz = (c_rm + b32) * m_rm * inv_rm
+        tot = tot_c + (pz - p[cur, z])  # float32 cancellation: below 1e-5 relative, far below MC noise
+        tot_c = tot_n
+        cur = nxt
+        x, u = xorshift(x)
+        u *= float(tot) + (new_w if grow else 0.0)
+        # intervals in the order: z, the other live topics, the new topic
+        if u < pz:
+            continue  # the state is exactly as before
+        u -= pz
+        pc = p[np.uint64(1) - cur]
+        if grow and u >= tot - pz:
+            znew = ka
+            ka += 1
+            st.active_k[0] = ka
+            n_live = (ka + BLOCK - 1) // BLOCK * BLOCK
+            grow = ka < K
+            ma[znew] = a32  # an unused topic is in no cell
+            idf[znew] = 1.0 / (nk[znew] + beta_v)
+            imf[znew] = 1.0 / (max(nk[znew] - 1.0, 0.0) + beta_v)
+        else:
+            # the running sums below u: whole blocks first, then a branch-free count inside the
+            # chosen one; sums as trees (a chain of 8 float adds was the draw's critical path)
+            pc[z] = zero
+            uf = np.float32(u)
+            b0 = 0
+            while True:
+                bs, c = _block_prefix(pc, b0, uf)
+                if uf < bs or b0 + BLOCK >= n_live:
+                    break
+                uf -= bs
+                b0 += BLOCK
+            k = b0 + min(c, BLOCK - 1)
+            while k > 0 and pc[k] == zero:  # rounding past the end: back to a topic with mass
+                k -= 1
+            if pc[k] == zero:  # only topic z has mass
+                continue
+            znew = k
+        st.words_z[su, i] = znew
+        zn = np.uint64(znew)
+        hist[own_u, z] -= one
+        hist[own_u, zn] += one
+        nwk[w, z] -= 1
+        nwk[w, zn] += 1
+        nk[z] -= 1.0
+        nk[zn] += 1.0
+        ma[z] = m_rm
+        ma[zn] += one
+        idf[z] = inv_rm
+        imf[z] = 1.0 / (max(nk[z] - 1.0, 0.0) + beta_v)
+        imf[zn] = idf[zn]
+        idf[zn] = 1.0 / (nk[zn] + beta_v)
+        if i_ + 1 < end and znew >= n_live_next:
+            tot_c = _dense(nwk, ma, idf, w1, p, cur, n_live, b32)  # a new topic in a new block
+        elif i_ + 1 < end:
+            # the next word's conditional at the two changed topics
+            pn = p[cur]
+            v = (np.float32(nwk[w1, z]) + b32) * ma[z] * idf[z]
+            tot_c += v - pn[z]
+            pn[z] = v
+            v = (np.float32(nwk[w1, zn]) + b32) * ma[zn] * idf[zn]
+            tot_c += v - pn[zn]
+            pn[zn] = v
+    return x
+
+
+@njit(cache=True, inline="always")
+def _refine_picks(st, n_p, x, done, n_words):
+    """Refine the cells ``picks[:, :n_p]`` in order until ``done`` reaches ``n_words``.
+
+    Each cell's data is fetched in stages ahead of its visit: its word range three picks ahead,
+    its words two, its pool rows and its first words' topic-word rows one (unfetched, the chain
+    of dependent cache misses of a random cell cost a quarter of the time). Returns (x, done).
+    """
+    picks = st.picks
+    b = 0
+    _pool_rows(st, picks[0, 0], picks[1, 0], b)
+    for j in range(n_p):
+        if j + 3 < n_p:
+            _prefetch(st.cell_start, picks[0, j + 3], picks[1, j + 3])
+        if j + 2 < n_p:
+            s2 = picks[0, j + 2]
+            i2 = st.cell_start[s2, picks[1, j + 2]]
+            _prefetch(st.words_w, s2, i2)
+            _prefetch(st.words_z, s2, i2)
+        if j + 1 < n_p:
+            s1 = picks[0, j + 1]
+            c1 = picks[1, j + 1]
+            _pool_rows(st, s1, c1, 1 - b)
+            i1 = st.cell_start[s1, c1]
+            for i in range(i1, min(i1 + AHEAD, st.cell_start[s1, c1 + 1])):
+                _prefetch_row(st.nwk, st.words_w[s1, i])
+        slot = picks[0, j]
+        cell = picks[1, j]
+        x = _resample_cell(st, slot, cell, b, x)
+        done += st.cell_start[slot, cell + 1] - st.cell_start[slot, cell]
+        b = 1 - b
+        if done >= n_words:
+            break
+    return x, done
+
+
+@njit(cache=True, fastmath=True, _nrt=False)
+def refine_sweeps(st, order_slots, n_sweeps):
+    """``n_sweeps`` sweeps over every non-empty cell of ``order_slots``; returns the words resampled.
+
+    Each sweep visits the slots in a fresh random order and the cells of each slot in a fresh
+    random order (a fixed raster order drags topics along the scan direction and mixes worse).
+    """
+    reciprocals(st)
+    x = st.rng[0]
+    n_order = order_slots.shape[0]
+    perm = st.perm
+    picks = st.picks
+    for j in range(n_order):
+        perm[j] = order_slots[j]
+    done = 0
+    for _ in range(n_sweeps):
+        for j in range(n_order - 1, 0, -1):
+            x, u = xorshift(x)
+            jj = min(int(u * (j + 1)), j)
+            tmp = perm[j]
+            perm[j] = perm[jj]
+            perm[jj] = tmp
+        for j in range(n_order):
+            sj = perm[j]
+            for q in range(st.n_nonempty[sj] - 1, 0, -1):
+                x, u = xorshift(x)
+                jj = min(int(u * (q + 1)), q)
+                tc = st.nonempty[sj, q]
+                st.nonempty[sj, q] = st.nonempty[sj, jj]
+                st.nonempty[sj, jj] = tc
+        j = 0
+        q = 0
+        while True:
+            n_p = 0
+            while n_p < picks.shape[1] and j < n_order:
+                if q >= st.n_nonempty[perm[j]]:
+                    j += 1
+                    q = 0
+                    continue
+                picks[0, n_p] = perm[j]
+                picks[1, n_p] = st.nonempty[perm[j], q]
+                q += 1
+                n_p += 1
+            if n_p == 0:
+                break
+            x, done = _refine_picks(st, n_p, x, done, _NO_LIMIT)
+    st.rng[0] = x
+    return done
+
+
+@njit(cache=True, inline="always")
+def _realtime_pick(st, order_slots, x):
+    """ROST's realtime pick: with probability 0.5 the newest slot (``order_slots[-1]``), else a
+    history slot with density ∝ rank in ``order_slots[:-1]`` (oldest first); then a random
+    non-empty cell of it. Returns (slot, cell or -1 when the slot is empty, x)."""
+    n_hist = order_slots.shape[0] - 1
+    x, u0 = xorshift(x)
+    if n_hist == 0 or u0 < 0.5:
+        slot = order_slots[n_hist]
+    else:
+        x, u1 = xorshift(x)
+        slot = order_slots[min(int(np.sqrt(u1) * n_hist), n_hist - 1)]
+    ne = st.n_nonempty[slot]
+    if ne == 0:
+        return slot, -1, x
+    x, u2 = xorshift(x)
+    return slot, st.nonempty[slot, min(int(u2 * ne), ne - 1)], x
+
+
+@njit(cache=True, fastmath=True, _nrt=False)
+def refine_realtime(st, order_slots, n_words):
+    """ROST's realtime schedule until at least ``n_words`` words were resampled (see
+    :func:`_realtime_pick`); returns the words resampled. The picks do not depend on the state,
+    so they are drawn a batch at a time."""
+    reciprocals(st)
+    x = st.rng[0]
+    picks = st.picks
+    done = 0
+    misses = 0
+    while done < n_words and misses <= 1000:
+        n_p = 0
+        while n_p < picks.shape[1] and misses <= 1000:
+            slot, cell, x = _realtime_pick(st, order_slots, x)
+            if cell < 0:
+                misses += 1
+                continue
+            picks[0, n_p] = slot
+            picks[1, n_p] = cell
+            n_p += 1
+        if n_p:
+            x, done = _refine_picks(st, n_p, x, done, n_words)
+    st.rng[0] = x
+    return done
