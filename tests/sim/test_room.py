@@ -69,7 +69,7 @@ def test_spots_are_off_the_tour_and_clear_of_the_other_objects():
 @pytest.mark.parametrize("seed", [0, 4])
 def test_a_goal_on_the_new_object_takes_the_robot_there_around_the_pillars_and_back(seed):
     oracle = _OracleFocus()
-    run = RoomRun("curious", oracle, seed=seed, duration_s=80.0)
+    run = RoomRun("curious", oracle, seed=seed, duration_s=100.0)
     oracle.run = run
     modes, poses = [], []
     for s in run.run():

@@ -177,6 +177,11 @@ class RoomRun:
         if turn_rad_s is not None:  # turn in place
             self.robot.pose = Pose2D(before.x_m, before.y_m, math.remainder(before.yaw_rad + turn_rad_s * self.dt_s, 2 * math.pi))
             return
+        err = math.remainder(math.atan2(float(waypoint[1]) - before.y_m, float(waypoint[0]) - before.x_m) - before.yaw_rad,
+                             2 * math.pi) if waypoint is not None else 0.0
+        if abs(err) > 0.5:  # turn on the spot first: driving while turning cuts the planned path's corners
+            self._move(None, turn_rad_s=math.copysign(min(0.6, abs(err) / self.dt_s), err))
+            return
         length = self.robot.path_length_m
         after = self.robot.step(waypoint, self.dt_s)
         if self._collides(after) and not self._collides(before):
