@@ -99,11 +99,10 @@ def test_the_recording_holds_frames_heat_maps_focus_and_plots(bottom_up_run):
     for i in want:
         assert nov[i] == pytest.approx(want[i], rel=1e-6)
     assert [r["Scalars:scalars"][0] for r in rows["plots/score"]] == pytest.approx([s.focus.score for s in steps], rel=1e-6)
-    # the focus point and its box in the JPEG's pixels; cleared when a focus is gone (once, not every frame)
+    # the focus point and its box in the JPEG's pixels; an empty row on a frame without a focus
     focus = {r["frame"]: r for r in rows["camera/focus"]}
     with_focus = [i for i, s in enumerate(steps) if s.focus.has_focus]
-    gone = [i for i in range(1, 12) if i not in with_focus and i - 1 in with_focus]
-    assert set(focus) == set(with_focus) | set(gone)
+    assert set(focus) == set(range(12))
     assert with_focus and len(with_focus) < 12
     i = with_focus[-1]
     np.testing.assert_allclose(focus[i]["Points2D:positions"][0], np.asarray(steps[i].focus.xy_px) * 0.5, rtol=1e-6)
@@ -111,8 +110,8 @@ def test_the_recording_holds_frames_heat_maps_focus_and_plots(bottom_up_run):
     centre, half = focus[i]["Boxes2D:centers"][0], focus[i]["Boxes2D:half_sizes"][0]
     np.testing.assert_allclose([centre[0] - half[0], centre[1] - half[1], centre[0] + half[0], centre[1] + half[1]],
                                np.asarray(box) * 0.5, rtol=1e-6)
-    for j in gone:
-        assert focus[j].get("Clear:is_recursive") == [False] and focus[j].get("Points2D:positions") is None
+    for j in set(range(12)) - set(with_focus):
+        assert focus[j]["Points2D:positions"] == [] and focus[j]["Boxes2D:centers"] == []
     assert "camera/detections" not in rows  # a bottom-up pipeline detects nothing
 
 

@@ -13,9 +13,9 @@ entity                   archetype              content
 ``camera/image``         ``EncodedImage``       the described frame, JPEG (scaled by ``scale``)
 ``camera/heatmap``       ``Image`` (RGB)        the score map, one pixel a cell (magma, NaN black)
 ``camera/focus``         ``Points2D``,          the focus point and its region box (image
-                         ``Boxes2D``            pixels of the JPEG); cleared when it is gone
-``camera/detections``    ``Boxes2D`` (XYXY)     the detections, labelled ``"label conf"``;
-                                                cleared when they are gone
+                         ``Boxes2D``            pixels of the JPEG); an empty row without one
+``camera/detections``    ``Boxes2D``            the detections, labelled ``"label conf"``; an
+                                                empty row on a hybrid step without any
 ``plots/novelty``        ``Scalars``            the described frame's novelty (NaN: not logged)
 ``plots/score``          ``Scalars``            the focus score
 ``decision``             ``TextLog``            the hybrid decision, when there is one
@@ -92,6 +92,43 @@ def _heat_rgb(values: np.ndarray) -> np.ndarray:
     return rgb
 
 
+def _boxes(rr: Any, xyxy: np.ndarray, colour: tuple[int, int, int], labels: list[str] | None, lengths: list[int]) -> Any:
+    """Boxes2D columns (centre + half size) of stacked XYXY boxes, partitioned into rows."""
+    b = np.asarray(xyxy, np.float64).reshape(-1, 4)
+    kw = {} if labels is None else {"labels": labels}
+    return rr.Boxes2D.columns(centers=(b[:, :2] + b[:, 2:]) / 2, half_sizes=(b[:, 2:] - b[:, :2]) / 2,
+                              colors=[colour] * len(b), **kw).partition(lengths)
+
+
+def _columns(rr: Any, entity: str, values: list[Any]) -> list[Any]:
+    """The component columns of one entity's batched rows (see :meth:`RerunWriter.write`)."""
+    if entity == "camera/image":
+        return list(rr.EncodedImage.columns(blob=values, media_type=["image/jpeg"] * len(values)))
+    if entity == "camera/heatmap":
+        fmts = [rr.components.ImageFormat(width=v.shape[1], height=v.shape[0], color_model="RGB", channel_datatype="U8")
+                for v in values]
+        return list(rr.Image.columns(buffer=[np.ascontiguousarray(v).tobytes() for v in values], format=fmts))
+    if entity == "camera/focus":
+        pts = [v[0] for v in values if v[0] is not None]
+        boxes = [v[1] for v in values if v[1] is not None]
+        p = rr.Points2D.columns(positions=np.asarray(pts, np.float64).reshape(-1, 2), radii=[6.0] * len(pts),
+                                colors=[_YELLOW] * len(pts)).partition([int(v[0] is not None) for v in values])
+        return [*p, *_boxes(rr, np.asarray(boxes).reshape(-1, 4), _YELLOW, None, [int(v[1] is not None) for v in values])]
+    if entity == "camera/detections":
+        xyxy = np.concatenate([v[0] for v in values]) if values else np.zeros((0, 4))
+        labels = [t for v in values for t in v[1]]
+        return list(_boxes(rr, xyxy, _BLUE, labels, [len(v[1]) for v in values]))
+    if entity in ("plots/novelty", "plots/score"):
+        return list(rr.Scalars.columns(scalars=np.asarray(values, np.float64)))
+    if entity == "decision":
+        return list(rr.TextLog.columns(text=values, level=["INFO"] * len(values)))
+    if entity == "world/robot":
+        v = np.asarray(values, np.float64).reshape(-1, 3)
+        q = np.stack([np.zeros(len(v)), np.zeros(len(v)), np.sin(v[:, 2] / 2), np.cos(v[:, 2] / 2)], axis=1)
+        return list(rr.Transform3D.columns(translation=np.stack([v[:, 0], v[:, 1], np.zeros(len(v))], axis=1), quaternion=q))
+    raise KeyError(entity)
+
+
 class RerunWriter:
     """Write a run's frames, score maps, focus, detections and robot state to a Rerun ``.rrd`` file.
 
@@ -107,12 +144,20 @@ class RerunWriter:
         The recording's application id (the viewer groups recordings by it).
     recording_id : str, optional
         The recording id (default: a new random UUID).
+    batch_frames : int
+        The per-frame entities (camera, plots, decision, the robot's pose) are sent as columns
+        every this many frames (``send_columns``: one SDK call per entity and batch instead of
+        one per entity and frame, about a seventh of the cost) and at :meth:`close`; a crash
+        loses at most this many frames of the recording. 1: every frame at once.
     """
 
     def __init__(self, path: str | os.PathLike, scale: float = 0.5, jpeg_quality: int = 80,
-                 application_id: str = "hybridfocus", recording_id: str | None = None) -> None:
+                 application_id: str = "hybridfocus", recording_id: str | None = None, batch_frames: int = 10) -> None:
         if not (0 < float(scale) <= 1):
             raise ValueError(f"scale must be in (0, 1], got {scale}")
+        if int(batch_frames) != batch_frames or batch_frames < 1:
+            raise ValueError(f"batch_frames must be an integer >= 1, got {batch_frames}")
+        self.batch_frames = int(batch_frames)
         rr = _rerun()
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -131,13 +176,16 @@ class RerunWriter:
         self._frame: int | None = None
         self._t_map_ns: int | None = None
         self._mapped, self._lm_key, self._robot_shown = 0, (), False
-        self._shown: dict[str, bool] = {}  # entities holding something now (a Clear only then)
+        self._stamp_ns = 0
+        # rows waiting to be sent, per entity: (frame, stamp_ns, value)
+        self._rows: dict[str, list[tuple[int, int, Any]]] = {}
 
     # ---- time
     def _set_time(self, frame_index: int | None, stamp_ns: int) -> None:
         """Both timelines for what follows (``frame_index`` None: keep the last frame's)."""
         if frame_index is not None:
             self._frame = int(frame_index)
+        self._stamp_ns = int(stamp_ns)
         if self._frame is not None:
             self._rec.set_time("frame", sequence=self._frame)
         if self._wall_clock is None:
@@ -169,41 +217,55 @@ class RerunWriter:
         """
         import cv2
 
-        rr = _rerun()
         self._set_time(frame_index, self._stamp(step))
         s = self.scale
         img = image_bgr if s == 1.0 else cv2.resize(image_bgr, None, fx=s, fy=s, interpolation=cv2.INTER_AREA)
         ok, jpg = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, self.jpeg_quality])
         if not ok:
             raise ValueError(f"could not encode frame {frame_index} as JPEG")
-        self._rec.log("camera/image", rr.EncodedImage(contents=jpg.tobytes(), media_type="image/jpeg"))
+        self._add("camera/image", jpg.tobytes())
         if step.perplexity is not None:
-            self._rec.log("camera/heatmap", rr.Image(_heat_rgb(step.perplexity.values), color_model="RGB"))
+            self._add("camera/heatmap", _heat_rgb(step.perplexity.values))
         f = step.focus
         if f.has_focus:
-            box = np.zeros((0, 4)) if f.box_xyxy_px is None else np.asarray(f.box_xyxy_px, np.float64).reshape(1, 4) * s
-            self._rec.log("camera/focus", rr.Points2D(np.asarray(f.xy_px, np.float64).reshape(1, 2) * s, radii=6.0,
-                                                      colors=[_YELLOW]),
-                          rr.Boxes2D(array=box, array_format=rr.Box2DFormat.XYXY, colors=[_YELLOW] * len(box)))
-        elif self._shown.get("camera/focus"):
-            self._rec.log("camera/focus", rr.Clear(recursive=False))
-        self._shown["camera/focus"] = f.has_focus
-        dets = getattr(step, "detections", None)
-        if dets is not None and len(dets.xyxy):
-            self._rec.log("camera/detections", rr.Boxes2D(
-                array=np.asarray(dets.xyxy, np.float64) * s, array_format=rr.Box2DFormat.XYXY, colors=[_BLUE] * len(dets.xyxy),
-                labels=[f"{label} {conf:.2f}" for label, conf in zip(dets.labels, dets.confidence)]))
-        elif self._shown.get("camera/detections"):
-            self._rec.log("camera/detections", rr.Clear(recursive=False))
-        self._shown["camera/detections"] = dets is not None and len(dets.xyxy) > 0
+            box = None if f.box_xyxy_px is None else np.asarray(f.box_xyxy_px, np.float64).reshape(4) * s
+            self._add("camera/focus", (np.asarray(f.xy_px, np.float64).reshape(2) * s, box))
+        else:
+            self._add("camera/focus", (None, None))  # an empty row: nothing shown from this frame on
+        if hasattr(step, "detections"):  # a hybrid step: boxes, or none this frame
+            dets = step.detections
+            if dets is not None and len(dets.xyxy):
+                self._add("camera/detections", (np.asarray(dets.xyxy, np.float64) * s,
+                                                [f"{label} {conf:.2f}" for label, conf in zip(dets.labels, dets.confidence)]))
+            else:
+                self._add("camera/detections", (np.zeros((0, 4)), []))
         novelty = float(getattr(step, "novelty", math.nan))
         if math.isfinite(novelty):
-            self._rec.log("plots/novelty", rr.Scalars(novelty))
-        self._rec.log("plots/score", rr.Scalars(float(f.score)))
+            self._add("plots/novelty", novelty)
+        self._add("plots/score", float(f.score))
         decision = getattr(step, "decision", None)
         if isinstance(decision, str):
-            self._rec.log("decision", rr.TextLog(decision, level="INFO"))
+            self._add("decision", decision)
         self.n_frames += 1
+        if self.n_frames % self.batch_frames == 0:
+            self.flush()
+
+    # ---- batches
+    def _add(self, entity: str, value: Any) -> None:
+        self._rows.setdefault(entity, []).append((self._frame if self._frame is not None else 0, self._stamp_ns, value))
+
+    def flush(self) -> None:
+        """Send the rows waiting in the batch (one ``send_columns`` per entity)."""
+        if not self._rows:
+            return
+        rr = _rerun()
+        rows, self._rows = self._rows, {}
+        for entity, got in rows.items():
+            frames = np.array([r[0] for r in got], np.int64)
+            stamps = np.array([r[1] for r in got], np.int64)
+            when = ({"timestamp": stamps.astype("datetime64[ns]")} if self._wall_clock else {"duration": stamps.astype("timedelta64[ns]")})
+            index = [rr.TimeColumn("frame", sequence=frames), rr.TimeColumn("stream_time", **when)]
+            self._rec.send_columns(entity, index, _columns(rr, entity, [r[2] for r in got]))
 
     # ---- robot
     def _pose(self, pose: Any) -> None:
@@ -211,9 +273,7 @@ class RerunWriter:
         if not self._robot_shown:
             self._robot_shown = True
             self._rec.log("world/robot/heading", rr.Arrows3D(vectors=[[0.3, 0.0, 0.0]], colors=[_YELLOW]), static=True)
-        yaw = float(pose.yaw_rad)
-        self._rec.log("world/robot", rr.Transform3D(translation=[float(pose.x_m), float(pose.y_m), 0.0],
-                                                    quaternion=rr.Quaternion(xyzw=[0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)])))
+        self._add("world/robot", (float(pose.x_m), float(pose.y_m), float(pose.yaw_rad)))
 
     def write_pose(self, pose: Any, step: Any, parent: str = "map", child: str = "base_link") -> None:
         """The vehicle's pose at the described frame (``world/robot``), for a simulator.
@@ -288,6 +348,7 @@ class RerunWriter:
         if self._closed:
             return
         self._closed = True
+        self.flush()
         self._rec.flush()
         self._rec.disconnect()
         os.replace(self._part, self.path)
