@@ -63,3 +63,14 @@ def test_annotate_dispatch():
         annotate(img, 3)
     with pytest.raises(TypeError, match="numpy array"):
         annotate([[1]], res.focus)
+
+
+@pytest.mark.parametrize("name", ["COLORMAP_MAGMA", "COLORMAP_INFERNO", "COLORMAP_JET"])
+def test_cached_colormap_is_opencvs(name):
+    import cv2
+
+    from hybridfocus.viz import apply_colormap
+
+    u8 = np.random.default_rng(0).integers(0, 256, (15, 20), dtype=np.uint8)
+    cmap = getattr(cv2, name)
+    np.testing.assert_array_equal(apply_colormap(u8, cmap), cv2.applyColorMap(u8, cmap))

@@ -42,6 +42,7 @@ from typing import Any
 import numpy as np
 
 from ..mapping.landmarks import landmarks_key
+from ..viz.overlay import apply_colormap
 
 __all__ = ["FoxgloveMcapWriter", "MCAP_TOPICS", "ROBOT_TOPICS"]
 
@@ -117,7 +118,7 @@ class FoxgloveMcapWriter:
             if ok_cells.any():
                 lo, hi = np.percentile(v[ok_cells], (2, 98))
                 u8[ok_cells] = np.clip((v[ok_cells] - lo) / max(hi - lo, 1e-9) * 255, 0, 255).astype(np.uint8)
-            rgb = cv2.cvtColor(cv2.applyColorMap(u8, cv2.COLORMAP_MAGMA), cv2.COLOR_BGR2RGB)
+            rgb = apply_colormap(u8, cv2.COLORMAP_MAGMA)[:, :, ::-1].copy()
             rgb[~ok_cells] = 0
             h, w = rgb.shape[:2]
             self._heat.log(RawImage(timestamp=ts, frame_id=frame_id, width=w, height=h, encoding="rgb8", step=3 * w,

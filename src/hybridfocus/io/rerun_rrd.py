@@ -56,6 +56,7 @@ from typing import Any
 import numpy as np
 
 from ..mapping.landmarks import landmarks_key
+from ..viz.overlay import apply_colormap
 
 __all__ = ["RerunWriter", "RERUN_ENTITIES", "ROBOT_ENTITIES"]
 
@@ -87,7 +88,7 @@ def _heat_rgb(values: np.ndarray) -> np.ndarray:
     if ok.any():
         lo, hi = np.percentile(v[ok], (2, 98))
         u8[ok] = np.clip((v[ok] - lo) / max(hi - lo, 1e-9) * 255, 0, 255).astype(np.uint8)
-    rgb = cv2.cvtColor(cv2.applyColorMap(u8, cv2.COLORMAP_MAGMA), cv2.COLOR_BGR2RGB)
+    rgb = apply_colormap(u8, cv2.COLORMAP_MAGMA)[:, :, ::-1].copy()
     rgb[~ok] = 0
     return rgb
 

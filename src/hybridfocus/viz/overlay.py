@@ -7,6 +7,7 @@ copy of ``scene`` (H x W x 3 uint8 BGR) and returns the copy, or draws in place 
 
 from __future__ import annotations
 
+from functools import lru_cache
 from typing import Any, Sequence
 
 import numpy as np
@@ -23,6 +24,7 @@ __all__ = [
     "draw_text",
     "annotate",
     "render_step",
+    "apply_colormap",
     "FOCUS_COLOURS",
 ]
 
@@ -41,6 +43,33 @@ def _cv2():
     except ImportError as exc:  # pragma: no cover - a dependency of the package
         raise ImportError("drawing overlays needs OpenCV: pip install opencv-python-headless") from exc
     return cv2
+
+
+@lru_cache(maxsize=16)
+def _colormap_lut(colormap: int) -> np.ndarray:
+    cv2 = _cv2()
+    lut = cv2.applyColorMap(np.arange(256, dtype=np.uint8).reshape(256, 1), colormap)[:, 0, :].copy()
+    lut.setflags(write=False)
+    return lut
+
+
+def apply_colormap(u8: np.ndarray, colormap: int) -> np.ndarray:
+    """``cv2.applyColorMap(u8, colormap)`` from a cached 256-entry table.
+
+    OpenCV builds the colormap's table on every call (about 0.8 ms, whatever the image size): for
+    a score map of a few hundred cells per frame that is most of the drawing's cost.
+
+    Parameters
+    ----------
+    u8 : ndarray, shape (H, W), uint8
+    colormap : int
+        An OpenCV colormap (``cv2.COLORMAP_*``).
+
+    Returns
+    -------
+    ndarray, shape (H, W, 3), uint8, BGR
+    """
+    return _colormap_lut(int(colormap))[np.asarray(u8, dtype=np.uint8)]
 
 
 def _target(scene: np.ndarray, inplace: bool) -> np.ndarray:
@@ -78,7 +107,7 @@ def draw_heatmap(
     norm = (pmap.normalized() * 255).astype(np.uint8)
     valid = np.isfinite(pmap.values)
     cmap = cv2.COLORMAP_INFERNO if colormap is None else colormap
-    colour = cv2.applyColorMap(norm, cmap)  # rows x cols x 3
+    colour = apply_colormap(norm, cmap)  # rows x cols x 3
     big = np.repeat(np.repeat(colour, s, axis=0), s, axis=1)[:h, :w]
     mask = np.repeat(np.repeat(valid, s, axis=0), s, axis=1)[:h, :w]
     if mask.any():
