@@ -116,7 +116,7 @@ def main(argv: list[str] | None = None) -> dict:
         from hybridfocus.cli._report import write_report
 
         run_s: dict[str, list[float]] = {"plain": [], "mcap": [], "rerun": [], "report": []}
-        for r in range(2):
+        for r in range(max(2, args.rounds)):
             for kind in ("plain", "mcap", "rerun"):
                 pipe = build()
                 out = Path(tmp) / f"out-{kind}-{r}"
