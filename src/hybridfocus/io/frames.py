@@ -21,6 +21,7 @@ from typing import Iterator, NamedTuple
 import numpy as np
 
 __all__ = [
+    "to_bgr",
     "Frame",
     "FrameSource",
     "FrameSourceError",
@@ -65,8 +66,25 @@ def _cv2():
     return cv2
 
 
-def _to_bgr(image: np.ndarray, what: str) -> np.ndarray:
-    """Convert grayscale / BGRA / 16-bit images to H x W x 3 uint8 BGR."""
+def to_bgr(image: np.ndarray, what: str) -> np.ndarray:
+    """The one conversion of decoded images to the pipeline's BGR frames.
+
+    Parameters
+    ----------
+    image : ndarray, shape (H, W), (H, W, 1), (H, W, 3) or (H, W, 4), uint8 or uint16
+        Grey, BGR or BGRA; 16-bit keeps its high byte.
+    what : str
+        Names the image in errors (file and frame, topic and stamp).
+
+    Returns
+    -------
+    ndarray, shape (H, W, 3), uint8, C-contiguous, BGR
+
+    Raises
+    ------
+    FrameSourceError
+        Another pixel type or shape, naming ``what``.
+    """
     cv2 = _cv2()
     if image.dtype == np.uint16:
         image = (image >> 8).astype(np.uint8)
@@ -157,7 +175,7 @@ class FrameSource:
             if image is None:  # a skipping source could not read this one (it recorded why)
                 continue
             try:
-                image = _to_bgr(image, f"{self.name}, frame {n}")
+                image = to_bgr(image, f"{self.name}, frame {n}")
             except FrameSourceError as exc:
                 if not self.skips_bad_frames:
                     raise

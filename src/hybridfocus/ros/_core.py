@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from ..io.bag import image_from_compressed, image_from_msg
-from ..io.frames import _to_bgr
+from ..io.frames import to_bgr
 from ..mapping import SensorMount
 from ..mapping.landmarks import landmarks_key
 from ..navigate import CuriosityGoals, GoalDecision
@@ -184,7 +184,7 @@ class CuriosityCore:
         if self._tf_publisher is not None and not self._tf_done:
             self.loop.hold_observations = bool(self._tf_publisher())
         try:
-            image = _to_bgr(raw, what)
+            image = to_bgr(raw, what)
             with self._lock:
                 result = self.loop.step(image, stamp_ns)
         except ValueError:
