@@ -185,7 +185,7 @@ def test_options_of_the_other_interpreter_are_refused_not_ignored():
 
 def test_a_new_object_stays_new_past_the_memory_lag_with_the_defaults():
     """Default ``memory_exclude="focus"``: the focus region is left out of later place memories, so
-    the object is still found 25+ frames after it came (its own frames no longer are its memory);
+    the object is still found 30+ frames after it came (its own frames no longer are its memory);
     with ``memory_exclude="none"`` it fades once the memory lag has passed."""
     from hybridfocus.focus import focus_hit
     from hybridfocus.pipeline import build_bottom_up_pipeline
@@ -200,7 +200,7 @@ def test_a_new_object_stays_new_past_the_memory_lag_with_the_defaults():
         for f in frames:
             r = pipe.step(f.image, f.stamp_ns)
             d = r.perplexity_frame
-            if d is not None and d >= 12 + 30:  # more than memory_lag (25) frames after the onset
+            if d is not None and d >= 12 + 30:  # more than memory_lag (20) frames after the onset
                 hits.append(r.focus.has_focus and focus_hit(frames[d].mask, r.focus.xy_px, 16))
         return float(np.mean(hits))
 

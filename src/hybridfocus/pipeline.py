@@ -367,7 +367,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "alpha": 0.1,
         "beta": 0.2,
         "refine_window": 60,
-        "memory_lag": 25,
+        "memory_lag": 20,
         "warmup_s": 1.0,
         "gate_z": 4.0,
         "isolation_z": 1.5,
