@@ -9,6 +9,7 @@ import logging
 import signal
 import sys
 import threading
+from pathlib import Path
 from typing import Sequence
 
 __all__ = ["main", "build_parser"]
@@ -19,6 +20,15 @@ _COMMANDS = ("_run", "_batch", "_report", "_demo", "_vocab", "_detect", "_sim", 
 
 class CLIError(Exception):
     """An error to report to the user in one line, with exit status 2."""
+
+
+def make_output_dir(out: Path) -> Path:
+    """Create the output folder ``out`` (and its parents); a failure is a CLIError naming it."""
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise CLIError(f"cannot create output folder {str(out)!r}: {exc.strerror}") from exc
+    return out
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -21,7 +21,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from . import CLIError
+from . import CLIError, make_output_dir
 
 __all__ = ["add_robot_arguments", "robot_options", "run_robot_log", "MapSink", "write_map_outputs"]
 
@@ -181,10 +181,7 @@ def _map_only(source: Any, loop: Any, out: Path, info: dict[str, Any]) -> dict[s
 
     log.warning("%s holds no camera topic: building the occupancy grid from its scans and odometry alone "
                 "(no focus, landmarks or goals)", source.name)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise CLIError(f"cannot create output folder {str(out)!r}: {exc.strerror}") from exc
+    make_output_dir(out)
     t0 = time.perf_counter()
     path: list[tuple[float, float]] = []
 

@@ -25,7 +25,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from . import CLIError
+from . import CLIError, make_output_dir
 
 __all__ = ["register_room", "run_room"]
 
@@ -79,10 +79,7 @@ def run_room(args: argparse.Namespace) -> int:
         raise CLIError(f"--duration-s must be > 0, got {args.duration_s}")
     spot = _new_object(args.new_object)
     out = Path(args.out).expanduser()
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise CLIError(f"cannot create output folder {str(out)!r}: {exc.strerror}") from exc
+    make_output_dir(out)
     if args.focus == "hybrid":
         from ..detect import load_detector
         from ..hybrid_pipeline import build_hybrid_pipeline

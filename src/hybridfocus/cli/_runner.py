@@ -17,7 +17,7 @@ from typing import Any, Callable, Protocol
 
 import numpy as np
 
-from . import CLIError
+from . import CLIError, make_output_dir
 from .._stats import StageStats, StreamStats
 
 __all__ = ["execute_run", "summarise_timings", "Sink"]
@@ -105,10 +105,7 @@ def execute_run(
         raise CLIError("--checkpoint-every and --resume need --no-video and no --mcap or --rerun: a video or recording being written "
                        "cannot be continued")
     out = Path(out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise CLIError(f"cannot create output folder {str(out)!r}: {exc.strerror}") from exc
+    make_output_dir(out)
     outputs = {"focus": out / "focus.csv", "perplexity": out / "perplexity.npz", "summary": out / "summary.json"}
     if video:
         outputs["overlay"] = out / "overlay.mp4"

@@ -23,7 +23,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from . import CLIError
+from . import CLIError, make_output_dir
 
 __all__ = ["register_survey", "run_survey"]
 
@@ -65,10 +65,7 @@ def run_survey(args: argparse.Namespace) -> int:
         if not (v > 0 and math.isfinite(v)):
             raise CLIError(f"--{name.replace('_', '-')} must be > 0, got {v}")
     out = Path(args.out).expanduser()
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise CLIError(f"cannot create output folder {str(out)!r}: {exc.strerror}") from exc
+    make_output_dir(out)
     run = SurveyRun(args.policy, build_bottom_up_pipeline(random_state=args.seed), seed=args.seed,
                     duration_s=args.duration_s, fps=args.fps)
     video = None if args.no_video else H264Writer(out / "overlay.mp4", fps=args.fps)

@@ -42,7 +42,7 @@ from typing import Any
 import numpy as np
 
 from ..mapping.landmarks import landmarks_key
-from ..viz.overlay import apply_colormap
+from ..viz.overlay import score_map_rgb
 
 __all__ = ["FoxgloveMcapWriter", "MCAP_TOPICS", "ROBOT_TOPICS"]
 
@@ -112,14 +112,7 @@ class FoxgloveMcapWriter:
         ok, jpg = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, self.jpeg_quality])
         self._image.log(CompressedImage(timestamp=ts, frame_id=frame_id, data=jpg.tobytes(), format="jpeg"), log_time=stamp)
         if step.perplexity is not None:
-            v = step.perplexity.values.astype(np.float64)
-            ok_cells = np.isfinite(v)
-            u8 = np.zeros(v.shape, np.uint8)
-            if ok_cells.any():
-                lo, hi = np.percentile(v[ok_cells], (2, 98))
-                u8[ok_cells] = np.clip((v[ok_cells] - lo) / max(hi - lo, 1e-9) * 255, 0, 255).astype(np.uint8)
-            rgb = apply_colormap(u8, cv2.COLORMAP_MAGMA)[:, :, ::-1].copy()
-            rgb[~ok_cells] = 0
+            rgb = score_map_rgb(step.perplexity.values)
             h, w = rgb.shape[:2]
             self._heat.log(RawImage(timestamp=ts, frame_id=frame_id, width=w, height=h, encoding="rgb8", step=3 * w,
                                     data=np.ascontiguousarray(rgb).tobytes()), log_time=stamp)

@@ -56,7 +56,7 @@ from typing import Any
 import numpy as np
 
 from ..mapping.landmarks import landmarks_key
-from ..viz.overlay import apply_colormap
+from ..viz.overlay import score_map_rgb
 
 __all__ = ["RerunWriter", "RERUN_ENTITIES", "ROBOT_ENTITIES"]
 
@@ -76,21 +76,6 @@ def _rerun() -> Any:
     except ImportError as exc:
         raise ImportError("--rerun needs the Rerun SDK: pip install 'hybridfocus[rerun]'") from exc
     return rerun
-
-
-def _heat_rgb(values: np.ndarray) -> np.ndarray:
-    """Score map -> (H, W, 3) uint8 RGB, magma over the 2nd..98th percentile, NaN cells black."""
-    import cv2
-
-    v = values.astype(np.float64)
-    ok = np.isfinite(v)
-    u8 = np.zeros(v.shape, np.uint8)
-    if ok.any():
-        lo, hi = np.percentile(v[ok], (2, 98))
-        u8[ok] = np.clip((v[ok] - lo) / max(hi - lo, 1e-9) * 255, 0, 255).astype(np.uint8)
-    rgb = apply_colormap(u8, cv2.COLORMAP_MAGMA)[:, :, ::-1].copy()
-    rgb[~ok] = 0
-    return rgb
 
 
 def _boxes(rr: Any, xyxy: np.ndarray, colour: tuple[int, int, int], labels: list[str] | None, lengths: list[int]) -> Any:
@@ -226,7 +211,7 @@ class RerunWriter:
             raise ValueError(f"could not encode frame {frame_index} as JPEG")
         self._add("camera/image", jpg.tobytes())
         if step.perplexity is not None:
-            self._add("camera/heatmap", _heat_rgb(step.perplexity.values))
+            self._add("camera/heatmap", score_map_rgb(step.perplexity.values))
         f = step.focus
         if f.has_focus:
             box = None if f.box_xyxy_px is None else np.asarray(f.box_xyxy_px, np.float64).reshape(4) * s

@@ -37,7 +37,7 @@ from ..mapping.landmarks import Landmark
 from ..mapping.occupancy import OccupancyGrid
 from ..mapping.semantic import LocatedBox, SemanticMapper, locate_focus
 from ..navigate import CuriosityGoals, GoalDecision
-from ..types import LaserScan2D, Pose2D
+from ..types import FocusPoint, LaserScan2D, Pose2D
 from .sync import PoseTrack, ScanTrack, compose, inverse
 
 __all__ = ["RobotLoop", "LoopResult", "GOAL_DECISIONS"]
@@ -343,8 +343,6 @@ class RobotLoop:
         if found_at is not None and int(found_at) != d_stamp:
             # the boxes were found on an earlier image (the detector runs beside the loop): placed
             # with that image's pose and scan, not moved to this one by the ego-motion estimate
-            from ..types import FocusPoint
-
             early = _Observation(int(found_at), r.detected, FocusPoint(None, 0.0, "none", int(found_at)), None, seek=False)
             at = next((i for i, o in enumerate(self._waiting) if o.stamp_ns > early.stamp_ns), len(self._waiting))
             self._waiting.insert(at, early)
@@ -361,8 +359,6 @@ class RobotLoop:
         """Place what an image taken at ``stamp_ns`` showed, without a pipeline (a simulator's or
         another detector's boxes, an external focus): the same matching and placing as
         :meth:`step`. Returns one ``(pose, scan, located, goal)`` per observation placed now."""
-        from ..types import FocusPoint
-
         f = focus if focus is not None else FocusPoint(None, 0.0, "none", int(stamp_ns))
         self._waiting.append(_Observation(int(stamp_ns), detections, f, decision))
         return self._observe_ready()

@@ -2,6 +2,6 @@
 
 from __future__ import annotations
 
-from .overlay import FOCUS_COLOURS, annotate, apply_colormap, draw_box, draw_cells, draw_detections, draw_focus, draw_heatmap, draw_text, render_step
+from .overlay import FOCUS_COLOURS, annotate, apply_colormap, score_map_rgb, draw_box, draw_cells, draw_detections, draw_focus, draw_heatmap, draw_text, render_step
 
-__all__ = ["FOCUS_COLOURS", "annotate", "apply_colormap", "draw_box", "draw_cells", "draw_detections", "draw_focus", "draw_heatmap", "draw_text", "render_step"]
+__all__ = ["FOCUS_COLOURS", "annotate", "apply_colormap", "draw_box", "draw_cells", "draw_detections", "draw_focus", "draw_heatmap", "draw_text", "render_step", "score_map_rgb"]

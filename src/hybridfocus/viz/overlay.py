@@ -25,6 +25,7 @@ __all__ = [
     "annotate",
     "render_step",
     "apply_colormap",
+    "score_map_rgb",
     "FOCUS_COLOURS",
 ]
 
@@ -70,6 +71,30 @@ def apply_colormap(u8: np.ndarray, colormap: int) -> np.ndarray:
     ndarray, shape (H, W, 3), uint8, BGR
     """
     return _colormap_lut(int(colormap))[np.asarray(u8, dtype=np.uint8)]
+
+
+def score_map_rgb(values: np.ndarray) -> np.ndarray:
+    """A score map as a small image for a viewer: one pixel a cell, magma over the map's 2nd..98th
+    percentile, cells without a score black.
+
+    Parameters
+    ----------
+    values : ndarray, shape (rows, cols), float
+
+    Returns
+    -------
+    ndarray, shape (rows, cols, 3), uint8, RGB
+    """
+    cv2 = _cv2()
+    v = np.asarray(values, dtype=np.float64)
+    ok = np.isfinite(v)
+    u8 = np.zeros(v.shape, np.uint8)
+    if ok.any():
+        lo, hi = np.percentile(v[ok], (2, 98))
+        u8[ok] = np.clip((v[ok] - lo) / max(hi - lo, 1e-9) * 255, 0, 255).astype(np.uint8)
+    rgb = apply_colormap(u8, cv2.COLORMAP_MAGMA)[:, :, ::-1].copy()
+    rgb[~ok] = 0
+    return rgb
 
 
 def _target(scene: np.ndarray, inplace: bool) -> np.ndarray:
