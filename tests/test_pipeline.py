@@ -206,3 +206,79 @@ def test_a_new_object_stays_new_past_the_memory_lag_with_the_defaults():
 
     kept, forgotten = late_hits(), late_hits(memory_exclude="none")
     assert kept >= 0.6 and kept >= forgotten + 0.3, (kept, forgotten)
+
+
+def _textured(rng, h=240, w=320):
+    import cv2
+
+    img = cv2.GaussianBlur((rng.random((h, w, 3)) * 255).astype(np.uint8), (0, 0), 3)
+    return cv2.normalize(img, None, 0, 255, cv2.NORM_MINMAX)
+
+
+def _noisy(rng, img):
+    return np.clip(img.astype(np.int16) + rng.integers(-3, 4, img.shape), 0, 255).astype(np.uint8)
+
+
+def test_the_change_channel_finds_a_camouflaged_mover_the_words_miss():
+    """A patch of the background's own texture statistics crosses a fixed view: the words see
+    nothing new, the change between registered frames does (default ``change=True``)."""
+    from hybridfocus.focus import focus_hit
+    from hybridfocus.pipeline import build_bottom_up_pipeline
+
+    rng = np.random.default_rng(0)
+    bg, other = _textured(rng), _textured(rng)
+    frames = []
+    for i in range(60):
+        img, mask = bg.copy(), np.zeros(bg.shape[:2], bool)
+        if i >= 30:
+            x = 10 + 8 * (i - 30)
+            img[100:148, x:x + 48] = other[100:148, x:x + 48]
+            mask[100:148, x:x + 48] = True
+        frames.append((_noisy(rng, img), mask))
+
+    def hits(**kw):
+        pipe = build_bottom_up_pipeline(random_state=0, **kw)
+        out = []
+        for i, (img, _) in enumerate(frames):
+            r = pipe.step(img, i * SEC // 10)
+            d = r.perplexity_frame
+            if d is not None and d >= 31:
+                out.append((r.channel, bool(r.focus.has_focus and focus_hit(frames[d][1], r.focus.xy_px, 16))))
+        return out
+
+    with_change, without = hits(), hits(change=False)
+    assert np.mean([h for _, h in with_change]) >= 0.7
+    assert sum(c == "change" for c, _ in with_change) >= 0.6 * len(with_change)
+    assert np.mean([h for _, h in without]) <= 0.2
+    assert all(c is None or c == "place" for c, _ in without)
+
+
+def test_what_always_moves_is_not_new_to_the_change_channel():
+    """Something swinging in view from the first frame on changes its pixels in every frame, but
+    at places where it always did: after a short habituation it is not a focus."""
+    from hybridfocus.pipeline import build_bottom_up_pipeline
+
+    rng = np.random.default_rng(1)
+    bg = _textured(rng)
+    pipe = build_bottom_up_pipeline(random_state=0)
+    flagged = []
+    for i in range(120):
+        img = bg.copy()
+        x = 140 + int(30 * math.sin(0.7 * i))
+        img[90:138, x:x + 48] = (40, 200, 240)
+        r = pipe.step(_noisy(rng, img), i * SEC // 10)
+        if i >= 40:
+            flagged.append(r.focus.has_focus)
+    assert np.mean(flagged) <= 0.2  # without the habituation: about 0.95
+
+
+def test_the_change_channel_belongs_to_the_novelty_interpreter():
+    from hybridfocus.focus import PerplexityInterpreter
+    from hybridfocus.pipeline import build_bottom_up_pipeline
+
+    with pytest.raises(ValueError, match="change.*thesis interpreter"):
+        build_bottom_up_pipeline(preset="thesis", change=True)
+    assert not build_bottom_up_pipeline(preset="thesis").change
+    assert build_bottom_up_pipeline().change
+    with pytest.raises(ValueError, match="novelty interpreter"):
+        BottomUpPipeline(GridWords(), CountingModel(), PerplexityInterpreter(), change=True)

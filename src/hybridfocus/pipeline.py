@@ -108,6 +108,9 @@ class StepResult:
         without one (thesis interpreter, warm-up, frame 0).
     origin_px : ndarray, shape (2,), float64 or None
         The input frame's registered origin (accumulated ego-motion); None without registration.
+    channel : str or None
+        With the change channel on: which channel gave the focus, ``place`` (the score map) or
+        ``change`` (:mod:`hybridfocus.focus.change`); None without a focus or without the channel.
     """
 
     frame_index: int
@@ -121,6 +124,7 @@ class StepResult:
     timings_ms: dict[str, float] = field(default_factory=dict)
     novelty: float = float("nan")
     origin_px: np.ndarray | None = None
+    channel: str | None = None
 
 
 class BottomUpPipeline:
@@ -151,6 +155,16 @@ class BottomUpPipeline:
         at quarter resolution; other scores use none.
     clock : callable returning float seconds
         Times the stages (default ``time.perf_counter``).
+    change : bool
+        Also score the change between registered frames per cell
+        (:class:`~hybridfocus.focus.change.AlignedChange`), calibrated by a second copy of the
+        interpreter (a :class:`~hybridfocus.focus.novelty.NoveltyInterpreter`, required), and take
+        per frame the channel that stands out most (:func:`~hybridfocus.focus.change.combine_channels`):
+        what the words miss (an object coloured like the ground, one moving through) can still
+        change the pixels of its place. Default False here; the novelty preset's is True.
+    change_habituation, change_envelope_px, change_blur_px
+        The change channel's :class:`~hybridfocus.focus.change.PlaceHabituation` rate (0: off) and
+        :class:`~hybridfocus.focus.change.AlignedChange`'s ``envelope_px`` and ``blur_px``.
     memory_exclude : {"focus", "accepted"} or None
         After each frame is interpreted, leave these of its cells (the focus region's, or
         every accepted cell's) out of later place memories
@@ -180,6 +194,10 @@ class BottomUpPipeline:
         motion: Any = None,
         clock: Callable[[], float] = time.perf_counter,
         memory_exclude: str | None = None,
+        change: bool = False,
+        change_habituation: float = 0.01,
+        change_envelope_px: int = 0,
+        change_blur_px: float = 0.0,
     ) -> None:
         if not callable(getattr(extractor, "extract", None)):
             raise TypeError(f"extractor must have extract(image_bgr, stamp_ns), got {type(extractor).__name__}")
@@ -214,6 +232,26 @@ class BottomUpPipeline:
             motion = PhaseCorrelationMotion(downscale=4)
         if motion is not None and not callable(getattr(motion, "update", None)):
             raise TypeError(f"motion must have update(stamp_ns, image_bgr), got {type(motion).__name__}")
+        self.change = bool(change)
+        self._change: Any = None
+        self._change_interp: Any = None
+        self._habituation: Any = None
+        if self.change:
+            from copy import deepcopy
+
+            from .focus.change import AlignedChange, PlaceHabituation
+
+            if not callable(getattr(self.interpreter, "interpret_scores", None)):
+                raise ValueError(f"change=True needs the novelty interpreter (calibrated gate), got {type(self.interpreter).__name__}")
+            if motion is None:
+                from .egomotion import PhaseCorrelationMotion
+
+                motion = PhaseCorrelationMotion(downscale=4)
+            self._change = AlignedChange(cell_size_px=int(getattr(model, "cell_size_px", 32)), envelope_px=change_envelope_px,
+                                         blur_px=change_blur_px)
+            self._habituation = PlaceHabituation(rate=change_habituation) if change_habituation else None
+            self._change_interp = deepcopy(self.interpreter)
+        self._change_maps: dict[int, Any] = {}
         self.motion = motion
         if not callable(clock):
             raise TypeError("clock must be a callable returning seconds")
@@ -231,7 +269,8 @@ class BottomUpPipeline:
             self.model = type(self.model)(**self.model.get_params())
         else:
             self.model = deepcopy(self.model)
-        for stage in (self.interpreter, self.motion):
+        self._change_maps = {}
+        for stage in (self.interpreter, self.motion, self._change, self._change_interp, self._habituation):
             if stage is not None and callable(getattr(stage, "reset", None)):
                 stage.reset()
         self.n_frames_ = 0
@@ -266,8 +305,9 @@ class BottomUpPipeline:
         h, w = image_bgr.shape[:2]
         if self.image_wh_ is None:
             self.image_wh_ = (w, h)
-            if getattr(self.interpreter, "image_wh", "missing") is None:
-                self.interpreter.image_wh = (w, h)
+            for interp_ in (self.interpreter, self._change_interp):
+                if interp_ is not None and getattr(interp_, "image_wh", "missing") is None:
+                    interp_.image_wh = (w, h)
         elif self.image_wh_ != (w, h):
             raise ValueError(
                 f"frame {self.n_frames_} is {w}x{h} but the pipeline started at {self.image_wh_[0]}x{self.image_wh_[1]}; "
@@ -280,10 +320,21 @@ class BottomUpPipeline:
         words = self.extractor.extract(image_bgr, stamp_ns)
         t_reg = clock()
         origin = None
+        index = self.n_frames_
         if self.motion is not None:
+            shift = self.motion.update(stamp_ns, image_bgr).shift_px
             # a scene point moves by the shift, so the frame's origin in the common frame moves against it
-            self._origin_px = self._origin_px - self.motion.update(stamp_ns, image_bgr).shift_px
+            self._origin_px = self._origin_px - shift
             origin = self._origin_px.copy()
+            if self._change is not None:
+                self._change_maps = {k: v for k, v in self._change_maps.items() if k >= index - 1}
+                cmap = self._change.update(image_bgr, shift)
+                if cmap is not None:
+                    with np.errstate(invalid="ignore"):
+                        cmap = np.log1p(cmap)
+                    if self._habituation is not None:
+                        cmap = self._habituation.update(cmap, origin, self._change.cell_size_px)
+                self._change_maps[index] = cmap
         t1 = clock()
         if origin is None:
             self.model.partial_fit(words)
@@ -292,7 +343,6 @@ class BottomUpPipeline:
         t2 = clock()
         n_resamples = self._refine()
         t3 = clock()
-        index = self.n_frames_
         self.n_frames_ += 1
         self._last_stamp_ns = stamp_ns
         pmap: PerplexityMap | None = None
@@ -310,6 +360,10 @@ class BottomUpPipeline:
             focus = interp.focus
         else:
             focus = self.interpreter.update(pmap)
+        channel: str | None = None
+        if interp is not None and self._change_interp is not None and pmap is not None:
+            interp, channel = self._combine(interp, pmap, pframe)
+            focus = interp.focus
         if self.memory_exclude is not None and interp is not None and not interp.warming_up:
             self._exclude(interp, focus)
         t5 = clock()
@@ -323,7 +377,17 @@ class BottomUpPipeline:
             "total": (t5 - t0) * 1e3,
         }
         novelty = float(getattr(interp, "novelty", float("nan"))) if interp is not None else float("nan")
-        return StepResult(index, stamp_ns, focus, pmap, pframe, interp, len(words), n_resamples, timings, novelty, origin)
+        return StepResult(index, stamp_ns, focus, pmap, pframe, interp, len(words), n_resamples, timings, novelty, origin, channel)
+
+    def _combine(self, interp: Interpretation, pmap: PerplexityMap, pframe: int | None) -> tuple[Interpretation, str | None]:
+        from .focus.change import combine_channels
+
+        cmap = self._change_maps.get(pframe) if pframe is not None else None
+        change = None
+        if cmap is not None and cmap.shape == pmap.shape:
+            with np.errstate(invalid="ignore"):
+                change = self._change_interp.interpret_scores(cmap, pmap.cell_size_px, pmap.stamp_ns)
+        return combine_channels(interp, change, float(self.interpreter.gate_z))
 
     def _exclude(self, interp: Any, focus: FocusPoint) -> None:
         mode = self.memory_exclude
@@ -374,6 +438,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "cell_z": 2.0,
         "memory_exclude": "focus",
         "focus_group": "peak",
+        "change": True,
         "refine_samples": 40000,
         "budget_ms": 4.0,
     },
@@ -388,6 +453,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "refine_window": 30,
         "memory_lag": 1,
         "memory_exclude": None,
+        "change": False,
         "warmup_s": 30.0,
         "k_lo": 1.0,
         "k_hi": 2.0,
@@ -422,6 +488,7 @@ def build_bottom_up_pipeline(
     cell_size_px: int | None = None,
     refine_window: int | None = None,
     memory_lag: int | None = None,
+    change: bool | None = None,
     random_state: int | None = 0,
     extractor: WordSource | None = None,
     model_kwargs: dict | None = None,
@@ -459,6 +526,9 @@ def build_bottom_up_pipeline(
         Cells left out of later place memories once the interpreter has flagged them: the focus
         region's (``focus``, the novelty preset's), every accepted cell's, or none; what is
         flagged stays new at its place instead of becoming its own memory after ``memory_lag``.
+    change : bool, optional
+        Novelty interpreter: also score the change between registered frames (the second
+        channel, :class:`BottomUpPipeline`'s ``change``); default: the preset's (novelty: True).
     words : str, optional
         Word types, comma-separated (``hue,texture``; ROST: ``orb,hue,intensity``); ignored
         when ``extractor`` is given.
@@ -485,13 +555,13 @@ def build_bottom_up_pipeline(
         "n_topics": n_topics, "warmup_s": warmup_s, "k_lo": k_lo, "k_hi": k_hi, "gate_z": gate_z, "cell_z": cell_z,
         "score": score, "interpreter": interpreter, "words": words, "alpha": alpha, "beta": beta,
         "cell_size_px": cell_size_px, "refine_window": refine_window, "memory_lag": memory_lag,
-        "focus_group": focus_group, "memory_exclude": memory_exclude,
+        "focus_group": focus_group, "memory_exclude": memory_exclude, "change": change,
     }
     opts.update({k: v for k, v in given.items() if v is not None})
     check_in("interpreter", opts["interpreter"], INTERPRETERS)
     # options of the other interpreter would be silently ignored: refuse them
     other = {"novelty": {"k_lo": k_lo, "k_hi": k_hi, "scoring": None if scoring == "mass" else scoring},
-             "thesis": {"gate_z": gate_z, "cell_z": cell_z, "isolation_z": isolation_z, "focus_group": focus_group}}[opts["interpreter"]]
+             "thesis": {"gate_z": gate_z, "cell_z": cell_z, "isolation_z": isolation_z, "focus_group": focus_group, "change": change or None}}[opts["interpreter"]]
     if any(v is not None for v in other.values()):
         names = ", ".join(k for k, v in other.items() if v is not None)
         raise ValueError(f"{names} do(es) not apply to the {opts['interpreter']} interpreter (preset {preset!r}); "
@@ -532,4 +602,6 @@ def build_bottom_up_pipeline(
     pipeline_kwargs.setdefault("score", opts["score"])
     if opts.get("memory_exclude") is not None:
         pipeline_kwargs.setdefault("memory_exclude", opts["memory_exclude"])
+    if opts.get("change") and opts["interpreter"] == "novelty":
+        pipeline_kwargs.setdefault("change", True)
     return BottomUpPipeline(extractor, model, interp, clock=clock, **pipeline_kwargs)

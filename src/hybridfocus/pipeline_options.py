@@ -85,6 +85,11 @@ class CuriosityOptions:
     memory_exclude: str | None = field(default=None, metadata=_opt(
         "--memory-exclude", "cells left out of later place memories once flagged, so that what is new stays new at its place: "
         "the focus region's, every accepted cell's, or none", preset="memory_exclude", choices=("focus", "accepted", "none")))
+    change: bool | None = field(default=None, metadata=_opt(
+        "--change", "second novelty channel: also flag what changes between registered frames at a place that is usually "
+        "quiet (the aligned frame difference, calibrated like the score, the same gate): an object coloured like the ground "
+        "or moving through, which the words miss (novelty interpreter; --no-change: the score alone)", preset="change",
+        boolean_optional=True))
     k_lo: float | None = field(default=None, metadata=_opt(
         "--k-lo", "thesis interpreter: lower band edge, sigmas above the mean", preset="k_lo", metavar="K"))
     k_hi: float | None = field(default=None, metadata=_opt(
@@ -141,7 +146,7 @@ class CuriosityOptions:
                 raise ValueError(f"--words: {exc}") from None
         thesis_only = [o for o, v in (("--k-lo", self.k_lo), ("--k-hi", self.k_hi)) if v is not None]
         novelty_only = [o for o, v in (("--gate-z", self.gate_z), ("--cell-z", self.cell_z), ("--isolation-z", self.isolation_z),
-                                       ("--focus-group", self.focus_group)) if v is not None]
+                                       ("--focus-group", self.focus_group), ("--change", self.change or None)) if v is not None]
         if self.interpreter == "novelty" and thesis_only:
             raise ValueError(f"{', '.join(thesis_only)} set the thesis interpreter's band; this run uses --preset {self.preset} "
                              "(the novelty gate: --gate-z, --cell-z); use --preset thesis")
@@ -171,6 +176,7 @@ class CuriosityOptions:
             "preset": self.preset, "n_topics": self.topics, "budget_ms": self.budget_ms, "refine_samples": self.refine_samples,
             "warmup_s": self.warmup_s, "k_lo": self.k_lo, "k_hi": self.k_hi, "gate_z": self.gate_z, "cell_z": self.cell_z,
             "isolation_z": self.isolation_z, "focus_group": self.focus_group, "memory_exclude": self.memory_exclude,
+            "change": self.change,
             "score": self.score, "scoring": self.scoring, "cell_size_px": self.cell_px,
             "random_state": self.seed, "words": self.words, "alpha": self.alpha, "beta": self.beta,
         }

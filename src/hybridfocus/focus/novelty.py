@@ -217,19 +217,40 @@ class NoveltyInterpreter:
         """
         if not isinstance(pmap, PerplexityMap):
             raise TypeError(f"pmap must be a PerplexityMap, got {type(pmap).__name__}")
-        score = score_of_map(pmap)
+        return self.interpret_scores(score_of_map(pmap), pmap.cell_size_px, pmap.stamp_ns)
+
+    def interpret_scores(self, score: np.ndarray, cell_size_px: int, stamp_ns: int) -> Interpretation:
+        """:meth:`interpret` for cell scores already on the interpreter's scale (a log or a z).
+
+        Parameters
+        ----------
+        score : ndarray, shape (rows, cols), float
+            Per-cell scores, NaN for cells without one (e.g. the log of the change map of
+            :class:`~hybridfocus.focus.change.AlignedChange`).
+        cell_size_px : int
+            Cell edge, pixels.
+        stamp_ns : int
+            Timestamp of the frame the scores describe.
+
+        Returns
+        -------
+        Interpretation
+        """
+        score = np.asarray(score, dtype=np.float64)
+        if score.ndim != 2:
+            raise ValueError(f"score must be a 2-D cell map, got shape {score.shape}")
         ok = np.isfinite(score)
         vals = score[ok]
         self.n_maps_ += 1
         if self._t0_ns is None:
-            self._t0_ns = pmap.stamp_ns
-        s = pmap.cell_size_px
+            self._t0_ns = stamp_ns
+        s = int(cell_size_px)
         if not self._warm:
-            elapsed_s = (pmap.stamp_ns - self._t0_ns) * 1e-9
+            elapsed_s = (stamp_ns - self._t0_ns) * 1e-9
             no_values_yet = not any(v.size for v in self._warm_vals)
             if elapsed_s < float(self.warmup_s) or self.n_maps_ <= self.warmup_frames or no_values_yet:
                 self._warm_vals.append(vals)
-                res = Interpretation(FocusPoint.none(pmap.stamp_ns), [], np.zeros(score.shape, bool),
+                res = Interpretation(FocusPoint.none(stamp_ns), [], np.zeros(score.shape, bool),
                                      np.full(score.shape, np.nan), warming_up=True, cell_size_px=s)
                 self.last_ = res
                 return res
@@ -249,14 +270,14 @@ class NoveltyInterpreter:
             iso = peak_isolation(z, accepted)
             novelty = min(novelty, iso + float(self.gate_z) - float(self.isolation_z))
         groups = group_cells(accepted, z, s, self.image_wh) if novelty >= float(self.gate_z) else []
-        focus = FocusPoint.none(pmap.stamp_ns)
+        focus = FocusPoint.none(stamp_ns)
         if groups:
             best = groups[0]
             if self.focus_group == "peak":
                 # the group that holds the peak cell, the cell the gate was decided on
                 r, c = np.unravel_index(int(np.argmax(np.where(ok, z, -np.inf))), z.shape)
                 best = next((g for g in groups if bool(np.any((g.cells[:, 0] == r) & (g.cells[:, 1] == c)))), best)
-            focus = FocusPoint(xy_px=best.centroid_xy_px, score=novelty, source="bottom_up", stamp_ns=pmap.stamp_ns,
+            focus = FocusPoint(xy_px=best.centroid_xy_px, score=novelty, source="bottom_up", stamp_ns=stamp_ns,
                                region_cells=best.cells, box_xyxy_px=best.box_xyxy_px)
         res = Interpretation(focus, groups, accepted, z, (float(self.cell_z), float(self.gate_z)), warming_up=False,
                              cell_size_px=s, novelty=novelty if math.isfinite(novelty) else math.nan)

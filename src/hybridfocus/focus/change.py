@@ -1,0 +1,288 @@
+"""Change between registered frames, per cell (L1, numpy + OpenCV): the second novelty channel.
+
+The place-novelty score (``predictive_z``) compares a cell's *words* with what the place showed
+before. What the words do not resolve -- an object coloured like the seabed, one smaller than a
+cell, a thing moving through -- can still change the *pixels* of its place from one frame to the
+next. :class:`AlignedChange` measures that: the previous grey image, shifted by the image motion
+between the frames (the shift the pipeline's registration estimates), is subtracted from the
+current one, and each cell gets the mean absolute difference over the pixels both frames cover.
+
+A camera that moves, lighting that flickers and things that always move (fish in a tank, a plant
+in the current, a fan) change pixels all the time, and what always changes is not new. So the
+change is judged *at its place* first (:class:`PlaceHabituation`: the log change minus what this
+place of the registered common frame usually shows, an exponential average; a place seen for
+the first time is judged against the scene's usual level), and then calibrated like the place
+score, by its own :class:`~hybridfocus.focus.novelty.NoveltyInterpreter` (z-scored against the
+running robust statistics of earlier frames, the same gate and isolation).
+:func:`combine_channels` picks, per frame, the channel that stands out most.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .._validation import check_int
+from .interpreter import Interpretation
+
+__all__ = ["AlignedChange", "PlaceHabituation", "cell_means", "combine_channels"]
+
+
+def cell_means(values: np.ndarray, valid: np.ndarray, cell_px: int, shape: tuple[int, int]) -> np.ndarray:
+    """Mean of ``values`` over the ``valid`` pixels of each ``cell_px`` square cell.
+
+    Parameters
+    ----------
+    values : ndarray, shape (H, W), float
+    valid : ndarray, shape (H, W), bool
+    cell_px : int
+        Cell edge in pixels of ``values``.
+    shape : (int, int)
+        (rows, cols) of the cell grid; cells past the image are NaN.
+
+    Returns
+    -------
+    ndarray, shape (rows, cols), float64
+        NaN where a cell has no valid pixel.
+    """
+    rows, cols = shape
+    h, w = values.shape
+    s = int(cell_px)
+    if h == rows * s and w == cols * s:  # whole cells: an area resize is the block mean, fast
+        import cv2
+
+        ok = valid.astype(np.float32)
+        total = cv2.resize(np.where(valid, values, 0.0).astype(np.float32), (cols, rows), interpolation=cv2.INTER_AREA)
+        frac = cv2.resize(ok, (cols, rows), interpolation=cv2.INTER_AREA)
+        out = np.full((rows, cols), np.nan)
+        np.divide(total, frac, out=out, where=frac > 0)
+        return out
+    ph, pw = rows * s, cols * s
+    v = np.zeros((ph, pw))
+    m = np.zeros((ph, pw))
+    hh, ww = min(h, ph), min(w, pw)
+    ok = valid[:hh, :ww]
+    v[:hh, :ww] = np.where(ok, values[:hh, :ww], 0.0)
+    m[:hh, :ww] = ok
+    total = v.reshape(rows, s, cols, s).sum(axis=(1, 3))
+    count = m.reshape(rows, s, cols, s).sum(axis=(1, 3))
+    out = np.full((rows, cols), np.nan)
+    np.divide(total, count, out=out, where=count > 0)
+    return out
+
+
+class AlignedChange:
+    """Per-cell change between a frame and the previous one, aligned by the image motion.
+
+    Parameters
+    ----------
+    cell_size_px : int
+        Cell edge in full-resolution pixels (the topic model's cells).
+    downscale : int
+        The images are reduced by this factor first (area average): speed, and less of the
+        aliasing a sub-pixel misregistration leaves on fine texture.
+    blur_px : float
+        Gaussian blur (sigma, pixels of the reduced image) of both images before the difference.
+    envelope_px : int
+        A pixel changes by how far it lies outside the range (min..max) of the aligned previous
+        image within this many reduced pixels around it; 0: the plain absolute difference.
+
+    Notes
+    -----
+    ``update(image_bgr, shift_px)`` takes ``shift_px`` as the pipeline's ego-motion gives it: a
+    scene point at x in the previous image is at x + shift in this one.
+    """
+
+    def __init__(self, cell_size_px: int = 32, downscale: int = 4, blur_px: float = 0.0, envelope_px: int = 0) -> None:
+        self.cell_size_px = check_int("cell_size_px", cell_size_px, minimum=1)
+        self.downscale = check_int("downscale", downscale, minimum=1)
+        self.blur_px = float(blur_px)
+        self.envelope_px = check_int("envelope_px", envelope_px, minimum=0)
+        if not self.blur_px >= 0:
+            raise ValueError(f"blur_px must be >= 0, got {blur_px}")
+        self.reset()
+
+    def reset(self) -> "AlignedChange":
+        """Forget the previous frame."""
+        self._prev: np.ndarray | None = None
+        return self
+
+    def _grey(self, image_bgr: np.ndarray) -> np.ndarray:
+        import cv2
+
+        g = cv2.cvtColor(image_bgr, cv2.COLOR_BGR2GRAY)
+        f = self.downscale
+        if f > 1:
+            g = cv2.resize(g, (max(1, g.shape[1] // f), max(1, g.shape[0] // f)), interpolation=cv2.INTER_AREA)
+        g = g.astype(np.float32)
+        # smoother than the blur a sub-pixel shift's interpolation adds, so that a shift of a
+        # fraction of a pixel does not make all texture "change"
+        return cv2.GaussianBlur(g, (0, 0), self.blur_px) if self.blur_px > 0 else g
+
+    def update(self, image_bgr: np.ndarray, shift_px: np.ndarray | tuple[float, float]) -> np.ndarray | None:
+        """The change map of this frame against the previous one.
+
+        Parameters
+        ----------
+        image_bgr : ndarray, shape (H, W, 3), uint8
+        shift_px : array-like, shape (2,)
+            (dx, dy) image shift from the previous frame to this one, full-resolution pixels.
+
+        Returns
+        -------
+        ndarray, shape (ceil(H / cell), ceil(W / cell)), float64, or None
+            Mean absolute grey difference (0-255) per cell over the pixels both frames cover
+            (NaN where none); None for the first frame or after a change of image size.
+        """
+        import cv2
+
+        h, w = image_bgr.shape[:2]
+        cur = self._grey(image_bgr)
+        prev, self._prev = self._prev, cur
+        if prev is None or prev.shape != cur.shape:
+            return None
+        f = self.downscale
+        dx, dy = (float(v) / f for v in np.asarray(shift_px, dtype=np.float64).reshape(2))
+        gh, gw = cur.shape
+        m = np.float32([[1, 0, dx], [0, 1, dy]])
+        aligned = cv2.warpAffine(prev, m, (gw, gh), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
+        covered = cv2.warpAffine(np.ones_like(prev), m, (gw, gh), flags=cv2.INTER_LINEAR,
+                                 borderMode=cv2.BORDER_CONSTANT) > 0.999
+        if self.envelope_px > 0:
+            # the difference to the range the previous image spans around the pixel: a
+            # misregistration of up to envelope_px (a sub-pixel jitter of the shift estimate, on
+            # texture) is no change, a new thing outside that range is
+            k = np.ones((2 * self.envelope_px + 1,) * 2, np.uint8)
+            diff = np.maximum(np.maximum(cur - cv2.dilate(aligned, k), cv2.erode(aligned, k) - cur), 0.0)
+            covered = cv2.erode(covered.astype(np.uint8), k) > 0
+        else:
+            diff = np.abs(cur - aligned)
+        s = self.cell_size_px
+        shape = (-(-h // s), -(-w // s))
+        return cell_means(diff, covered, max(1, s // f), shape)
+
+
+class PlaceHabituation:
+    """What a place usually changes by, in the registered common frame, and the excess over it.
+
+    Parameters
+    ----------
+    rate : float
+        Weight of a new observation in a place's exponential averages (0 < rate <= 1); about
+        ``1 / rate`` frames to get used to something that keeps changing.
+    grid_cells : int
+        The places live on a torus of this many cells a side: a place this far from another
+        shares its averages (a camera that has moved that far has long forgotten it).
+
+    Notes
+    -----
+    Cell (r, c) of a frame with origin ``origin_px`` (the pipeline's accumulated ego-motion: a
+    pixel x of the frame is at x + origin in the common frame) is the place
+    ``round(origin / cell) + (c, r)``. Each place keeps an exponential mean m of
+    its score and an exponential mean a of its absolute deviation; the excess of a new score x is
+    ``(x - m) / (1.2533 a)`` (1.2533 a is the standard deviation for normal scores), so a place
+    where something swings or flickers (large a) is not flagged for it while a quiet place is; no
+    place is judged more strictly than the scene (a is at least the scene's).
+    The absolute deviation, not the squared one: one large change raises a by ``rate`` times
+    the change, a squared average would raise the scale by ``sqrt(rate)`` times it and stop
+    seeing the object after its first frame at the place. A place's averages start at the
+    scene's (exponential averages of the frames' median and MAD), so that something moving into
+    view is judged against the scene, not against itself.
+    """
+
+    def __init__(self, rate: float = 0.01, grid_cells: int = 256) -> None:
+        rate = float(rate)
+        if not 0.0 < rate <= 1.0:
+            raise ValueError(f"rate must be in (0, 1], got {rate}")
+        self.rate = rate
+        self.grid_cells = check_int("grid_cells", grid_cells, minimum=8)
+        self.reset()
+
+    def reset(self) -> "PlaceHabituation":
+        """Forget every place."""
+        n = self.grid_cells
+        # places wrap around a grid_cells x grid_cells torus: a place that far away is forgotten
+        self._mean = np.zeros((n, n))
+        self._dev = np.zeros((n, n))
+        self._seen = np.zeros((n, n), bool)
+        self._scene: tuple[float, float] | None = None
+        return self
+
+    def update(self, score: np.ndarray, origin_px: np.ndarray | None, cell_px: int) -> np.ndarray:
+        """The excess of ``score`` over each place's usual values; then learn this frame.
+
+        Parameters
+        ----------
+        score : ndarray, shape (rows, cols), float
+            Per-cell scores (e.g. the log change), NaN where none; rows, cols <= ``grid_cells``.
+        origin_px : array-like, shape (2,), or None
+            The frame's origin in the common frame, pixels (None: a fixed camera, origin 0).
+        cell_px : int
+            Cell edge, pixels.
+
+        Returns
+        -------
+        ndarray, shape (rows, cols), float64
+            ``(score - m) / (1.2533 a)`` with the place's averages before this frame (NaN where
+            ``score`` is NaN).
+        """
+        x = np.asarray(score, dtype=np.float64)
+        if x.ndim != 2 or max(x.shape) > self.grid_cells:
+            raise ValueError(f"score must be a cell map of at most {self.grid_cells} cells a side, got shape {x.shape}")
+        out = np.full(x.shape, np.nan)
+        ok = np.isfinite(x)
+        if not ok.any():
+            return out
+        vals = x[ok]
+        med = float(np.median(vals))
+        mad = max(float(np.median(np.abs(vals - med))), 1e-3)
+        scene = (med, mad) if self._scene is None else self._scene
+        ox, oy = (0, 0) if origin_px is None else (int(round(float(v) / cell_px)) for v in np.asarray(origin_px).reshape(2))
+        rr, cc = np.nonzero(ok)
+        n = self.grid_cells
+        key = ((rr + oy) % n, (cc + ox) % n)
+        seen = self._seen[key]
+        m = np.where(seen, self._mean[key], scene[0])
+        dev = np.where(seen, self._dev[key], scene[1])
+        d = vals - m
+        # a place never gets stricter than the scene: only busy places get a wider scale
+        out[rr, cc] = d / (1.2533 * np.maximum(dev, scene[1]))
+        a = self.rate
+        self._mean[key] = m + a * d
+        self._dev[key] = dev + a * (np.abs(d) - dev)
+        self._seen[key] = True
+        sm, sd = scene
+        self._scene = (sm + a * (med - sm), sd + a * (mad - sd))
+        return out
+
+
+def combine_channels(place: Interpretation, change: Interpretation | None, gate_z: float) -> tuple[Interpretation, str | None]:
+    """The frame's interpretation from the place channel and the change channel.
+
+    A channel is *open* when its novelty (peak z, capped by the isolation) reaches ``gate_z``
+    (its interpreter then gave a focus). The open channel with the larger novelty is the frame's
+    interpretation; with none open, the place channel's, carrying the larger of the two
+    novelties (both below the gate) as the frame's novelty.
+
+    Returns
+    -------
+    (Interpretation, str or None)
+        The interpretation and which channel gave the focus (``"place"``, ``"change"``, or
+        None without a focus).
+    """
+    from dataclasses import replace
+
+    def nov(i: Interpretation | None) -> float:
+        if i is None or i.warming_up or not np.isfinite(i.novelty):
+            return -np.inf
+        return float(i.novelty)
+
+    p, c = nov(place), nov(change)
+    open_p = place.focus.has_focus and p >= gate_z
+    open_c = change is not None and change.focus.has_focus and c >= gate_z
+    if open_c and (not open_p or c > p):
+        return change, "change"  # type: ignore[return-value]
+    if open_p:
+        return place, "place"
+    if place.warming_up or not np.isfinite(c) or c <= p:
+        return place, None
+    return replace(place, novelty=c), None

@@ -1,0 +1,116 @@
+"""The change channel: aligned frame difference per cell, habituation at a place, channel choice."""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from hybridfocus.focus.change import AlignedChange, PlaceHabituation, cell_means, combine_channels
+from hybridfocus.focus.interpreter import Interpretation
+from hybridfocus.types import FocusPoint
+
+
+def _texture(seed: int, h: int = 240, w: int = 320) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    img = cv2.GaussianBlur((rng.random((h, w, 3)) * 255).astype(np.uint8), (0, 0), 2)
+    return cv2.normalize(img, None, 0, 255, cv2.NORM_MINMAX)
+
+
+@settings(max_examples=40, deadline=None)
+@given(h=st.integers(1, 40), w=st.integers(1, 40), s=st.integers(1, 9), seed=st.integers(0, 10_000))
+def test_cell_means_match_a_loop(h, w, s, seed):
+    rng = np.random.default_rng(seed)
+    values = rng.random((h, w))
+    valid = rng.random((h, w)) > 0.3
+    rows, cols = -(-h // s), -(-w // s)
+    got = cell_means(values, valid, s, (rows, cols))
+    for r in range(rows):
+        for c in range(cols):
+            blk, ok = values[r * s:(r + 1) * s, c * s:(c + 1) * s], valid[r * s:(r + 1) * s, c * s:(c + 1) * s]
+            if ok.any():
+                assert got[r, c] == pytest.approx(blk[ok].mean())
+            else:
+                assert math.isnan(got[r, c])
+
+
+def test_alignment_removes_the_camera_motion_and_keeps_what_changed():
+    world = _texture(1, 400, 520)
+    a = world[40:280, 40:360].copy()
+    b = world[40 + 8:280 + 8, 40 + 12:360 + 12].copy()  # the camera moved: scene points shift by (-12, -8)
+    b[96:160, 128:192] = 255 - b[96:160, 128:192]  # and something changed at cells (3..4, 4..5)
+    ch = AlignedChange(cell_size_px=32, downscale=2)
+    assert ch.update(a, (0.0, 0.0)) is None  # first frame
+    aligned = ch.update(b, (-12.0, -8.0))
+    assert aligned.shape == (8, 10)
+    changed = np.zeros(aligned.shape, bool)
+    changed[3:5, 4:6] = True
+    assert np.nanmin(aligned[changed]) > 5 * np.nanmax(aligned[~changed])
+    ch.reset()
+    ch.update(a, (0.0, 0.0))
+    unaligned = ch.update(b, (0.0, 0.0))  # without the shift the whole texture "changes"
+    assert np.nanmedian(unaligned[~changed]) > 5 * np.nanmedian(aligned[~changed])
+
+
+def test_change_map_needs_frames_of_one_size():
+    ch = AlignedChange(cell_size_px=16)
+    ch.update(_texture(2), (0, 0))
+    assert ch.update(_texture(3, 120, 160), (0, 0)) is None
+
+
+def test_habituation_gets_used_to_what_always_changes_but_not_to_a_quiet_place():
+    rng = np.random.default_rng(0)
+    hab = PlaceHabituation(rate=0.05)
+    for _ in range(200):
+        x = rng.normal(0.0, 0.1, (6, 8))
+        x[2, 3] = rng.choice([0.0, 3.0])  # something swinging through this place half of the time
+        hab.update(x, None, 32)
+    spike = rng.normal(0.0, 0.1, (6, 8))
+    spike[2, 3] = 3.0
+    spike[4, 6] = 3.0  # the same change at a place that has been quiet
+    out = hab.update(spike, None, 32)
+    assert out[4, 6] > 8.0
+    assert out[2, 3] < 2.5
+
+
+def test_habituation_follows_the_place_when_the_camera_moves():
+    hab = PlaceHabituation(rate=0.2)
+    for i in range(60):
+        x = np.zeros((4, 6))
+        col = 5 - (i % 2)  # the place (5, 1) of the common frame, seen from origins 0 and 32 px
+        x[1, col] = 3.0 if i % 3 else 0.0
+        hab.update(x, np.array([32.0 * (i % 2), 0.0]), 32)
+    x = np.zeros((4, 6))
+    x[1, 3] = 3.0  # seen from a new origin (64 px), the busy place is in column 3, quiet until now
+    z = hab.update(x, np.array([64.0, 0.0]), 32)
+    assert z[1, 3] < 3.0  # the busy place, found again by its registered position
+    fresh = np.zeros((4, 6))
+    fresh[2, 2] = 3.0
+    assert hab.update(fresh, np.array([64.0, 0.0]), 32)[2, 2] > 10.0
+
+
+def _interp(novelty: float, focus: bool, warming_up: bool = False) -> Interpretation:
+    fp = FocusPoint(xy_px=np.array([10.0, 10.0]), score=novelty, source="bottom_up", stamp_ns=0) if focus else FocusPoint.none(0)
+    return Interpretation(fp, [], np.zeros((2, 2), bool), np.zeros((2, 2)), warming_up=warming_up, novelty=novelty)
+
+
+def test_combine_takes_the_open_channel_that_stands_out_most():
+    place, change = _interp(6.0, True), _interp(9.0, True)
+    assert combine_channels(place, change, 4.0) == (change, "change")
+    assert combine_channels(_interp(9.0, True), _interp(6.0, True), 4.0)[1] == "place"
+    assert combine_channels(_interp(2.0, False), change, 4.0) == (change, "change")
+    assert combine_channels(place, _interp(3.0, False), 4.0) == (place, "place")
+    assert combine_channels(place, None, 4.0) == (place, "place")
+    closed, ch = combine_channels(_interp(1.0, False), _interp(3.5, False), 4.0)
+    assert ch is None and not closed.focus.has_focus and closed.novelty == 3.5  # the frame's novelty: the larger
+    warm = _interp(math.nan, False, warming_up=True)
+    assert combine_channels(warm, _interp(3.0, False), 4.0) == (warm, None)
+
+
+def test_rate_is_checked():
+    with pytest.raises(ValueError, match="rate"):
+        PlaceHabituation(rate=0.0)
