@@ -6,13 +6,14 @@ terrain patches, static novel objects, a crab migration) is surveyed for ``--dur
 (600) by each policy with the real bottom-up pipeline (``hybridfocus.sim.survey.SurveyRun``).
 Reported per policy: mean, standard deviation and per-seed values of ``novel_in_view_s``,
 ``novel_observed_fraction``, ``area_covered_m2``, ``path_length_m`` and
-``terrain_mutual_information``; and the targets of the issue, per seed and overall:
+``terrain_mutual_information`` (labels after the path) and ``terrain_mutual_information_online``
+(labels when seen); and the targets of the issue, per seed and overall:
 
 - curious / lawnmower novel-in-view ratio (target >= 3) with curious covering >= 60 % of the
   lawnmower's area;
 - terrain mutual information of curious >= random's and lawnmower's *at the same path length*
   (each seed: the three policies' MI at the shortest of their path lengths, from the MI recorded
-  every 5 m of path).
+  every 5 m of path), for both MI measures.
 
 Runs use two processes (``--jobs``). One JSON document to stdout.
 """
@@ -30,7 +31,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _report import emit, machine_info  # noqa: E402
 
 POLICIES = ("curious", "lawnmower", "random")
-KEYS = ("novel_in_view_s", "novel_observed_fraction", "area_covered_m2", "path_length_m", "terrain_mutual_information")
+KEYS = ("novel_in_view_s", "novel_observed_fraction", "area_covered_m2", "path_length_m", "terrain_mutual_information",
+        "terrain_mutual_information_online")
+#: MI measure -> the key of its per-path-length record
+MI_BY_PATH = {"after_path": "terrain_mi_by_path_m", "online": "terrain_mi_online_by_path_m"}
 
 
 def one(job: tuple[str, int, float]) -> dict:
@@ -43,14 +47,18 @@ def one(job: tuple[str, int, float]) -> dict:
     for _ in run.run():
         pass
     m = run.metrics.to_dict()
-    m.update(policy=policy, seed=seed, wall_s=time.perf_counter() - t0, visits=len(getattr(run.policy, "visits", [])))
+    visits = getattr(run.policy, "visits", [])
+    why: dict[str, int] = {}
+    for v in visits:
+        why[v["why"]] = why.get(v["why"], 0) + 1
+    m.update(policy=policy, seed=seed, wall_s=time.perf_counter() - t0, visits=len(visits), visits_why=why)
     return m
 
 
-def mi_at(m: dict, length_m: float) -> float:
-    """MI at path length ``length_m`` (the last record at or before it)."""
+def mi_at(m: dict, length_m: float, key: str = "terrain_mi_by_path_m") -> float:
+    """MI at path length ``length_m`` (the last record of ``key`` at or before it)."""
     best = None
-    for d, v in m["terrain_mi_by_path_m"]:
+    for d, v in m[key]:
         if d <= length_m + 1e-9:
             best = v
     return best if best is not None else 0.0
@@ -80,15 +88,18 @@ def main() -> None:
     for s in seeds:
         c, lm, rnd = by[("curious", s)], by[("lawnmower", s)], by[("random", s)]
         L = min(c["path_length_m"], lm["path_length_m"], rnd["path_length_m"])
-        mi = {p: mi_at(by[(p, s)], L) for p in POLICIES}
+        mi = {name: {p: mi_at(by[(p, s)], L, key) for p in POLICIES} for name, key in MI_BY_PATH.items()}
         per_seed.append({
             "seed": s,
             "novel_in_view_ratio_vs_lawnmower": c["novel_in_view_s"] / max(lm["novel_in_view_s"], 1e-9),
             "area_ratio_vs_lawnmower": c["area_covered_m2"] / max(lm["area_covered_m2"], 1e-9),
             "common_path_m": round(L, 1),
-            "mi_at_common_path": {p: round(v, 4) for p, v in mi.items()},
-            "mi_curious_ge_others": mi["curious"] >= max(mi["lawnmower"], mi["random"]),
+            "mi_at_common_path": {p: round(v, 4) for p, v in mi["after_path"].items()},
+            "mi_online_at_common_path": {p: round(v, 4) for p, v in mi["online"].items()},
+            "mi_curious_ge_others": mi["after_path"]["curious"] >= max(mi["after_path"]["lawnmower"], mi["after_path"]["random"]),
+            "mi_online_curious_ge_others": mi["online"]["curious"] >= max(mi["online"]["lawnmower"], mi["online"]["random"]),
             "curious_visits": c["visits"],
+            "curious_visits_why": c["visits_why"],
         })
     ratios = [r["novel_in_view_ratio_vs_lawnmower"] for r in per_seed]
     report = {
@@ -105,6 +116,7 @@ def main() -> None:
             "seeds_ratio_ge_3": sum(r >= 3 for r in ratios),
             "area_ratio_min": min(r["area_ratio_vs_lawnmower"] for r in per_seed),
             "seeds_mi_curious_ge_others": sum(r["mi_curious_ge_others"] for r in per_seed),
+            "seeds_mi_online_curious_ge_others": sum(r["mi_online_curious_ge_others"] for r in per_seed),
         },
         "wall_s": time.perf_counter() - t0,
     }

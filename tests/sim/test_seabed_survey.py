@@ -10,7 +10,7 @@ import pytest
 
 from hybridfocus.cli import main
 from hybridfocus.sim.seabed import TERRAIN_CLASSES, DownwardView, SeabedConfig, SeabedWorld, Unicycle
-from hybridfocus.sim.survey import mutual_information_bits, peak_over_far_cells
+from hybridfocus.sim.survey import SurveyRun, mutual_information_bits, peak_over_far_cells, topic_labels
 from hybridfocus.types import Pose2D
 
 
@@ -84,6 +84,95 @@ def test_mutual_information_on_planted_labels():
     assert mutual_information_bits(np.zeros((3, 3))) == 0.0
 
 
+def _joint(labels, truth, k):
+    j = np.zeros((k, 4))
+    np.add.at(j, (labels, truth), 1)
+    return j
+
+
+def test_topic_labels_on_planted_words():
+    rng = np.random.default_rng(1)
+    truth = rng.integers(0, 4, 3000)  # the class of each place
+    h = -sum(p * math.log2(p) for p in np.bincount(truth) / truth.size)
+    # each class draws its words from its own block of 5 words; topic k is class (k + 1) % 4's block
+    V, K = 20, 4
+    phi = np.full((K, V), 0.01)
+    for k in range(K):
+        phi[k, 5 * ((k + 1) % 4): 5 * ((k + 1) % 4) + 5] = 1.0
+    phi /= phi.sum(axis=1, keepdims=True)
+    counts = np.zeros((truth.size, V))
+    for i, c in enumerate(truth):
+        np.add.at(counts[i], 5 * c + rng.integers(0, 5, 12), 1)
+    labels = topic_labels(counts, phi, np.full(K, 0.25))
+    np.testing.assert_array_equal(labels, (truth - 1) % 4)
+    assert mutual_information_bits(_joint(labels, truth, K)) == pytest.approx(h)  # one-to-one: the truth's entropy
+    # words that do not depend on the place's class: labels that carry no information about it
+    noise = np.zeros((truth.size, V))
+    np.add.at(noise, (np.repeat(np.arange(truth.size), 12), rng.integers(0, V, truth.size * 12)), 1)
+    assert mutual_information_bits(_joint(topic_labels(noise, phi), truth, K)) < 0.01
+    # the prior decides between equally likely topics; a place without words has no label
+    flat = np.full((K, V), 1.0 / V)
+    assert topic_labels(np.array([[1.0] + [0.0] * (V - 1), [0.0] * V]), flat, np.array([0.1, 0.2, 0.6, 0.1])).tolist() == [2, -1]
+
+
+class _DriftingModel:
+    """A stub topic model: the word of an image cell is the terrain class under its centre, topic k
+    is word k, until the last frame, when every topic becomes the same and the prior picks topic 0."""
+
+    n_topics = cell_size_px = 32
+    vocabulary_size = 4
+
+    def __init__(self, last_frame):
+        self.n_topics, self.last_frame, self.frames = 4, last_frame, 0
+        self.topic_word_ = np.full((4, 4), 0.01) + np.eye(4)
+        self.topic_word_ /= self.topic_word_.sum(axis=1, keepdims=True)
+        self.topic_weights_ = np.full(4, 0.25)
+
+    def see(self, run):
+        self.frames += 1
+        rr, cc = np.indices((6, 8))
+        centres = np.stack([(cc.ravel() + 0.5) * 32, (rr.ravel() + 0.5) * 32], axis=1)
+        self.words = np.clip(run.world.terrain_at(run.view.pixel_to_seabed(centres, run.vehicle.pose)), 0, 3).astype(np.int32)
+        if self.frames == self.last_frame:
+            self.topic_word_ = np.full((4, 4), 0.25)
+            self.topic_weights_ = np.array([0.7, 0.1, 0.1, 0.1])
+
+    def cell_topics(self, frame=-1):
+        return np.argmax(self.topic_word_[:, self.words], axis=0).astype(np.int32).reshape(6, 8)
+
+    def frame_words(self, frame=-1):
+        return self.words, np.arange(48, dtype=np.int32)
+
+
+class _StubPipeline:
+    def __init__(self, last_frame):
+        self.model, self.run = _DriftingModel(last_frame), None
+
+    def step(self, image, stamp_ns):
+        from types import SimpleNamespace
+
+        self.model.see(self.run)
+        return SimpleNamespace(focus=SimpleNamespace(has_focus=False), perplexity_frame=None)
+
+
+def test_terrain_mi_after_the_path_uses_the_model_as_it_is_then():
+    pipe = _StubPipeline(last_frame=60)
+    run = SurveyRun("lawnmower", pipe, seed=3, duration_s=30.0, world=SeabedConfig(area_m=(8.0, 6.0), n_static=0, n_crabs=0))
+    pipe.run = run
+    for _ in run.run():
+        pass
+    m = run.metrics.to_dict()
+    # at every checkpoint the model still maps words onto topics one to one: both measures see the terrain
+    assert len(m["terrain_mi_by_path_m"]) >= 2
+    for (d, after), (d2, online) in zip(m["terrain_mi_by_path_m"], m["terrain_mi_online_by_path_m"]):
+        assert d == d2 and after > 0.5 and after == pytest.approx(online, abs=0.1)  # the majority vs the latest word at patch edges
+    # at the end the model gives every place topic 0: the labels after the path carry nothing,
+    # those given when the places were seen still do
+    assert m["terrain_mutual_information"] == 0.0 and np.all(run.labels_after_path()[run.labels >= 0] == 0)
+    assert m["terrain_mutual_information_online"] > 0.5
+    np.testing.assert_array_equal(run.metrics.joint, run.terrain_joint())
+
+
 def test_peak_over_far_cells():
     z = np.zeros((5, 6))
     z[2, 3] = 9.0
@@ -103,6 +192,8 @@ def test_short_closed_loop_run_writes_its_outputs(tmp_path):
         assert k in m and m[k] >= 0
     assert m["frames"] == 80 and m["status"] == "complete" and 0 < m["path_length_m"] <= 0.4 * 40 + 1e-6
     assert 0 < m["terrain_mutual_information"] <= m["terrain_entropy_bits"] + 1e-9
+    assert 0 < m["terrain_mutual_information_online"] <= m["terrain_entropy_bits"] + 1e-9
+    assert len(m["terrain_mi_online_by_path_m"]) == len(m["terrain_mi_by_path_m"]) >= 1
     assert (out / "trajectory.png").stat().st_size > 1000 and (out / "overlay.mp4").stat().st_size > 1000
     # --mcap: the frames and the vehicle's pose for Foxglove
     from mcap.reader import make_reader

@@ -10,8 +10,9 @@ drives to random waypoints. Writes to OUT:
 - ``trajectory.png``: the path over the terrain map, the area seen, the objects and their tracks, the visits;
 - ``--mcap FILE``: the frames, the score heat map, the focus and the vehicle's pose for Foxglove;
 - ``metrics.json``: ``novel_in_view_s``, ``novel_observed_fraction``, ``area_covered_m2``,
-  ``path_length_m``, ``terrain_mutual_information`` (and per-object and per-path-length detail),
-  the visits, the settings.
+  ``path_length_m``, ``terrain_mutual_information`` (the topic labels after the path) and
+  ``terrain_mutual_information_online`` (the labels when seen) (and per-object and
+  per-path-length detail), the visits, the settings.
 """
 
 from __future__ import annotations

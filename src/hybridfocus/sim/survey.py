@@ -13,12 +13,18 @@ evaluation needs (:class:`SurveyMetrics`):
 - ``area_covered_m2``: the seabed area that was in view at least once (0.1 m raster);
 - ``path_length_m``;
 - ``terrain_mutual_information``: the mutual information (bits) between the topic labels the
-  model gives the seabed and the ground-truth terrain classes — the anchor metric of Girdhar,
-  Whitney & Dudek (ICRA 2014). The seabed is a raster of ``label_res_m`` cells; every frame, each
-  image cell's topic (its most frequent topic after the frame's refinement) labels the seabed
-  cell under its centre (the latest label wins), and the MI is taken over the labelled seabed
-  cells, each counted once (hovering over one place does not weigh it more). Also recorded every
-  ``mi_every_m`` of path, so that policies can be compared on the same path length.
+  model gives the seabed *after the path* and the ground-truth terrain classes — the anchor
+  metric of Girdhar, Whitney & Dudek (ICRA 2014). The seabed is a raster of ``label_res_m``
+  cells; every frame, the words of each image cell are added to the word counts of the seabed
+  cell under the image cell's centre. At evaluation, each seabed cell that has words gets the
+  topic under which its words are most likely with the model as it is then
+  (:func:`topic_labels`: argmax_k log p(k) + sum_w n_w log phi_kw), and the MI is taken over
+  these cells, each counted once (hovering over one place does not weigh it more). Computed at
+  the end with the final model and every ``mi_every_m`` of path with the model as it is there,
+  so that policies can be compared on the same path length.
+- ``terrain_mutual_information_online``: the same with the label each image cell had when it was
+  seen (its most frequent topic after the frame's refinement; the latest label wins), so labels
+  of a drifting model from different moments are mixed.
 
 No I/O here: :meth:`SurveyRun.run` yields one :class:`SurveyStep` per frame for the caller to
 draw or write.
@@ -37,7 +43,8 @@ from ..navigate.survey import CuriousPolicy, LawnmowerPolicy, RandomPolicy, Targ
 from ..types import Pose2D
 from .seabed import TERRAIN_CLASSES, DownwardView, SeabedConfig, SeabedWorld, Unicycle
 
-__all__ = ["SurveyRun", "SurveyStep", "SurveyMetrics", "mutual_information_bits", "make_policy", "peak_over_far_cells"]
+__all__ = ["SurveyRun", "SurveyStep", "SurveyMetrics", "mutual_information_bits", "topic_labels", "make_policy",
+           "peak_over_far_cells"]
 
 
 def mutual_information_bits(joint: np.ndarray) -> float:
@@ -52,6 +59,32 @@ def mutual_information_bits(joint: np.ndarray) -> float:
     return float((p[nz] * np.log2(p[nz] / (pa @ pb)[nz])).sum())
 
 
+def topic_labels(word_counts: np.ndarray, topic_word: np.ndarray, topic_weights: np.ndarray | None = None) -> np.ndarray:
+    """The topic under which each row's words are most likely.
+
+    Parameters
+    ----------
+    word_counts : ndarray, shape (n, V)
+        Word counts per place (a seabed cell).
+    topic_word : ndarray, shape (K, V)
+        Topic-word distributions phi_kw (rows sum to 1, every entry > 0).
+    topic_weights : ndarray, shape (K,), optional
+        Topic prior p(k) (default uniform).
+
+    Returns
+    -------
+    ndarray, shape (n,), int32
+        argmax_k log p(k) + sum_w n_w log phi_kw (the lowest k on ties); -1 for rows without words.
+    """
+    n = np.asarray(word_counts, dtype=np.float64)
+    logl = n @ np.log(np.asarray(topic_word, dtype=np.float64)).T
+    if topic_weights is not None:
+        logl = logl + np.log(np.asarray(topic_weights, dtype=np.float64))[None, :]
+    out = np.argmax(logl, axis=1).astype(np.int32)
+    out[n.sum(axis=1) <= 0] = -1
+    return out
+
+
 @dataclass
 class SurveyMetrics:
     """What a run measured (see the module docstring); :meth:`to_dict` for metrics.json."""
@@ -62,7 +95,9 @@ class SurveyMetrics:
     in_view_s: dict[str, float] = field(default_factory=dict)
     present: set[str] = field(default_factory=set)
     joint: np.ndarray = field(default_factory=lambda: np.zeros((0, len(TERRAIN_CLASSES))))  # (topic, class) seabed cells
+    joint_online: np.ndarray = field(default_factory=lambda: np.zeros((0, len(TERRAIN_CLASSES))))
     mi_by_path: list[tuple[float, float]] = field(default_factory=list)
+    mi_online_by_path: list[tuple[float, float]] = field(default_factory=list)
     area_covered_m2: float = 0.0
     path_length_m: float = 0.0
     focus_frames: int = 0
@@ -80,8 +115,10 @@ class SurveyMetrics:
             "area_covered_m2": self.area_covered_m2,
             "path_length_m": self.path_length_m,
             "terrain_mutual_information": mutual_information_bits(self.joint),
+            "terrain_mutual_information_online": mutual_information_bits(self.joint_online),
             "terrain_entropy_bits": mutual_information_bits(np.diag(self.joint.sum(axis=0))) if self.joint.size else 0.0,
             "terrain_mi_by_path_m": [[round(d, 2), round(m, 5)] for d, m in self.mi_by_path],
+            "terrain_mi_online_by_path_m": [[round(d, 2), round(m, 5)] for d, m in self.mi_online_by_path],
             "frames_with_focus": self.focus_frames,
             "targets_given": self.targets,
         }
@@ -165,13 +202,16 @@ class SurveyRun:
         self.vehicle = Unicycle(start, max_speed_m_s=max_speed_m_s, bounds_m=self.area_m)
         self.rng_ = np.random.default_rng(seed + 7)
         self.mi_every_m = mi_every_m
-        self.metrics = SurveyMetrics(1.0 / self.fps, joint=np.zeros((int(getattr(getattr(pipeline, "model", None), "n_topics", 8)),
-                                                                      len(TERRAIN_CLASSES))))
+        k = int(getattr(getattr(pipeline, "model", None), "n_topics", 8))
+        self.metrics = SurveyMetrics(1.0 / self.fps, joint=np.zeros((k, len(TERRAIN_CLASSES))),
+                                     joint_online=np.zeros((k, len(TERRAIN_CLASSES))))
         self._coverage = np.zeros((int(math.ceil(H / 0.1)), int(math.ceil(W / 0.1))), np.uint8)
         self.label_res_m = check_positive("label_res_m", label_res_m)
         lr, lc = int(math.ceil(H / label_res_m)), int(math.ceil(W / label_res_m))
-        #: the topic label of each seabed cell (-1: never labelled), and its true terrain class
+        #: the topic label each seabed cell had when it was last seen (-1: never labelled), and its true terrain class
         self.labels = np.full((lr, lc), -1, np.int32)
+        #: word counts per seabed cell (row-major), float64 (lr * lc, V); allocated with the first frame's words
+        self.seabed_words: np.ndarray | None = None
         yy, xx = np.indices((lr, lc))
         self._label_truth = self.world.terrain_at(np.stack([(xx + 0.5) * label_res_m, (yy + 0.5) * label_res_m], axis=-1))
 
@@ -191,23 +231,47 @@ class SurveyRun:
         except Exception:  # the model has no frame yet
             return
         s = int(model.cell_size_px)
-        rr, cc = np.nonzero(topics >= 0)
-        if not rr.size:
-            return
+        rows, cols = topics.shape
+        rr, cc = (a.ravel() for a in np.indices((rows, cols)))
         w, h = self.view.image_wh
         centres = np.stack([np.minimum((cc + 0.5) * s, w - 0.5), np.minimum((rr + 0.5) * s, h - 0.5)], axis=1)
         xy = self.view.pixel_to_seabed(centres, pose)
         r = np.floor(xy[:, 1] / self.label_res_m).astype(np.int64)
         c = np.floor(xy[:, 0] / self.label_res_m).astype(np.int64)
-        ok = (r >= 0) & (r < self.labels.shape[0]) & (c >= 0) & (c < self.labels.shape[1])
-        self.labels[r[ok], c[ok]] = topics[rr[ok], cc[ok]]
+        lr, lc = self.labels.shape
+        under = np.where((r >= 0) & (r < lr) & (c >= 0) & (c < lc), r * lc + c, -1)  # seabed cell of each image cell
+        t = topics.ravel()
+        ok = (t >= 0) & (under >= 0)
+        self.labels.ravel()[under[ok]] = t[ok]
+        if not callable(getattr(model, "frame_words", None)):
+            return
+        words, cells = model.frame_words(-1)
+        v = int(model.vocabulary_size)
+        if self.seabed_words is None:
+            self.seabed_words = np.zeros((lr * lc, v))
+        sc = under[cells]
+        keep = sc >= 0
+        flat, n = np.unique(sc[keep] * v + words[keep], return_counts=True)
+        self.seabed_words.ravel()[flat] += n
 
-    def terrain_joint(self) -> np.ndarray:
-        """Counts of labelled seabed cells per (topic, terrain class), float64 (K, classes)."""
+    def labels_after_path(self) -> np.ndarray:
+        """The topic label of each seabed cell with the model as it is now (:func:`topic_labels`
+        of the cell's words), int32 (rows, cols); -1 for cells without words."""
+        out = np.full(self.labels.shape, -1, np.int32)
+        model = getattr(self.pipeline, "model", None)
+        if self.seabed_words is None or model is None:
+            return out
+        return topic_labels(self.seabed_words, model.topic_word_, getattr(model, "topic_weights_", None)).reshape(out.shape)
+
+    def terrain_joint(self, online: bool = False) -> np.ndarray:
+        """Counts of labelled seabed cells per (topic, terrain class), float64 (K, classes): the
+        labels after the path (:meth:`labels_after_path`), or with ``online`` those the cells had
+        when they were seen."""
         k = self.metrics.joint.shape[0]
-        ok = (self.labels >= 0) & (self._label_truth >= 0)
+        labels = self.labels if online else self.labels_after_path()
+        ok = (labels >= 0) & (self._label_truth >= 0)
         j = np.zeros((k, len(TERRAIN_CLASSES)))
-        np.add.at(j, (np.clip(self.labels[ok], 0, k - 1), self._label_truth[ok]), 1.0)
+        np.add.at(j, (np.clip(labels[ok], 0, k - 1), self._label_truth[ok]), 1.0)
         return j
 
     def run(self) -> Iterator[SurveyStep]:
@@ -250,9 +314,11 @@ class SurveyRun:
             m.path_length_m = self.vehicle.path_length_m
             if m.path_length_m >= next_mi:
                 m.mi_by_path.append((m.path_length_m, mutual_information_bits(self.terrain_joint())))
+                m.mi_online_by_path.append((m.path_length_m, mutual_information_bits(self.terrain_joint(online=True))))
                 next_mi += self.mi_every_m
         m.area_covered_m2 = float(self._coverage.sum()) * 0.01
         m.joint = self.terrain_joint()
+        m.joint_online = self.terrain_joint(online=True)
 
     def coverage(self) -> np.ndarray:
         """Cells (0.1 m) seen at least once, uint8 (rows, cols), row 0 at y = 0."""

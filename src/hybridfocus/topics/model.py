@@ -539,6 +539,13 @@ class SpatioTemporalTopicModel:
         s = self._slot_of_frame(frame)
         return self._counts_of_slot(s).reshape(*self.grid_shape_, -1)
 
+    def frame_words(self, frame: int = -1) -> tuple[np.ndarray, np.ndarray]:
+        """Word ids and their cells (row-major index into ``grid_shape_``) of a frame's temporal
+        cell (all its frames' words when ``cell_time`` > 1), int32 (n,) each."""
+        s = self._slot_of_frame(frame)
+        n = int(self._slot_n[s])
+        return self._words_w[s, :n].copy(), self._words_cell[s, :n].copy()
+
     def _counts_of_slot(self, s: int) -> np.ndarray:
         nc = self._cell_start.shape[1] - 1
         return self._hist[s * nc : (s + 1) * nc, : int(self.n_topics)].astype(np.float64)
