@@ -40,7 +40,7 @@ def test_random_policy_is_seeded_and_stays_in_the_area():
     assert all(0.5 <= w[0] <= 9.5 and 0.5 <= w[1] <= 4.5 for w in wa)
 
 
-def T(x, y, t, score=8.0, iso=5.0):
+def T(x, y, t, score=8.0, iso=10.0):
     return Target(np.array([x, y], float), score, t, iso)
 
 
