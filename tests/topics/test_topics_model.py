@@ -155,6 +155,19 @@ def test_cell_time_groups_frames_into_one_temporal_cell():
     assert m.cell_topic_counts(frame=0).sum() == counts.sum()
 
 
+def test_frame_words_are_the_frames_words_and_cells():
+    frames, _ = planted_frames(2)
+    m = SpatioTemporalTopicModel(40, 4, cell_size_px=16, random_state=0)
+    for f in frames:
+        m.partial_fit(f)
+    f = frames[1]
+    words, cells = m.frame_words(-1)
+    cols = m.grid_shape_[1]
+    expect = (np.minimum(f.xy_px[:, 1] // 16, m.grid_shape_[0] - 1) * cols + np.minimum(f.xy_px[:, 0] // 16, cols - 1)).astype(int)
+    assert sorted(zip(words.tolist(), cells.tolist())) == sorted(zip(f.word_ids.tolist(), expect.tolist()))
+    assert np.bincount(cells, minlength=m.grid_shape_[0] * cols).tolist() == m.cell_topic_counts(-1).sum(axis=2).ravel().astype(int).tolist()
+
+
 def test_topic_growth_starts_small_and_grows():
     frames, _ = planted_frames(10)
     m = SpatioTemporalTopicModel(40, 12, gamma=10.0, refine_window=10, random_state=0)
