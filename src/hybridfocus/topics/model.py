@@ -540,8 +540,7 @@ class SpatioTemporalTopicModel:
         return self._counts_of_slot(s).reshape(*self.grid_shape_, -1)
 
     def frame_words(self, frame: int = -1) -> tuple[np.ndarray, np.ndarray]:
-        """Word ids and their cells (row-major index into ``grid_shape_``) of a frame's temporal
-        cell (all its frames' words when ``cell_time`` > 1), int32 (n,) each."""
+        """Word ids and cells (row-major in ``grid_shape_``) of a frame's temporal cell, int32 (n,) each."""
         s = self._slot_of_frame(frame)
         n = int(self._slot_n[s])
         return self._words_w[s, :n].copy(), self._words_cell[s, :n].copy()
