@@ -22,6 +22,24 @@ computed before this word's draw and patched at the two topics a move changes; r
 are add trees (:func:`_block_prefix`). Spelling out the state record in inlined helpers costs
 nothing only because the kernels are compiled without reference counting (``_nrt=False``;
 with it, every array of the record was counted at each inlined call, a third of the time).
+
+Measured since (issue 17: A/B against this code in one process, runs interleaved, ns per
+resample): at K = 32 a resample costs about 27 ns plus 38 ns when the word moves (moves per
+resample over the bench's 20 sweeps: planted 0.25, planted50 0.52, planted20x400 0.70, uniform
+0.91; the realtime schedule moves more, its old frames staying less refined). Dropping the
+draw's search (an ablation, not a sampler) saves 35-40% where most words move, yet computing it
+and ignoring its result costs as much as using it; caches matter little (a 500-word, 4-frame
+corpus is 6% faster at K = 32). None of these paid, all reverted: a branch-free block search
+(+0-5% at K = 32, -2-6% at K = 100 where it sums every block; float selects become branches on
+x86, so the sum below the block must be looked up), starting the search at the block of most
+pool mass or of the last move (-5-10%), real add trees in :func:`_block_prefix` (fast-math lets
+LLVM turn the tree back into a chain of 8 adds; compiled without reassociation: +-1%), keeping
+1/(n_k + 1 + beta V) so a move's division is off the path to the next draw (+-1%), keeping the
+pool times 1/(n_k + beta V) as one array (-1-10%), recomputing p[z] and the patched old values
+instead of loading them, the conditional two words ahead (-5-10%), block-wide vector reads and
+writes of p, ma and idf against failed store-to-load forwarding (-5-15%), preparing the next
+cell's pool and first conditional during a cell's last word (-7-10%), a float32 uniform (+-2%),
+prefetching 6 words ahead (-3%), row views to cut live registers (-3%).
 """
 
 from __future__ import annotations
