@@ -70,7 +70,6 @@ CONFIGS = pytest.mark.parametrize("neighbourhood,g_sigma,K,gamma", [
     ("box", 1.0, 4, 0.0),
     ("cross", 0.5, 20, 0.0),  # three blocks of topics, the last padded
     ("cross", 0.5, 24, 3.0),  # topic growth: live topics and the new-topic slot
-    ("cross", 0.5, 40, 0.0),  # more live topics than FLAT_TOPICS: the draw's block loop
 ])
 
 

@@ -29,13 +29,11 @@ resample over the bench's 20 sweeps: planted 0.25, planted50 0.52, planted20x400
 0.91; the realtime schedule moves more, its old frames staying less refined). Dropping the
 draw's search (an ablation, not a sampler) saves 35-40% where most words move, yet computing it
 and ignoring its result costs as much as using it; caches matter little (a 500-word, 4-frame
-corpus is 6% faster at K = 32). Kept: up to ``FLAT_TOPICS`` live topics the draw finds its
-block without a branch (+3-5% on uniform, +0-4% on planted20x400 and planted50, -3% to +5% on
-planted, at K = 32; summing every block of K = 100 cost 2-6%, so there the block loop stays;
-float selects become branches on x86, so the sum below the block is looked up in ``cums``),
-with the add trees of :func:`_block_prefix` compiled without reassociation (with it, LLVM made
-the tree a chain of 8 adds again; alone that measured +-1%). None of these paid, all reverted:
-starting the search at the block of most pool mass or of the last move (-5-10%), keeping
+corpus is 6% faster at K = 32). None of these paid, all reverted: a branch-free block search
+(+0-5% at K = 32, -2-6% at K = 100 where it sums every block; float selects become branches on
+x86, so the sum below the block must be looked up), starting the search at the block of most
+pool mass or of the last move (-5-10%), real add trees in :func:`_block_prefix` (fast-math lets
+LLVM turn the tree back into a chain of 8 adds; compiled without reassociation: +-1%), keeping
 1/(n_k + 1 + beta V) so a move's division is off the path to the next draw (+-1%), keeping the
 pool times 1/(n_k + beta V) as one array (-1-10%), recomputing p[z] and the patched old values
 instead of loading them, the conditional two words ahead (-5-10%), block-wide vector reads and
@@ -64,12 +62,6 @@ PICK_BATCH = 64
 _NO_LIMIT = 1 << 62
 #: words ahead whose topic-word rows are prefetched
 AHEAD = 3
-#: up to this many live topics the draw finds its block without a branch (beyond, summing
-#: every block cost more than the mispredicted exits of the block loop)
-FLAT_TOPICS = 32
-#: fast-math flags without ``reassoc``: compiled with it, LLVM turned the add trees of the
-#: draw's sums back into chains of dependent adds
-_NO_REASSOC = {"nnan", "ninf", "nsz", "arcp", "contract", "afn"}
 _PREFETCH = "llvm.prefetch.p0" if llb.llvm_version_info[0] >= 15 else "llvm.prefetch.p0i8"
 
 
@@ -78,8 +70,7 @@ class GibbsState(NamedTuple):
 
     Layout as in :mod:`._kernels`. Scratch: ``ma`` (pool + α), ``idf`` (1/D_k, zero for dead
     topics), ``imf`` (1/(D_k - 1)) float32 (Kp,); ``p`` float32 (2, Kp) the conditionals of this
-    and the next word; ``cums`` float32 (``FLAT_TOPICS`` / ``BLOCK``,) the draw's running block
-    sums; ``rows`` int64 (2, n) the neighbour rows of this and the next cell (missing
+    and the next word; ``rows`` int64 (2, n) the neighbour rows of this and the next cell (missing
     ones the zero row), n the offsets rounded up to whole ``GROUP``; ``perm`` int64 (S,) the
     sweeps' slot order; ``picks`` int64 (2, ``PICK_BATCH``) a batch of picked (slot, cell).
     """
@@ -100,7 +91,6 @@ class GibbsState(NamedTuple):
     p: np.ndarray
     idf: np.ndarray
     imf: np.ndarray
-    cums: np.ndarray
     rows: np.ndarray
     perm: np.ndarray
     picks: np.ndarray
@@ -114,13 +104,12 @@ class GibbsState(NamedTuple):
 
 
 def new_scratch(n_topics: int, n_offsets: int, n_slots: int) -> tuple[np.ndarray, ...]:
-    """Scratch arrays of :class:`GibbsState`: ``ma``, ``p``, ``idf``, ``imf``, ``cums``, ``rows``, ``perm``,
-    ``picks``."""
+    """Scratch arrays of :class:`GibbsState`: ``ma``, ``p``, ``idf``, ``imf``, ``rows``, ``perm``, ``picks``."""
     kp = padded_topics(n_topics)
     n_rows = max(-(-n_offsets // GROUP), 1) * GROUP
     ma, idf, imf = (np.zeros(kp, np.float32) for _ in range(3))
-    return (ma, np.zeros((2, kp), np.float32), idf, imf, np.zeros(FLAT_TOPICS // BLOCK, np.float32),
-            np.zeros((2, n_rows), np.int64), np.zeros(n_slots, np.int64), np.zeros((2, PICK_BATCH), np.int64))
+    return (ma, np.zeros((2, kp), np.float32), idf, imf, np.zeros((2, n_rows), np.int64), np.zeros(n_slots, np.int64),
+            np.zeros((2, PICK_BATCH), np.int64))
 
 
 @intrinsic
@@ -205,37 +194,19 @@ def _dense(nwk, ma, idf, w, p, row, n_live, b32):
 @njit(cache=True, inline="always")
 def _block_prefix(p, b0, u):
     """Sum of the ``BLOCK`` (8) entries ``p[b0:b0 + 8]`` and how many of their running sums are <= u."""
-    return _block_prefix8(p[b0], p[b0 + 1], p[b0 + 2], p[b0 + 3], p[b0 + 4], p[b0 + 5], p[b0 + 6], p[b0 + 7], u)
-
-
-@njit(cache=True, inline="always")
-def _block_sum(p, b0):
-    """Sum of ``p[b0:b0 + 8]`` as a tree."""
-    return _block_sum8(p[b0], p[b0 + 1], p[b0 + 2], p[b0 + 3], p[b0 + 4], p[b0 + 5], p[b0 + 6], p[b0 + 7])
-
-
-@njit(cache=True, fastmath=_NO_REASSOC)
-def _block_sum8(p0, p1, p2, p3, p4, p5, p6, p7):
-    """Tree sum of ``p0..p7``."""
-    return ((p0 + p1) + (p2 + p3)) + ((p4 + p5) + (p6 + p7))
-
-
-@njit(cache=True, fastmath=_NO_REASSOC)
-def _block_prefix8(p0, p1, p2, p3, p4, p5, p6, p7, u):
-    """:func:`_block_prefix` of the values ``p0..p7``."""
-    s01 = p0 + p1
-    s23 = p2 + p3
-    s45 = p4 + p5
-    s67 = p6 + p7
+    s01 = p[b0] + p[b0 + 1]
+    s23 = p[b0 + 2] + p[b0 + 3]
+    s45 = p[b0 + 4] + p[b0 + 5]
+    s67 = p[b0 + 6] + p[b0 + 7]
     s03 = s01 + s23
     s47 = s45 + s67
-    c = 1 if p0 <= u else 0
+    c = 1 if p[b0] <= u else 0
     c += 1 if s01 <= u else 0
-    c += 1 if s01 + p2 <= u else 0
+    c += 1 if s01 + p[b0 + 2] <= u else 0
     c += 1 if s03 <= u else 0
-    c += 1 if s03 + p4 <= u else 0
+    c += 1 if s03 + p[b0 + 4] <= u else 0
     c += 1 if s03 + s45 <= u else 0
-    c += 1 if s03 + (s45 + p6) <= u else 0
+    c += 1 if s03 + (s45 + p[b0 + 6]) <= u else 0
     c += 1 if s03 + s47 <= u else 0
     return s03 + s47, c
 
@@ -253,8 +224,6 @@ def _resample_cell(st, slot, cell, b, x):
     p = st.p
     idf = st.idf
     imf = st.imf
-    cums = st.cums
-    cums[0] = 0.0
     K = nk.shape[0]
     KP = ma.shape[0]
     a32 = np.float32(st.alpha)
@@ -334,26 +303,13 @@ def _resample_cell(st, slot, cell, b, x):
             # chosen one; sums as trees (a chain of 8 float adds was the draw's critical path)
             pc[z] = zero
             uf = np.float32(u)
-            if n_live <= FLAT_TOPICS:
-                # the block without a branch: how many running block sums are <= u (the loop's
-                # exit was mispredicted at most draws); the sum below it looked up in cums, as
-                # float selects become branches on x86
-                cum = zero
-                nb = np.uint64(0)
-                for bi in range(np.uint64(n_live // BLOCK - 1)):
-                    cum += _block_sum(pc, bi * np.uint64(BLOCK))
-                    cums[bi + np.uint64(1)] = cum
-                    nb += np.uint64(cum <= uf)
-                b0 = np.int64(nb) * BLOCK
-                _, c = _block_prefix(pc, b0, uf - cums[nb])
-            else:
-                b0 = 0
-                while True:
-                    bs, c = _block_prefix(pc, b0, uf)
-                    if uf < bs or b0 + BLOCK >= n_live:
-                        break
-                    uf -= bs
-                    b0 += BLOCK
+            b0 = 0
+            while True:
+                bs, c = _block_prefix(pc, b0, uf)
+                if uf < bs or b0 + BLOCK >= n_live:
+                    break
+                uf -= bs
+                b0 += BLOCK
             k = b0 + min(c, BLOCK - 1)
             while k > 0 and pc[k] == zero:  # rounding past the end: back to a topic with mass
                 k -= 1
