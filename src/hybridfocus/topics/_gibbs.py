@@ -31,7 +31,8 @@ draw's search (an ablation, not a sampler) saves 35-40% where most words move, y
 and ignoring its result costs as much as using it; caches matter little (a 500-word, 4-frame
 corpus is 6% faster at K = 32). None of these paid, all reverted: a branch-free block search
 (+0-5% at K = 32, -2-6% at K = 100 where it sums every block; float selects become branches on
-x86, so the sum below the block must be looked up), starting the search at the block of most
+x86, so the sum below the block must be looked up; kept for up to 32 live topics only: +2-5% on
+uniform, -8% to +4% on the others, within the noise of a loaded machine), starting the search at the block of most
 pool mass or of the last move (-5-10%), real add trees in :func:`_block_prefix` (fast-math lets
 LLVM turn the tree back into a chain of 8 adds; compiled without reassociation: +-1%), keeping
 1/(n_k + 1 + beta V) so a move's division is off the path to the next draw (+-1%), keeping the
