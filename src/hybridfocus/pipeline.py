@@ -162,8 +162,9 @@ class BottomUpPipeline:
         per frame the channel that stands out most (:func:`~hybridfocus.focus.change.combine_channels`):
         what the words miss (an object coloured like the ground, one moving through) can still
         change the pixels of its place. Default False here; the novelty preset's is True.
-    change_habituation, change_envelope_px, change_blur_px
-        The change channel's :class:`~hybridfocus.focus.change.PlaceHabituation` rate (0: off) and
+    change_habituation, change_flagged_rate, change_envelope_px, change_blur_px
+        The change channel's :class:`~hybridfocus.focus.change.PlaceHabituation` ``rate`` (0: off)
+        and ``flagged_rate`` (the focus region's cells are learned at it), and
         :class:`~hybridfocus.focus.change.AlignedChange`'s ``envelope_px`` and ``blur_px``.
     memory_exclude : {"focus", "accepted"} or None
         After each frame is interpreted, leave these of its cells (the focus region's, or
@@ -196,6 +197,7 @@ class BottomUpPipeline:
         memory_exclude: str | None = None,
         change: bool = False,
         change_habituation: float = 0.01,
+        change_flagged_rate: float = 0.1,
         change_envelope_px: int = 0,
         change_blur_px: float = 0.0,
     ) -> None:
@@ -249,7 +251,7 @@ class BottomUpPipeline:
                 motion = PhaseCorrelationMotion(downscale=4)
             self._change = AlignedChange(cell_size_px=int(getattr(model, "cell_size_px", 32)), envelope_px=change_envelope_px,
                                          blur_px=change_blur_px)
-            self._habituation = PlaceHabituation(rate=change_habituation) if change_habituation else None
+            self._habituation = PlaceHabituation(rate=change_habituation, flagged_rate=change_flagged_rate) if change_habituation else None
             self._change_interp = deepcopy(self.interpreter)
         self._change_maps: dict[int, Any] = {}
         self.motion = motion
@@ -332,9 +334,7 @@ class BottomUpPipeline:
                 if cmap is not None:
                     with np.errstate(invalid="ignore"):
                         cmap = np.log1p(cmap)
-                    if self._habituation is not None:
-                        cmap = self._habituation.update(cmap, origin, self._change.cell_size_px)
-                self._change_maps[index] = cmap
+                self._change_maps[index] = None if cmap is None else (cmap, origin)
         t1 = clock()
         if origin is None:
             self.model.partial_fit(words)
@@ -382,12 +382,21 @@ class BottomUpPipeline:
     def _combine(self, interp: Interpretation, pmap: PerplexityMap, pframe: int | None) -> tuple[Interpretation, str | None]:
         from .focus.change import combine_channels
 
-        cmap = self._change_maps.get(pframe) if pframe is not None else None
-        change = None
-        if cmap is not None and cmap.shape == pmap.shape:
-            with np.errstate(invalid="ignore"):
-                change = self._change_interp.interpret_scores(cmap, pmap.cell_size_px, pmap.stamp_ns)
-        return combine_channels(interp, change, float(self.interpreter.gate_z))
+        got = self._change_maps.get(pframe) if pframe is not None else None
+        if got is None or got[0].shape != pmap.shape:
+            return combine_channels(interp, None, float(self.interpreter.gate_z))
+        cmap, origin = got
+        hab, cell = self._habituation, self._change.cell_size_px
+        scores = cmap if hab is None else hab.score(cmap, origin, cell)
+        change = self._change_interp.interpret_scores(scores, pmap.cell_size_px, pmap.stamp_ns)
+        out = combine_channels(interp, change, float(self.interpreter.gate_z))
+        if hab is not None:  # learn the frame now that its focus is known: what is flagged stays new longer
+            flagged = np.zeros(cmap.shape, bool)
+            cells = out[0].focus.region_cells
+            if cells is not None and len(cells):
+                flagged[cells[:, 0], cells[:, 1]] = True
+            hab.learn(cmap, origin, cell, flagged)
+        return out
 
     def _exclude(self, interp: Any, focus: FocusPoint) -> None:
         mode = self.memory_exclude

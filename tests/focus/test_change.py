@@ -114,3 +114,29 @@ def test_combine_takes_the_open_channel_that_stands_out_most():
 def test_rate_is_checked():
     with pytest.raises(ValueError, match="rate"):
         PlaceHabituation(rate=0.0)
+
+
+def test_a_flagged_place_is_got_used_to_more_slowly():
+    def excess_after(flagged_rate):
+        hab = PlaceHabituation(rate=0.1, flagged_rate=flagged_rate)
+        x = np.zeros((3, 3))
+        x[1, 1] = 5.0  # a new thing that stays at one place, flagged every frame
+        flagged = np.zeros((3, 3), bool)
+        flagged[1, 1] = True
+        for _ in range(30):
+            hab.learn(x + np.random.default_rng(0).normal(0, 0.1, x.shape), None, 32, flagged)
+        return hab.score(x, None, 32)[1, 1]
+
+    slow, plain = excess_after(0.1), excess_after(1.0)
+    assert slow > 5 * plain and slow > 2.0  # 30 frames at 0.01 / at 0.1 a frame
+    assert excess_after(0.0) > 10 * slow  # never learned: as new as on the first frame
+
+
+def test_score_does_not_learn_and_update_does():
+    hab = PlaceHabituation(rate=0.5)
+    x = np.zeros((2, 2))
+    x[0, 0] = 4.0
+    first = hab.score(x, None, 32)
+    assert np.array_equal(first, hab.score(x, None, 32))
+    hab.update(x, None, 32)
+    assert hab.score(x, None, 32)[0, 0] < first[0, 0]

@@ -169,6 +169,10 @@ class PlaceHabituation:
     rate : float
         Weight of a new observation in a place's exponential averages (0 < rate <= 1); about
         ``1 / rate`` frames to get used to something that keeps changing.
+    flagged_rate : float
+        The rate's factor for the cells :meth:`learn` is told were flagged (0..1): what is
+        flagged as new stays new longer (as the place memory leaves a focus out), and something
+        that keeps changing at one place is still got used to, ``1 / flagged_rate`` times slower.
     grid_cells : int
         The places live on a torus of this many cells a side: a place this far from another
         shares its averages (a camera that has moved that far has long forgotten it).
@@ -177,23 +181,26 @@ class PlaceHabituation:
     -----
     Cell (r, c) of a frame with origin ``origin_px`` (the pipeline's accumulated ego-motion: a
     pixel x of the frame is at x + origin in the common frame) is the place
-    ``round(origin / cell) + (c, r)``. Each place keeps an exponential mean m of
-    its score and an exponential mean a of its absolute deviation; the excess of a new score x is
-    ``(x - m) / (1.2533 a)`` (1.2533 a is the standard deviation for normal scores), so a place
-    where something swings or flickers (large a) is not flagged for it while a quiet place is; no
-    place is judged more strictly than the scene (a is at least the scene's).
-    The absolute deviation, not the squared one: one large change raises a by ``rate`` times
-    the change, a squared average would raise the scale by ``sqrt(rate)`` times it and stop
-    seeing the object after its first frame at the place. A place's averages start at the
-    scene's (exponential averages of the frames' median and MAD), so that something moving into
-    view is judged against the scene, not against itself.
+    ``round(origin / cell) + (c, r)``. Each place keeps an exponential mean m of its score and an
+    exponential mean a of its absolute deviation; the excess of a new score x is
+    ``(x - m) / (1.2533 max(a, mad))`` (1.2533 a is the standard deviation for normal scores;
+    ``mad`` the frame's median absolute deviation of the scores, so that no place is judged more
+    strictly than the frame's own spread), and a place where something swings or flickers
+    (large a) is not flagged for it while a quiet place is. The absolute deviation, not the
+    squared one: one large change raises a by ``rate`` times the change, a squared average would
+    raise the scale by ``sqrt(rate)`` times it and stop seeing the object after its first frame
+    at the place. A place seen for the first time starts at the frame's median and MAD: what
+    moves into view is judged against the scene, not against itself.
     """
 
-    def __init__(self, rate: float = 0.01, grid_cells: int = 256) -> None:
-        rate = float(rate)
+    def __init__(self, rate: float = 0.01, flagged_rate: float = 0.1, grid_cells: int = 256) -> None:
+        rate, flagged_rate = float(rate), float(flagged_rate)
         if not 0.0 < rate <= 1.0:
             raise ValueError(f"rate must be in (0, 1], got {rate}")
+        if not 0.0 <= flagged_rate <= 1.0:
+            raise ValueError(f"flagged_rate must be in [0, 1], got {flagged_rate}")
         self.rate = rate
+        self.flagged_rate = flagged_rate
         self.grid_cells = check_int("grid_cells", grid_cells, minimum=8)
         self.reset()
 
@@ -204,11 +211,28 @@ class PlaceHabituation:
         self._mean = np.zeros((n, n))
         self._dev = np.zeros((n, n))
         self._seen = np.zeros((n, n), bool)
-        self._scene: tuple[float, float] | None = None
         return self
 
-    def update(self, score: np.ndarray, origin_px: np.ndarray | None, cell_px: int) -> np.ndarray:
-        """The excess of ``score`` over each place's usual values; then learn this frame.
+    def _places(self, x: np.ndarray, origin_px: np.ndarray | None, cell_px: int):
+        if x.ndim != 2 or max(x.shape) > self.grid_cells:
+            raise ValueError(f"score must be a cell map of at most {self.grid_cells} cells a side, got shape {x.shape}")
+        ok = np.isfinite(x)
+        vals = x[ok]
+        if not vals.size:
+            return None
+        med = float(np.median(vals))
+        mad = max(float(np.median(np.abs(vals - med))), 1e-3)
+        ox, oy = (0, 0) if origin_px is None else (int(round(float(v) / cell_px)) for v in np.asarray(origin_px).reshape(2))
+        rr, cc = np.nonzero(ok)
+        n = self.grid_cells
+        key = ((rr + oy) % n, (cc + ox) % n)
+        seen = self._seen[key]
+        m = np.where(seen, self._mean[key], med)
+        dev = np.where(seen, self._dev[key], mad)
+        return rr, cc, key, vals, m, dev, mad
+
+    def score(self, score: np.ndarray, origin_px: np.ndarray | None, cell_px: int) -> np.ndarray:
+        """The excess of ``score`` over each place's usual values (nothing is learned).
 
         Parameters
         ----------
@@ -222,36 +246,43 @@ class PlaceHabituation:
         Returns
         -------
         ndarray, shape (rows, cols), float64
-            ``(score - m) / (1.2533 a)`` with the place's averages before this frame (NaN where
-            ``score`` is NaN).
+            ``(score - m) / (1.2533 max(a, mad))`` (NaN where ``score`` is NaN).
         """
         x = np.asarray(score, dtype=np.float64)
-        if x.ndim != 2 or max(x.shape) > self.grid_cells:
-            raise ValueError(f"score must be a cell map of at most {self.grid_cells} cells a side, got shape {x.shape}")
         out = np.full(x.shape, np.nan)
-        ok = np.isfinite(x)
-        if not ok.any():
-            return out
-        vals = x[ok]
-        med = float(np.median(vals))
-        mad = max(float(np.median(np.abs(vals - med))), 1e-3)
-        scene = (med, mad) if self._scene is None else self._scene
-        ox, oy = (0, 0) if origin_px is None else (int(round(float(v) / cell_px)) for v in np.asarray(origin_px).reshape(2))
-        rr, cc = np.nonzero(ok)
-        n = self.grid_cells
-        key = ((rr + oy) % n, (cc + ox) % n)
-        seen = self._seen[key]
-        m = np.where(seen, self._mean[key], scene[0])
-        dev = np.where(seen, self._dev[key], scene[1])
+        got = self._places(x, origin_px, cell_px)
+        if got is not None:
+            rr, cc, _, vals, m, dev, mad = got
+            out[rr, cc] = (vals - m) / (1.2533 * np.maximum(dev, mad))
+        return out
+
+    def learn(self, score: np.ndarray, origin_px: np.ndarray | None, cell_px: int, flagged: np.ndarray | None = None) -> None:
+        """Update the places a frame showed with its scores.
+
+        Parameters
+        ----------
+        score, origin_px, cell_px
+            As for :meth:`score`.
+        flagged : ndarray, shape (rows, cols), bool, optional
+            Cells flagged as new: they are learned at ``rate * flagged_rate``.
+        """
+        x = np.asarray(score, dtype=np.float64)
+        got = self._places(x, origin_px, cell_px)
+        if got is None:
+            return
+        rr, cc, key, vals, m, dev, _ = got
+        a = np.full(vals.shape, self.rate)
+        if flagged is not None:
+            a[np.asarray(flagged, bool)[rr, cc]] *= self.flagged_rate
         d = vals - m
-        # a place never gets stricter than the scene: only busy places get a wider scale
-        out[rr, cc] = d / (1.2533 * np.maximum(dev, scene[1]))
-        a = self.rate
         self._mean[key] = m + a * d
         self._dev[key] = dev + a * (np.abs(d) - dev)
         self._seen[key] = True
-        sm, sd = scene
-        self._scene = (sm + a * (med - sm), sd + a * (mad - sd))
+
+    def update(self, score: np.ndarray, origin_px: np.ndarray | None, cell_px: int) -> np.ndarray:
+        """:meth:`score`, then :meth:`learn` the frame with nothing flagged."""
+        out = self.score(score, origin_px, cell_px)
+        self.learn(score, origin_px, cell_px)
         return out
 
 
