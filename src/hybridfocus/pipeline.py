@@ -162,10 +162,10 @@ class BottomUpPipeline:
         per frame the channel that stands out most (:func:`~hybridfocus.focus.change.combine_channels`):
         what the words miss (an object coloured like the ground, one moving through) can still
         change the pixels of its place. Default False here; the novelty preset's is True.
-    change_habituation, change_flagged_rate, change_envelope_px, change_blur_px
+    change_habituation, change_flagged_rate, change_envelope_px, change_blur_px, change_gain
         The change channel's :class:`~hybridfocus.focus.change.PlaceHabituation` ``rate`` (0: off)
         and ``flagged_rate`` (the focus region's cells are learned at it), and
-        :class:`~hybridfocus.focus.change.AlignedChange`'s ``envelope_px`` and ``blur_px``.
+        :class:`~hybridfocus.focus.change.AlignedChange`'s ``envelope_px``, ``blur_px`` and ``gain`` (``change_gain``).
     memory_exclude : {"focus", "accepted"} or None
         After each frame is interpreted, leave these of its cells (the focus region's, or
         every accepted cell's) out of later place memories
@@ -200,6 +200,7 @@ class BottomUpPipeline:
         change_flagged_rate: float = 0.1,
         change_envelope_px: int = 0,
         change_blur_px: float = 0.0,
+        change_gain: bool = False,
     ) -> None:
         if not callable(getattr(extractor, "extract", None)):
             raise TypeError(f"extractor must have extract(image_bgr, stamp_ns), got {type(extractor).__name__}")
@@ -250,7 +251,7 @@ class BottomUpPipeline:
 
                 motion = PhaseCorrelationMotion(downscale=4)
             self._change = AlignedChange(cell_size_px=int(getattr(model, "cell_size_px", 32)), envelope_px=change_envelope_px,
-                                         blur_px=change_blur_px)
+                                         blur_px=change_blur_px, gain=change_gain)
             self._habituation = PlaceHabituation(rate=change_habituation, flagged_rate=change_flagged_rate) if change_habituation else None
             self._change_interp = deepcopy(self.interpreter)
         self._change_maps: dict[int, Any] = {}

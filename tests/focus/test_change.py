@@ -140,3 +140,13 @@ def test_score_does_not_learn_and_update_does():
     assert np.array_equal(first, hab.score(x, None, 32))
     hab.update(x, None, 32)
     assert hab.score(x, None, 32)[0, 0] < first[0, 0]
+
+
+def test_gain_compensation_ignores_a_global_change_of_brightness():
+    a = _texture(5).astype(np.float32)
+    b = np.clip(a * 1.2, 0, 255).astype(np.uint8)
+    a = np.clip(a, 0, 255).astype(np.uint8)
+    plain, comp = AlignedChange(cell_size_px=32), AlignedChange(cell_size_px=32, gain=True)
+    for ch in (plain, comp):
+        ch.update(a, (0, 0))
+    assert np.nanmedian(comp.update(b, (0, 0))) < 0.3 * np.nanmedian(plain.update(b, (0, 0)))

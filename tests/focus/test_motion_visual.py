@@ -73,3 +73,17 @@ def test_errors_and_reset(world):
         PhaseCorrelationMotion(downscale=0)
     with pytest.raises(ValueError, match="one shape"):
         phase_correlate(np.zeros((4, 4)), np.zeros((4, 5)))
+
+
+@pytest.mark.parametrize("channels", [3, 4])
+@pytest.mark.parametrize("downscale", [1, 2, 4])
+def test_grey_thumbnail_matches_the_weighted_block_mean(channels, downscale):
+    from hybridfocus.egomotion.visual import _gray_small
+
+    img = np.random.default_rng(channels * 10 + downscale).integers(0, 256, (61, 83, channels), dtype=np.uint8)
+    got = _gray_small(img, downscale)
+    f = img[..., 0] * 0.114 + img[..., 1] * 0.587 + img[..., 2] * 0.299
+    h, w = (61 // downscale) * downscale, (83 // downscale) * downscale
+    want = f[:h, :w].reshape(h // downscale, downscale, w // downscale, downscale).mean(axis=(1, 3))
+    assert got.shape == want.shape and got.dtype == np.float64
+    assert np.abs(got - want).max() <= 0.51  # OpenCV rounds the grey to 8 bits (fixed-point weights)

@@ -20,6 +20,18 @@ __all__ = ["PhaseCorrelationMotion", "phase_correlate"]
 def _gray_small(image: np.ndarray, downscale: int) -> np.ndarray:
     """Grey image (BT.601 weights on BGR) block-averaged by ``downscale``, float64."""
     img = np.asarray(image)
+    if img.ndim == 3 and img.shape[2] in (3, 4) and img.dtype == np.uint8:
+        import cv2
+
+        # OpenCV's conversion (the same weights, rounded to 8 bits) and an area resize (the block
+        # mean for an integer factor): a quarter of the numpy expression's time at 640x480
+        g8 = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY if img.shape[2] == 3 else cv2.COLOR_BGRA2GRAY)
+        d = downscale
+        h, w = (g8.shape[0] // d) * d, (g8.shape[1] // d) * d
+        if h == 0 or w == 0:
+            raise ValueError(f"image of shape {img.shape} is smaller than downscale={d}")
+        g32 = g8[:h, :w].astype(np.float32)
+        return (cv2.resize(g32, (w // d, h // d), interpolation=cv2.INTER_AREA) if d > 1 else g32).astype(np.float64)
     if img.ndim == 3:
         if img.shape[2] not in (3, 4):
             raise ValueError(f"image must be H x W, H x W x 3 (BGR) or H x W x 4, got shape {img.shape}")

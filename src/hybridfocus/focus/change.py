@@ -85,6 +85,11 @@ class AlignedChange:
     envelope_px : int
         A pixel changes by how far it lies outside the range (min..max) of the aligned previous
         image within this many reduced pixels around it; 0: the plain absolute difference.
+    gain : bool
+        Scale the aligned previous image to the current one's mean brightness first (exposure
+        flicker, auto-gain). Off by default: on the development split of ``bench/novelty.py``
+        it lost half of the visp arm's frames and nearly doubled the idtracker control's foci
+        (a fixed camera's mean moves with what moves in it).
 
     Notes
     -----
@@ -92,11 +97,13 @@ class AlignedChange:
     scene point at x in the previous image is at x + shift in this one.
     """
 
-    def __init__(self, cell_size_px: int = 32, downscale: int = 4, blur_px: float = 0.0, envelope_px: int = 0) -> None:
+    def __init__(self, cell_size_px: int = 32, downscale: int = 4, blur_px: float = 0.0, envelope_px: int = 0,
+                 gain: bool = False) -> None:
         self.cell_size_px = check_int("cell_size_px", cell_size_px, minimum=1)
         self.downscale = check_int("downscale", downscale, minimum=1)
         self.blur_px = float(blur_px)
         self.envelope_px = check_int("envelope_px", envelope_px, minimum=0)
+        self.gain = bool(gain)
         if not self.blur_px >= 0:
             raise ValueError(f"blur_px must be >= 0, got {blur_px}")
         self.reset()
@@ -147,6 +154,12 @@ class AlignedChange:
         aligned = cv2.warpAffine(prev, m, (gw, gh), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
         covered = cv2.warpAffine(np.ones_like(prev), m, (gw, gh), flags=cv2.INTER_LINEAR,
                                  borderMode=cv2.BORDER_CONSTANT) > 0.999
+        if self.gain and covered.any():
+            # exposure flicker and auto-gain scale every pixel: match the previous image's mean
+            # over the pixels both cover, so that a global change of brightness is no change
+            ma = float(aligned[covered].mean())
+            if ma > 1e-6:
+                aligned = aligned * (float(cur[covered].mean()) / ma)
         if self.envelope_px > 0:
             # the difference to the range the previous image spans around the pixel: a
             # misregistration of up to envelope_px (a sub-pixel jitter of the shift estimate, on
