@@ -236,13 +236,11 @@ class BottomUpPipeline:
         if motion is not None and not callable(getattr(motion, "update", None)):
             raise TypeError(f"motion must have update(stamp_ns, image_bgr), got {type(motion).__name__}")
         self.change = bool(change)
-        self._change: Any = None
-        self._change_interp: Any = None
-        self._habituation: Any = None
+        self._channel: Any = None
         if self.change:
             from copy import deepcopy
 
-            from .focus.change import AlignedChange, PlaceHabituation
+            from .focus.change import ChangeChannel
 
             if not callable(getattr(self.interpreter, "interpret_scores", None)):
                 raise ValueError(f"change=True needs the novelty interpreter (calibrated gate), got {type(self.interpreter).__name__}")
@@ -250,11 +248,9 @@ class BottomUpPipeline:
                 from .egomotion import PhaseCorrelationMotion
 
                 motion = PhaseCorrelationMotion(downscale=4)
-            self._change = AlignedChange(cell_size_px=int(getattr(model, "cell_size_px", 32)), envelope_px=change_envelope_px,
-                                         blur_px=change_blur_px, gain=change_gain)
-            self._habituation = PlaceHabituation(rate=change_habituation, flagged_rate=change_flagged_rate) if change_habituation else None
-            self._change_interp = deepcopy(self.interpreter)
-        self._change_maps: dict[int, Any] = {}
+            self._channel = ChangeChannel(deepcopy(self.interpreter), int(getattr(model, "cell_size_px", 32)),
+                                          habituation=change_habituation, flagged_rate=change_flagged_rate,
+                                          envelope_px=change_envelope_px, blur_px=change_blur_px, gain=change_gain)
         self.motion = motion
         if not callable(clock):
             raise TypeError("clock must be a callable returning seconds")
@@ -272,8 +268,7 @@ class BottomUpPipeline:
             self.model = type(self.model)(**self.model.get_params())
         else:
             self.model = deepcopy(self.model)
-        self._change_maps = {}
-        for stage in (self.interpreter, self.motion, self._change, self._change_interp, self._habituation):
+        for stage in (self.interpreter, self.motion, self._channel):
             if stage is not None and callable(getattr(stage, "reset", None)):
                 stage.reset()
         self.n_frames_ = 0
@@ -308,7 +303,7 @@ class BottomUpPipeline:
         h, w = image_bgr.shape[:2]
         if self.image_wh_ is None:
             self.image_wh_ = (w, h)
-            for interp_ in (self.interpreter, self._change_interp):
+            for interp_ in (self.interpreter, getattr(self._channel, "interpreter", None)):
                 if interp_ is not None and getattr(interp_, "image_wh", "missing") is None:
                     interp_.image_wh = (w, h)
         elif self.image_wh_ != (w, h):
@@ -329,13 +324,8 @@ class BottomUpPipeline:
             # a scene point moves by the shift, so the frame's origin in the common frame moves against it
             self._origin_px = self._origin_px - shift
             origin = self._origin_px.copy()
-            if self._change is not None:
-                self._change_maps = {k: v for k, v in self._change_maps.items() if k >= index - 1}
-                cmap = self._change.update(image_bgr, shift)
-                if cmap is not None:
-                    with np.errstate(invalid="ignore"):
-                        cmap = np.log1p(cmap)
-                self._change_maps[index] = None if cmap is None else (cmap, origin)
+            if self._channel is not None:
+                self._channel.observe(index, image_bgr, shift, origin)
         t1 = clock()
         if origin is None:
             self.model.partial_fit(words)
@@ -362,8 +352,8 @@ class BottomUpPipeline:
         else:
             focus = self.interpreter.update(pmap)
         channel: str | None = None
-        if interp is not None and self._change_interp is not None and pmap is not None:
-            interp, channel = self._combine(interp, pmap, pframe)
+        if interp is not None and self._channel is not None and pmap is not None:
+            interp, channel = self._channel.combine(interp, pframe, pmap.cell_size_px, pmap.stamp_ns)
             focus = interp.focus
         if self.memory_exclude is not None and interp is not None and not interp.warming_up:
             self._exclude(interp, focus)
@@ -379,25 +369,6 @@ class BottomUpPipeline:
         }
         novelty = float(getattr(interp, "novelty", float("nan"))) if interp is not None else float("nan")
         return StepResult(index, stamp_ns, focus, pmap, pframe, interp, len(words), n_resamples, timings, novelty, origin, channel)
-
-    def _combine(self, interp: Interpretation, pmap: PerplexityMap, pframe: int | None) -> tuple[Interpretation, str | None]:
-        from .focus.change import combine_channels
-
-        got = self._change_maps.get(pframe) if pframe is not None else None
-        if got is None or got[0].shape != pmap.shape:
-            return combine_channels(interp, None, float(self.interpreter.gate_z))
-        cmap, origin = got
-        hab, cell = self._habituation, self._change.cell_size_px
-        scores = cmap if hab is None else hab.score(cmap, origin, cell)
-        change = self._change_interp.interpret_scores(scores, pmap.cell_size_px, pmap.stamp_ns)
-        out = combine_channels(interp, change, float(self.interpreter.gate_z))
-        if hab is not None:  # learn the frame now that its focus is known: what is flagged stays new longer
-            flagged = np.zeros(cmap.shape, bool)
-            cells = out[0].focus.region_cells
-            if cells is not None and len(cells):
-                flagged[cells[:, 0], cells[:, 1]] = True
-            hab.learn(cmap, origin, cell, flagged)
-        return out
 
     def _exclude(self, interp: Any, focus: FocusPoint) -> None:
         mode = self.memory_exclude

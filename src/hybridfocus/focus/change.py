@@ -24,7 +24,7 @@ import numpy as np
 from .._validation import check_int
 from .interpreter import Interpretation
 
-__all__ = ["AlignedChange", "PlaceHabituation", "cell_means", "combine_channels"]
+__all__ = ["AlignedChange", "ChangeChannel", "PlaceHabituation", "cell_means", "combine_channels"]
 
 
 def cell_means(values: np.ndarray, valid: np.ndarray, cell_px: int, shape: tuple[int, int]) -> np.ndarray:
@@ -330,3 +330,65 @@ def combine_channels(place: Interpretation, change: Interpretation | None, gate_
     if place.warming_up or not np.isfinite(c) or c <= p:
         return place, None
     return replace(place, novelty=c), None
+
+
+class ChangeChannel:
+    """The change channel as the pipeline runs it: per frame :meth:`observe`, then :meth:`combine`.
+
+    Parameters
+    ----------
+    interpreter : NoveltyInterpreter
+        A fresh interpreter for the change (the pipeline passes a copy of its own: the same
+        gate, isolation and cell z).
+    cell_size_px : int
+        The topic model's cell edge.
+    habituation : float
+        :class:`PlaceHabituation` rate (0: the log change is interpreted as it is).
+    flagged_rate, envelope_px, blur_px, gain
+        :class:`PlaceHabituation` and :class:`AlignedChange` parameters.
+    """
+
+    def __init__(self, interpreter, cell_size_px: int, *, habituation: float = 0.01, flagged_rate: float = 0.1,
+                 envelope_px: int = 0, blur_px: float = 0.0, gain: bool = False) -> None:
+        if not callable(getattr(interpreter, "interpret_scores", None)):
+            raise ValueError(f"the change channel needs the novelty interpreter (calibrated gate), got {type(interpreter).__name__}")
+        self.interpreter = interpreter
+        self.change = AlignedChange(cell_size_px=cell_size_px, envelope_px=envelope_px, blur_px=blur_px, gain=gain)
+        self.habituation = PlaceHabituation(rate=habituation, flagged_rate=flagged_rate) if habituation else None
+        self._maps: dict[int, tuple[np.ndarray, np.ndarray | None] | None] = {}
+
+    def reset(self) -> "ChangeChannel":
+        """Forget the frames, the places and the interpreter's statistics."""
+        self._maps = {}
+        for stage in (self.interpreter, self.change, self.habituation):
+            if stage is not None:
+                stage.reset()
+        return self
+
+    def observe(self, index: int, image_bgr: np.ndarray, shift_px: np.ndarray, origin_px: np.ndarray | None) -> None:
+        """Measure frame ``index``'s change (kept until the frame is described, one step later)."""
+        self._maps = {k: v for k, v in self._maps.items() if k >= index - 1}
+        cmap = self.change.update(image_bgr, shift_px)
+        if cmap is not None:
+            with np.errstate(invalid="ignore"):
+                cmap = np.log1p(cmap)
+        self._maps[index] = None if cmap is None else (cmap, origin_px)
+
+    def combine(self, place: Interpretation, frame: int | None, cell_px: int, stamp_ns: int) -> tuple[Interpretation, str | None]:
+        """:func:`combine_channels` of the place channel's interpretation of ``frame`` and the
+        change of that frame; then learn the frame's places (its focus region at the flagged rate)."""
+        got = self._maps.get(frame) if frame is not None else None
+        gate = float(self.interpreter.gate_z)
+        if got is None or got[0].shape != place.accepted.shape:
+            return combine_channels(place, None, gate)
+        cmap, origin = got
+        hab, cell = self.habituation, self.change.cell_size_px
+        scores = cmap if hab is None else hab.score(cmap, origin, cell)
+        out = combine_channels(place, self.interpreter.interpret_scores(scores, cell_px, stamp_ns), gate)
+        if hab is not None:  # learnt now that the focus is known: what is flagged stays new longer
+            flagged = np.zeros(cmap.shape, bool)
+            cells = out[0].focus.region_cells
+            if cells is not None and len(cells):
+                flagged[cells[:, 0], cells[:, 1]] = True
+            hab.learn(cmap, origin, cell, flagged)
+        return out
