@@ -150,3 +150,28 @@ def test_gain_compensation_ignores_a_global_change_of_brightness():
     for ch in (plain, comp):
         ch.update(a, (0, 0))
     assert np.nanmedian(comp.update(b, (0, 0))) < 0.3 * np.nanmedian(plain.update(b, (0, 0)))
+
+
+def test_change_channel_flags_a_planted_change_the_place_channel_missed():
+    from hybridfocus.focus import NoveltyInterpreter
+    from hybridfocus.focus.change import ChangeChannel
+
+    rng = np.random.default_rng(3)
+    base = _texture(4)
+    chan = ChangeChannel(NoveltyInterpreter(warmup_s=0.0, warmup_frames=3), 32)
+    closed = _interp(1.0, False)
+    closed = Interpretation(closed.focus, [], np.zeros((8, 10), bool), np.zeros((8, 10)), novelty=1.0)
+    got = []
+    for i in range(20):
+        img = np.clip(base.astype(np.int16) + rng.integers(-4, 5, base.shape), 0, 255).astype(np.uint8)
+        if i == 15:
+            img[64:128, 96:160] = 255 - img[64:128, 96:160]  # cells (2..3, 3..4)
+        chan.observe(i, img, np.zeros(2), None)
+        got.append(chan.combine(closed, i, 32, i * 100_000_000))
+    assert all(ch is None for _, ch in got[4:15])  # sensor noise alone: nothing
+    interp, ch = got[15]
+    assert ch == "change" and interp.focus.has_focus
+    x, y = interp.focus.xy_px
+    assert 96 <= x <= 160 and 64 <= y <= 128  # inside the changed block
+    with pytest.raises(ValueError, match="novelty interpreter"):
+        ChangeChannel(object(), 32)
