@@ -39,16 +39,16 @@ def one(job: tuple[str, int, float, str]) -> dict:
 
     os.environ.setdefault("NUMBA_NUM_THREADS", "1")
     from hybridfocus.pipeline import build_bottom_up_pipeline
-    from hybridfocus.sim.room import RoomRun
+    from hybridfocus.sim.room import PIPELINE_KWARGS, RoomRun
 
     policy, seed, duration, focus = job
     if focus == "hybrid":
         from hybridfocus.detect import load_detector
         from hybridfocus.hybrid_pipeline import build_hybrid_pipeline
 
-        pipe = build_hybrid_pipeline(load_detector(), detect_every=3, random_state=seed)
+        pipe = build_hybrid_pipeline(load_detector(), detect_every=3, random_state=seed, **PIPELINE_KWARGS)
     else:
-        pipe = build_bottom_up_pipeline(random_state=seed)
+        pipe = build_bottom_up_pipeline(random_state=seed, **PIPELINE_KWARGS)
     t0 = time.perf_counter()
     run = RoomRun(policy, pipe, seed=seed, duration_s=duration)
     for _ in run.run():

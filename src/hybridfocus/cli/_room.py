@@ -71,7 +71,7 @@ def run_room(args: argparse.Namespace) -> int:
     from ..io import H264Writer, write_json_atomic
     from ..io.maps import write_landmarks_json, write_map_pgm_yaml, write_map_png
     from ..pipeline import build_bottom_up_pipeline
-    from ..sim.room import RoomRun
+    from ..sim.room import PIPELINE_KWARGS, RoomRun
     from ..viz import render_step
     from ._viewers import open_viewers
 
@@ -84,9 +84,9 @@ def run_room(args: argparse.Namespace) -> int:
         from ..detect import load_detector
         from ..hybrid_pipeline import build_hybrid_pipeline
 
-        pipeline: Any = build_hybrid_pipeline(load_detector(), detect_every=3, random_state=args.seed)
+        pipeline: Any = build_hybrid_pipeline(load_detector(), detect_every=3, random_state=args.seed, **PIPELINE_KWARGS)
     else:
-        pipeline = build_bottom_up_pipeline(random_state=args.seed)
+        pipeline = build_bottom_up_pipeline(random_state=args.seed, **PIPELINE_KWARGS)
     run = RoomRun(args.policy, pipeline, seed=args.seed, new_xy_m=spot, duration_s=args.duration_s)
     viewers = open_viewers(args.mcap, args.rerun)
     video = None if args.no_video else H264Writer(out / "overlay.mp4", fps=1.0 / run.dt_s)

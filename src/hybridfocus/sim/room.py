@@ -43,7 +43,14 @@ from ..types import Pose2D
 from .seabed import Unicycle
 from .turtlebot import Lds01Model, SimObject, TurtleBotSim, TurtleBotWorld, default_world
 
-__all__ = ["RoomRun", "RoomStep", "RoomMetrics", "ROOM_POLICIES", "NEW_OBJECT_SPOTS", "PATROL_CORNERS", "room_world"]
+__all__ = ["RoomRun", "RoomStep", "RoomMetrics", "ROOM_POLICIES", "NEW_OBJECT_SPOTS", "PATROL_CORNERS", "room_world", "PIPELINE_KWARGS"]
+
+#: pipeline options the room's runs use on top of the defaults. The change channel
+#: (:mod:`hybridfocus.focus.change`) is off: it needs the image motion between frames to be one
+#: shift (a downward or a fixed camera), and a forward camera on a robot that turns and drives
+#: sees parallax and rotation instead; with it on, ``bench/room.py`` gave 93-126 goals per
+#: 300 s run (about 33 without) and the new object was reached in 3 of 5 seeds.
+PIPELINE_KWARGS: dict = {"change": False}
 
 ROOM_POLICIES = ("curious", "patrol")
 #: the tour: a loop around the pillars at 1.75 m (the simulator's default drive)
