@@ -175,3 +175,30 @@ def test_change_channel_flags_a_planted_change_the_place_channel_missed():
     assert 96 <= x <= 160 and 64 <= y <= 128  # inside the changed block
     with pytest.raises(ValueError, match="novelty interpreter"):
         ChangeChannel(object(), 32)
+
+
+def test_what_always_changes_at_one_image_position_is_not_new_while_the_camera_moves():
+    """A flickering spot fixed in the image (a lamp's edge, the vehicle's own part in view) while
+    the camera pans: new at every place of the ground it covers, usual at its image position."""
+    from hybridfocus.focus import NoveltyInterpreter
+    from hybridfocus.focus.change import ChangeChannel
+
+    rng = np.random.default_rng(5)
+    world = _texture(6, 240, 2400)
+    closed = Interpretation(FocusPoint.none(0), [], np.zeros((8, 10), bool), np.zeros((8, 10)), novelty=1.0)
+
+    def flagged(image_habituation):
+        chan = ChangeChannel(NoveltyInterpreter(warmup_s=0.0, warmup_frames=3), 32, image_habituation=image_habituation)
+        out = []
+        for i in range(150):
+            x0 = 8 * i
+            img = np.clip(world[:, x0:x0 + 320].astype(np.int16) + rng.integers(-4, 5, (240, 320, 3)), 0, 255).astype(np.uint8)
+            if i % 2:
+                img[32:64, 256:288] = 255 - img[32:64, 256:288]  # flickers at cell (1, 8) of the image
+            chan.observe(i, img, np.array([-8.0, 0.0]), np.array([8.0 * i, 0.0]))
+            _, ch = chan.combine(closed, i, 32, i * 100_000_000)
+            out.append(ch == "change")
+        return float(np.mean(out[50:]))
+
+    assert flagged(True) <= 0.1
+    assert flagged(False) >= 0.5  # judged by ground places only, it is new at every one

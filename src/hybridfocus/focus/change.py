@@ -346,21 +346,32 @@ class ChangeChannel:
         :class:`PlaceHabituation` rate (0: the log change is interpreted as it is).
     flagged_rate, envelope_px, blur_px, gain
         :class:`PlaceHabituation` and :class:`AlignedChange` parameters.
+    image_habituation : bool
+        Also habituate per image cell (a second :class:`PlaceHabituation` with no origin, at
+        the full rate) and take the smaller of the two excesses. Off by default: on the
+        development split of ``bench/novelty.py`` it cost reef normal 0.46 -> 0.38 and the visp
+        arm 0.41 -> 0.28 for the reef control 0.09 -> 0.06.
     """
 
     def __init__(self, interpreter, cell_size_px: int, *, habituation: float = 0.01, flagged_rate: float = 0.1,
-                 envelope_px: int = 0, blur_px: float = 0.0, gain: bool = False) -> None:
+                 envelope_px: int = 0, blur_px: float = 0.0, gain: bool = False, image_habituation: bool = False) -> None:
         if not callable(getattr(interpreter, "interpret_scores", None)):
             raise ValueError(f"the change channel needs the novelty interpreter (calibrated gate), got {type(interpreter).__name__}")
         self.interpreter = interpreter
         self.change = AlignedChange(cell_size_px=cell_size_px, envelope_px=envelope_px, blur_px=blur_px, gain=gain)
         self.habituation = PlaceHabituation(rate=habituation, flagged_rate=flagged_rate) if habituation else None
+        # what usually changes at an *image* position (the vehicle's own parts in view, a lamp's
+        # edge, the border of a lens): a change is new only when it is unusual there too. Learnt
+        # at the full rate also where flagged: an artefact fixed in the image is flagged in every
+        # frame and would never be got used to at a tenth of it
+        self.image_habituation = (PlaceHabituation(rate=habituation, flagged_rate=1.0)
+                                  if habituation and image_habituation else None)
         self._maps: dict[int, tuple[np.ndarray, np.ndarray | None] | None] = {}
 
     def reset(self) -> "ChangeChannel":
         """Forget the frames, the places and the interpreter's statistics."""
         self._maps = {}
-        for stage in (self.interpreter, self.change, self.habituation):
+        for stage in (self.interpreter, self.change, self.habituation, self.image_habituation):
             if stage is not None:
                 stage.reset()
         return self
@@ -383,7 +394,10 @@ class ChangeChannel:
             return combine_channels(place, None, gate)
         cmap, origin = got
         hab, cell = self.habituation, self.change.cell_size_px
+        img = self.image_habituation
         scores = cmap if hab is None else hab.score(cmap, origin, cell)
+        if img is not None:
+            scores = np.fmin(scores, img.score(cmap, None, cell))
         out = combine_channels(place, self.interpreter.interpret_scores(scores, cell_px, stamp_ns), gate)
         if hab is not None:  # learnt now that the focus is known: what is flagged stays new longer
             flagged = np.zeros(cmap.shape, bool)
@@ -391,4 +405,6 @@ class ChangeChannel:
             if cells is not None and len(cells):
                 flagged[cells[:, 0], cells[:, 1]] = True
             hab.learn(cmap, origin, cell, flagged)
+            if img is not None:
+                img.learn(cmap, None, cell, flagged)
         return out
