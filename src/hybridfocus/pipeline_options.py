@@ -88,7 +88,8 @@ class CuriosityOptions:
     change: bool | None = field(default=None, metadata=_opt(
         "--change", "second novelty channel: also flag what changes between registered frames at a place that is usually "
         "quiet (the aligned frame difference, calibrated like the score, the same gate): an object coloured like the ground "
-        "or moving through, which the words miss (novelty interpreter; --no-change: the score alone)", preset="change",
+        "or moving through, which the words miss (novelty interpreter; --no-change: the score alone, e.g. for a forward camera "
+        "on a robot that turns: the channel assumes the image motion is one shift)", preset="change",
         boolean_optional=True))
     k_lo: float | None = field(default=None, metadata=_opt(
         "--k-lo", "thesis interpreter: lower band edge, sigmas above the mean", preset="k_lo", metavar="K"))
