@@ -24,6 +24,7 @@ import argparse
 import statistics
 import sys
 import time
+from collections import Counter
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
@@ -48,10 +49,8 @@ def one(job: tuple[str, int, float]) -> dict:
         pass
     m = run.metrics.to_dict()
     visits = getattr(run.policy, "visits", [])
-    why: dict[str, int] = {}
-    for v in visits:
-        why[v["why"]] = why.get(v["why"], 0) + 1
-    m.update(policy=policy, seed=seed, wall_s=time.perf_counter() - t0, visits=len(visits), visits_why=why)
+    m.update(policy=policy, seed=seed, wall_s=time.perf_counter() - t0, visits=len(visits),
+             visits_why=dict(Counter(v["why"] for v in visits)))
     return m
 
 

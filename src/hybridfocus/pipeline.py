@@ -231,25 +231,20 @@ class BottomUpPipeline:
         self.memory_exclude = None if memory_exclude in (None, "none", "off", False) else check_in(
             "memory_exclude", memory_exclude, ("focus", "accepted"))
         self.score = check_in("score", score, PERPLEXITY_KINDS)
-        if motion is None and self.score in PLACE_SCORES:
+        self.change = bool(change)
+        # the place scores and the change channel compare a place with itself earlier: registered frames
+        if motion is None and (self.score in PLACE_SCORES or self.change):
             from .egomotion import PhaseCorrelationMotion
 
             motion = PhaseCorrelationMotion(downscale=4)
         if motion is not None and not callable(getattr(motion, "update", None)):
             raise TypeError(f"motion must have update(stamp_ns, image_bgr), got {type(motion).__name__}")
-        self.change = bool(change)
         self._channel: Any = None
-        if self.change:
+        if self.change:  # ChangeChannel refuses an interpreter without interpret_scores (the thesis one)
             from copy import deepcopy
 
             from .focus.change import ChangeChannel
 
-            if not callable(getattr(self.interpreter, "interpret_scores", None)):
-                raise ValueError(f"change=True needs the novelty interpreter (calibrated gate), got {type(self.interpreter).__name__}")
-            if motion is None:
-                from .egomotion import PhaseCorrelationMotion
-
-                motion = PhaseCorrelationMotion(downscale=4)
             self._channel = ChangeChannel(deepcopy(self.interpreter), int(getattr(model, "cell_size_px", 32)),
                                           habituation=change_habituation, flagged_rate=change_flagged_rate,
                                           envelope_px=change_envelope_px, blur_px=change_blur_px, gain=change_gain,
