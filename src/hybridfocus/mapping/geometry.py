@@ -17,6 +17,10 @@ gives the camera and LiDAR poses in the robot base frame; the robot pose maps th
 frame into the map frame. With a mounting offset between camera and LiDAR the camera ray
 and the LiDAR beam to the same object differ (parallax); :func:`locate_object` resolves
 that by a short fixed-point iteration on the object's distance.
+
+A window's beams give one range by their median (a box tight on one object) or, for a window
+that may span several things at different depths (a wide curious region), by the nearest
+coherent cluster of returns (:func:`range_clusters`, ``ranging="nearest_cluster"``).
 """
 
 from __future__ import annotations
@@ -35,18 +39,22 @@ __all__ = [
     "SensorMount",
     "ObjectFix",
     "DEPTH_MODES",
+    "RANGINGS",
     "wrap_angle_rad",
     "thesis_heading_deg",
     "bearing_from_hfov",
     "bearing_from_pinhole",
     "robust_range",
     "beams_in_window",
+    "range_clusters",
     "locate_object",
     "object_position",
     "object_position_pinhole",
 ]
 
 DEPTH_MODES = ("surface", "centre")
+#: how a window's beams give one range: their median, or the nearest coherent cluster's
+RANGINGS = ("median", "nearest_cluster")
 
 
 def wrap_angle_rad(angle_rad: float | np.ndarray) -> float | np.ndarray:
@@ -204,6 +212,62 @@ def robust_range(
     return float(np.median(scan.ranges_m[ok].astype(np.float64)))
 
 
+def range_clusters(
+    ranges_m: np.ndarray, *, jump_fraction: float = 0.15, jump_floor_m: float = 0.1, max_gap: int = 2
+) -> list[np.ndarray]:
+    """Split beams, in angular order, into coherent clusters: runs of returns from one surface.
+
+    A beam joins the current cluster when its range lies within ``max(jump_floor_m,
+    jump_fraction * m)`` of the cluster's running median ``m`` and at most ``max_gap`` invalid
+    beams (NaN, inf or <= 0) lie between it and the cluster's last beam; otherwise it starts a
+    new cluster; then neighbouring clusters (at most ``max_gap`` invalid beams apart) whose
+    medians lie within that step of each other are merged (a noisy beam that started a cluster
+    of its own). The default ``jump_fraction`` is three times the noise of the difference of
+    two LDS-01 ranges (3.5 % each).
+
+    Parameters
+    ----------
+    ranges_m : ndarray, shape (k,)
+        Ranges of neighbouring beams in angular order; invalid beams as NaN, inf or <= 0.
+    jump_fraction, jump_floor_m : float
+        Largest range step within a cluster, relative and absolute.
+    max_gap : int
+        Most invalid beams a cluster may span.
+
+    Returns
+    -------
+    list of ndarray of int64
+        Positions into ``ranges_m`` of each cluster's beams, in angular order.
+    """
+    r = np.asarray(ranges_m, dtype=np.float64).reshape(-1)
+    frac = check_nonneg("jump_fraction", jump_fraction)
+    floor = check_nonneg("jump_floor_m", jump_floor_m)
+    gap = check_int("max_gap", max_gap, minimum=0)
+    clusters: list[list[int]] = []
+    cur: list[int] = []
+    for i in range(r.size):
+        ri = r[i]
+        if not (math.isfinite(ri) and ri > 0):
+            continue
+        if cur:
+            m = float(np.median(r[cur]))
+            if i - cur[-1] - 1 > gap or abs(ri - m) > max(floor, frac * m):
+                clusters.append(cur)
+                cur = []
+        cur.append(i)
+    if cur:
+        clusters.append(cur)
+    merged: list[list[int]] = []
+    for c in clusters:
+        if merged:
+            a, b = float(np.median(r[merged[-1]])), float(np.median(r[c]))
+            if c[0] - merged[-1][-1] - 1 <= gap and abs(a - b) <= max(floor, frac * min(a, b)):
+                merged[-1] = merged[-1] + c
+                continue
+        merged.append(c)
+    return [np.asarray(c, dtype=np.int64) for c in merged]
+
+
 def _centre_distances(offsets_rad: np.ndarray, ranges_m: np.ndarray, half_width_rad: float) -> np.ndarray:
     """Distance to the centre of a cylinder of angular half-width ``half_width_rad`` from each beam.
 
@@ -230,6 +294,7 @@ def locate_object(
     bearing_sigma_rad: float = math.radians(0.25),
     reject_occluded: bool = False,
     occlusion_probe_rad: float = math.radians(2.0),
+    ranging: str = "median",
 ) -> ObjectFix | None:
     """Map-frame position of an object seen at a camera bearing, ranged by the LiDAR.
 
@@ -266,6 +331,14 @@ def locate_object(
         of the object, so the box's centre and width are not the object's.
     occlusion_probe_rad : float
         How far beyond the box edges to look for occluders.
+    ranging : {"median", "nearest_cluster"}
+        ``median``: all the window's beams vote (a box tight on one object). ``nearest_cluster``:
+        the window's beams are split into coherent clusters (:func:`range_clusters`) and the
+        nearest cluster of at least ``max(2, min_beams)`` beams (any, when none has that many)
+        gives the range and, from its own angular span, the bearing and half-width. For a
+        window spanning several objects at different depths (a wide curious region) the median
+        mixes their ranges and can put the point in the free space between them; the nearest
+        cluster is a surface the LiDAR saw in the window, the one in front.
 
     Returns
     -------
@@ -277,6 +350,7 @@ def locate_object(
     fix, _ = _locate(
         bearing_cam_rad, scan, pose, half_width_cam_rad, mount, depth, window_fraction, min_beams,
         range_sigma_fraction, range_sigma_floor_m, bearing_sigma_rad, reject_occluded, occlusion_probe_rad,
+        ranging,
     )
     return fix
 
@@ -295,10 +369,13 @@ def _locate(
     bearing_sigma_rad: float,
     reject_occluded: bool,
     occlusion_probe_rad: float,
+    ranging: str = "median",
 ) -> tuple[ObjectFix | None, str]:
     """:func:`locate_object` returning ``(fix, reason)``; reason is ``""``, ``"no_range"`` or ``"occluded"``."""
     if depth not in DEPTH_MODES:
         raise ValueError(f"depth must be one of {list(DEPTH_MODES)}, got {depth!r}")
+    if ranging not in RANGINGS:
+        raise ValueError(f"ranging must be one of {list(RANGINGS)}, got {ranging!r}")
     b_cam = float(bearing_cam_rad)
     if not math.isfinite(b_cam):
         raise ValueError(f"bearing_cam_rad must be finite, got {b_cam}")
@@ -348,6 +425,8 @@ def _locate(
         beta = beta_new
     assert result is not None
     rng, beta, n, hw_l = result
+    if ranging == "nearest_cluster":
+        rng, beta, n, hw_l = _nearest_cluster(scan, beta, frac * hw_l, depth, min_beams)
     sigma_floor = check_nonneg("range_sigma_floor_m", range_sigma_floor_m)
     if reject_occluded:
         front = rng - rng * math.sin(hw_l) if depth == "centre" else rng
@@ -368,6 +447,28 @@ def _locate(
     rot = np.array([[math.cos(phi), -math.sin(phi)], [math.sin(phi), math.cos(phi)]])
     cov = rot @ np.diag([sr * sr, max(sb * sb, 1e-12)]) @ rot.T
     return ObjectFix(np.asarray(xy, dtype=np.float64), cov, rng, beta, n, depth), ""
+
+
+def _nearest_cluster(scan: LaserScan2D, beta: float, half_width_rad: float, depth: str,
+                     min_beams: int) -> tuple[float, float, int, float]:
+    """``(range, bearing, n_beams, half_width)`` of the nearest coherent cluster of the window's beams."""
+    idx = beams_in_window(scan, beta, half_width_rad)
+    offsets = np.asarray(wrap_angle_rad(scan.angles_rad[idx] - beta)).reshape(-1)
+    order = np.argsort(offsets, kind="stable")
+    idx, offsets = idx[order], offsets[order]
+    r = np.where(scan.valid_mask()[idx], scan.ranges_m[idx].astype(np.float64), np.nan)
+    clusters = range_clusters(r)
+    big = [c for c in clusters if c.size >= max(2, min_beams)] or clusters
+    best = min(big, key=lambda c: (float(np.median(r[c])), -c.size))
+    lo, hi = float(offsets[best[0]]), float(offsets[best[-1]])
+    b = float(wrap_angle_rad(beta + 0.5 * (lo + hi)))
+    hw = 0.5 * (hi - lo) + 0.5 * abs(scan.angle_increment_rad)
+    rc = r[best]
+    if depth == "centre":
+        rng = float(np.median(_centre_distances(offsets[best] - 0.5 * (lo + hi), rc, min(hw, math.pi / 2 - 1e-6))))
+    else:
+        rng = float(np.median(rc))
+    return rng, b, int(best.size), hw
 
 
 def object_position(

@@ -172,11 +172,19 @@ def locate_focus(
     depth: str = "surface",
     window_fraction: float = 0.8,
     min_beams: int = 1,
+    ranging: str = "nearest_cluster",
 ) -> LocatedBox:
     """Place a curious focus (e.g. the hybrid focus's unlabelled region) on the map.
 
     Uses the focus's box when it has one, else its point with the single nearest beam.
     A focus without a point, or one on a known object (``label`` set), gets no position.
+
+    A curious region is not a detector's box: it can span several things at different
+    depths (a band of pillars with something new among them). ``ranging="nearest_cluster"``
+    (default) ranges it by the nearest coherent cluster of LiDAR returns within its bearing
+    span, so the point lies on a surface the LiDAR saw; ``"median"`` takes the median of all
+    the span's beams, which for such a region lies between the objects, in free space. See
+    :func:`~hybridfocus.mapping.geometry.locate_object`.
     """
     if not focus.has_focus:
         return LocatedBox(-1, CURIOUS_LABEL, None, "outside_image")
@@ -191,7 +199,7 @@ def locate_focus(
     b, hw = _box_bearings(x0, x1, camera, bearing_model)
     fix = locate_object(
         b, scan, pose, half_width_cam_rad=hw, mount=mount, depth=depth,
-        window_fraction=window_fraction, min_beams=min_beams,
+        window_fraction=window_fraction, min_beams=min_beams, ranging=ranging,
     )
     if fix is None:
         return LocatedBox(-1, CURIOUS_LABEL, None, "no_range")
