@@ -162,10 +162,11 @@ class BottomUpPipeline:
         per frame the channel that stands out most (:func:`~hybridfocus.focus.change.combine_channels`):
         what the words miss (an object coloured like the ground, one moving through) can still
         change the pixels of its place. Default False here; the novelty preset's is True.
-    change_habituation, change_flagged_rate, change_envelope_px, change_blur_px, change_gain, change_image_habituation
+    change_habituation, change_flagged_rate, change_envelope_px, change_blur_px, change_gain, change_min_size_px, change_image_habituation
         The change channel's :class:`~hybridfocus.focus.change.PlaceHabituation` ``rate`` (0: off)
         and ``flagged_rate`` (the focus region's cells are learned at it), and
-        :class:`~hybridfocus.focus.change.AlignedChange`'s ``envelope_px``, ``blur_px`` and ``gain``, and
+        :class:`~hybridfocus.focus.change.AlignedChange`'s ``envelope_px``, ``blur_px``, ``gain`` and
+        ``min_size_px``, and
         :class:`~hybridfocus.focus.change.ChangeChannel`'s ``image_habituation``.
     memory_exclude : {"focus", "accepted"} or None
         After each frame is interpreted, leave these of its cells (the focus region's, or
@@ -202,6 +203,7 @@ class BottomUpPipeline:
         change_envelope_px: int = 0,
         change_blur_px: float = 0.0,
         change_gain: bool = False,
+        change_min_size_px: int = 0,
         change_image_habituation: bool = False,
     ) -> None:
         if not callable(getattr(extractor, "extract", None)):
@@ -248,6 +250,7 @@ class BottomUpPipeline:
             self._channel = ChangeChannel(deepcopy(self.interpreter), int(getattr(model, "cell_size_px", 32)),
                                           habituation=change_habituation, flagged_rate=change_flagged_rate,
                                           envelope_px=change_envelope_px, blur_px=change_blur_px, gain=change_gain,
+                                          min_size_px=change_min_size_px,
                                           image_habituation=change_image_habituation)
         self.motion = motion
         if not callable(clock):

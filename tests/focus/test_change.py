@@ -202,3 +202,19 @@ def test_what_always_changes_at_one_image_position_is_not_new_while_the_camera_m
 
     assert flagged(True) <= 0.1
     assert flagged(False) >= 0.5  # judged by ground places only, it is new at every one
+
+
+def test_min_size_leaves_out_specks_and_keeps_a_thing():
+    ground = _texture(3, 128, 128) // 4 + 60
+    a, b = ground.copy(), ground.copy()
+    a[40:42, 40:42] = 255  # a speck drifting through cell (1, 1)
+    b[44:46, 43:45] = 255
+    b[80:112, 80:112] = 255  # and a thing of 32 px appeared at cell (2..3, 2..3) of 32 px cells
+    got = {}
+    for size in (0, 8):
+        ch = AlignedChange(cell_size_px=32, downscale=2, min_size_px=size)
+        ch.update(a, (0.0, 0.0))
+        got[size] = ch.update(b, (0.0, 0.0))
+    assert got[0][1, 1] > 1.0 and got[8][1, 1] < 0.1 * got[0][1, 1]
+    assert got[8][2, 2] > 0.7 * got[0][2, 2] and got[0][2, 2] > 30  # a thing keeps most of its change
+

@@ -90,6 +90,13 @@ class AlignedChange:
         flicker, auto-gain). Off by default: on the development split of ``bench/novelty.py``
         it lost half of the visp arm's frames and nearly doubled the idtracker control's foci
         (a fixed camera's mean moves with what moves in it).
+    min_size_px : int
+        Leave out changes smaller than this (full-resolution pixels across): a grey opening of the
+        difference image by a square of ``round(min_size_px / downscale)`` reduced pixels, so
+        that a drifting speck (marine snow, sensor noise) and the one-pixel lines a residual
+        misregistration leaves along high-contrast edges are no change; 0: off. Off by default:
+        12 px on the development split's reef strata gave normal 0.46 -> 0.43, camouflaged 0.07 ->
+        0.10, the control unchanged at 0.09.
 
     Notes
     -----
@@ -98,8 +105,9 @@ class AlignedChange:
     """
 
     def __init__(self, cell_size_px: int = 32, downscale: int = 4, blur_px: float = 0.0, envelope_px: int = 0,
-                 gain: bool = False) -> None:
+                 gain: bool = False, min_size_px: int = 0) -> None:
         self.cell_size_px = check_int("cell_size_px", cell_size_px, minimum=1)
+        self.min_size_px = check_int("min_size_px", min_size_px, minimum=0)
         self.downscale = check_int("downscale", downscale, minimum=1)
         self.blur_px = float(blur_px)
         self.envelope_px = check_int("envelope_px", envelope_px, minimum=0)
@@ -169,6 +177,11 @@ class AlignedChange:
             covered = cv2.erode(covered.astype(np.uint8), k) > 0
         else:
             diff = np.abs(cur - aligned)
+        k = int(round(self.min_size_px / f))
+        if k > 1:
+            # the uncovered border is no change, so that the opening does not carry it inwards
+            diff = cv2.morphologyEx(np.where(covered, diff, 0.0).astype(np.float32), cv2.MORPH_OPEN,
+                                    np.ones((k, k), np.uint8), borderType=cv2.BORDER_REPLICATE)
         s = self.cell_size_px
         shape = (-(-h // s), -(-w // s))
         return cell_means(diff, covered, max(1, s // f), shape)
@@ -344,7 +357,7 @@ class ChangeChannel:
         The topic model's cell edge.
     habituation : float
         :class:`PlaceHabituation` rate (0: the log change is interpreted as it is).
-    flagged_rate, envelope_px, blur_px, gain
+    flagged_rate, envelope_px, blur_px, gain, min_size_px
         :class:`PlaceHabituation` and :class:`AlignedChange` parameters.
     image_habituation : bool
         Also habituate per image cell (a second :class:`PlaceHabituation` with no origin, at
@@ -354,11 +367,13 @@ class ChangeChannel:
     """
 
     def __init__(self, interpreter, cell_size_px: int, *, habituation: float = 0.01, flagged_rate: float = 0.1,
-                 envelope_px: int = 0, blur_px: float = 0.0, gain: bool = False, image_habituation: bool = False) -> None:
+                 envelope_px: int = 0, blur_px: float = 0.0, gain: bool = False, min_size_px: int = 0,
+                 image_habituation: bool = False) -> None:
         if not callable(getattr(interpreter, "interpret_scores", None)):
             raise ValueError(f"the change channel needs the novelty interpreter (calibrated gate), got {type(interpreter).__name__}")
         self.interpreter = interpreter
-        self.change = AlignedChange(cell_size_px=cell_size_px, envelope_px=envelope_px, blur_px=blur_px, gain=gain)
+        self.change = AlignedChange(cell_size_px=cell_size_px, envelope_px=envelope_px, blur_px=blur_px, gain=gain,
+                                    min_size_px=min_size_px)
         self.habituation = PlaceHabituation(rate=habituation, flagged_rate=flagged_rate) if habituation else None
         # what usually changes at an *image* position (the vehicle's own parts in view, a lamp's
         # edge, the border of a lens): a change is new only when it is unusual there too. Learnt
