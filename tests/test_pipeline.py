@@ -282,3 +282,42 @@ def test_the_change_channel_belongs_to_the_novelty_interpreter():
     assert build_bottom_up_pipeline().change
     with pytest.raises(ValueError, match="novelty interpreter"):
         BottomUpPipeline(GridWords(), CountingModel(), PerplexityInterpreter(), change=True)
+
+
+def test_the_hold_keeps_the_focus_on_an_object_whose_gate_flickers():
+    """A camouflaged object whose novelty hovers around the gate: with ``hold_z`` the frames where
+    the gate closes keep the focus at the object's registered place (channel ``"hold"``), and
+    every other frame is as without the hold."""
+    from hybridfocus.focus import focus_hit
+    from hybridfocus.pipeline import build_bottom_up_pipeline
+    from hybridfocus.sim.underwater import make_survey
+
+    frames = list(make_survey(texture="grass", obj="cat", seed=1005, n_frames=50, onset=20, fps=10.0,
+                              object_size_px=96, entry="appear", camouflage=True))
+
+    def run(**kw):
+        pipe = build_bottom_up_pipeline(random_state=0, **kw)
+        out = []
+        for f in frames:
+            r = pipe.step(f.image, f.stamp_ns)
+            d = r.perplexity_frame
+            if d is not None and d >= 20:
+                out.append((r.channel, bool(r.focus.has_focus and focus_hit(frames[d].mask, r.focus.xy_px, 16))))
+        return out
+
+    plain, held = run(), run(hold_z=2.5)
+    n_plain, n_held = sum(h for _, h in plain), sum(h for _, h in held)
+    assert n_held >= n_plain + 3, (n_plain, n_held)
+    holds = [h for c, h in held if c == "hold"]
+    assert holds and all(holds)  # every held frame is on the object here
+    assert all(c != "hold" for c, _ in plain)
+    # the hold only fills frames whose gate is closed: what is held is learned as without it
+    assert all(h == p for h, p in zip(held, plain) if h[0] != "hold")
+    assert all(p == (None, False) for h, p in zip(held, plain) if h[0] == "hold")
+
+
+def test_the_hold_needs_the_novelty_interpreter():
+    from hybridfocus.focus import PerplexityInterpreter
+
+    with pytest.raises(ValueError, match="hold_z needs the novelty interpreter"):
+        BottomUpPipeline(GridWords(), CountingModel(), PerplexityInterpreter(), hold_z=2.5)

@@ -109,8 +109,9 @@ class StepResult:
     origin_px : ndarray, shape (2,), float64 or None
         The input frame's registered origin (accumulated ego-motion); None without registration.
     channel : str or None
-        With the change channel on: which channel gave the focus, ``place`` (the score map) or
-        ``change`` (:mod:`hybridfocus.focus.change`); None without a focus or without the channel.
+        Which channel gave the focus: ``place`` (the score map), ``change``
+        (:mod:`hybridfocus.focus.change`, when on) or ``hold`` (a focus kept by ``hold_z``); None
+        without a focus, or without the change channel and the hold.
     """
 
     frame_index: int
@@ -168,6 +169,12 @@ class BottomUpPipeline:
         :class:`~hybridfocus.focus.change.AlignedChange`'s ``envelope_px``, ``blur_px``, ``gain`` and
         ``min_size_px``, and
         :class:`~hybridfocus.focus.change.ChangeChannel`'s ``image_habituation``.
+    hold_z : float or None
+        Hysteresis for the gate (:class:`~hybridfocus.focus.hold.FocusHold`): once the gate gave
+        a focus, keep it at its registered place while that place still scores ``hold_z``
+        and leads the rest of the frame (``StepResult.channel`` ``"hold"``); None: off. Needs the
+        novelty interpreter. ``hold_lead_z`` (None: no lead needed) and ``hold_max_s`` are
+        :class:`~hybridfocus.focus.hold.FocusHold`'s ``lead_z`` and ``max_hold_s``.
     memory_exclude : {"focus", "accepted"} or None
         After each frame is interpreted, leave these of its cells (the focus region's, or
         every accepted cell's) out of later place memories
@@ -205,6 +212,9 @@ class BottomUpPipeline:
         change_gain: bool = False,
         change_min_size_px: int = 0,
         change_image_habituation: bool = False,
+        hold_z: float | None = None,
+        hold_lead_z: float | None = 0.0,
+        hold_max_s: float | None = None,
     ) -> None:
         if not callable(getattr(extractor, "extract", None)):
             raise TypeError(f"extractor must have extract(image_bgr, stamp_ns), got {type(extractor).__name__}")
@@ -252,6 +262,14 @@ class BottomUpPipeline:
                                           envelope_px=change_envelope_px, blur_px=change_blur_px, gain=change_gain,
                                           min_size_px=change_min_size_px,
                                           image_habituation=change_image_habituation)
+        self._hold: Any = None
+        if hold_z is not None:
+            if not callable(getattr(self.interpreter, "interpret_scores", None)):
+                raise ValueError(f"hold_z needs the novelty interpreter (calibrated gate), got {type(self.interpreter).__name__}")
+            from .focus.hold import FocusHold
+
+            self._hold = FocusHold(hold_z, lead_z=hold_lead_z, max_hold_s=hold_max_s)
+        self._origins: dict[int, np.ndarray] = {}
         self.motion = motion
         if not callable(clock):
             raise TypeError("clock must be a callable returning seconds")
@@ -269,9 +287,10 @@ class BottomUpPipeline:
             self.model = type(self.model)(**self.model.get_params())
         else:
             self.model = deepcopy(self.model)
-        for stage in (self.interpreter, self.motion, self._channel):
+        for stage in (self.interpreter, self.motion, self._channel, self._hold):
             if stage is not None and callable(getattr(stage, "reset", None)):
                 stage.reset()
+        self._origins = {}
         self.n_frames_ = 0
         self.image_wh_ = None
         self._last_stamp_ns = None
@@ -325,6 +344,8 @@ class BottomUpPipeline:
             # a scene point moves by the shift, so the frame's origin in the common frame moves against it
             self._origin_px = self._origin_px - shift
             origin = self._origin_px.copy()
+            self._origins = {k: v for k, v in self._origins.items() if k >= index - 1}
+            self._origins[index] = origin
             if self._channel is not None:
                 self._channel.observe(index, image_bgr, shift, origin)
         t1 = clock()
@@ -358,6 +379,11 @@ class BottomUpPipeline:
             focus = interp.focus
         if self.memory_exclude is not None and interp is not None and not interp.warming_up:
             self._exclude(interp, focus)
+        if self._hold is not None and interp is not None:  # after the exclusion: what is held is learned
+            interp, held = self._hold.update(interp, self._origins.get(pframe) if pframe is not None else None,
+                                             self.image_wh_)
+            if held:
+                focus, channel = interp.focus, "hold"
         t5 = clock()
         timings = {
             "words": (t_reg - t0) * 1e3,
