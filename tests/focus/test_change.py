@@ -218,3 +218,21 @@ def test_min_size_leaves_out_specks_and_keeps_a_thing():
     assert got[0][1, 1] > 1.0 and got[8][1, 1] < 0.1 * got[0][1, 1]
     assert got[8][2, 2] > 0.7 * got[0][2, 2] and got[0][2, 2] > 30  # a thing keeps most of its change
 
+
+
+def test_the_change_channel_can_have_its_own_gate():
+    place, change = _interp(3.0, False), _interp(4.5, True)
+    assert combine_channels(place, change, 4.0) == (change, "change")
+    assert combine_channels(place, change, 4.0, change_gate_z=5.0)[1] is None  # shut by its own gate
+    assert combine_channels(_interp(4.2, True), _interp(4.5, True), 4.0, change_gate_z=5.0)[1] == "place"
+
+
+def test_change_channel_gate_is_its_interpreters_and_is_checked():
+    from hybridfocus.focus.change import ChangeChannel
+    from hybridfocus.focus.novelty import NoveltyInterpreter
+
+    ch = ChangeChannel(NoveltyInterpreter(gate_z=4.0, cell_z=2.0), 32, gate_z=5.0)
+    assert ch.interpreter.gate_z == 5.0 and ch.place_gate_z == 4.0
+    assert ChangeChannel(NoveltyInterpreter(gate_z=4.0), 32).interpreter.gate_z == 4.0
+    with pytest.raises(ValueError, match="gate_z"):
+        ChangeChannel(NoveltyInterpreter(gate_z=4.0, cell_z=2.0), 32, gate_z=1.0)

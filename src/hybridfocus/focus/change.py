@@ -312,11 +312,13 @@ class PlaceHabituation:
         return out
 
 
-def combine_channels(place: Interpretation, change: Interpretation | None, gate_z: float) -> tuple[Interpretation, str | None]:
+def combine_channels(place: Interpretation, change: Interpretation | None, gate_z: float,
+                     change_gate_z: float | None = None) -> tuple[Interpretation, str | None]:
     """The frame's interpretation from the place channel and the change channel.
 
     A channel is *open* when its novelty (peak z, capped by the isolation) reaches ``gate_z``
-    (its interpreter then gave a focus). The open channel with the larger novelty is the frame's
+    (``change_gate_z`` for the change channel, default ``gate_z``; its interpreter then gave a
+    focus). The open channel with the larger novelty is the frame's
     interpretation; with none open, the place channel's, carrying the larger of the two
     novelties (both below the gate) as the frame's novelty.
 
@@ -335,7 +337,7 @@ def combine_channels(place: Interpretation, change: Interpretation | None, gate_
 
     p, c = nov(place), nov(change)
     open_p = place.focus.has_focus and p >= gate_z
-    open_c = change is not None and change.focus.has_focus and c >= gate_z
+    open_c = change is not None and change.focus.has_focus and c >= (gate_z if change_gate_z is None else change_gate_z)
     if open_c and (not open_p or c > p):
         return change, "change"  # type: ignore[return-value]
     if open_p:
@@ -359,6 +361,8 @@ class ChangeChannel:
         :class:`PlaceHabituation` rate (0: the log change is interpreted as it is).
     flagged_rate, envelope_px, blur_px, gain, min_size_px
         :class:`PlaceHabituation` and :class:`AlignedChange` parameters.
+    gate_z : float, optional
+        The change channel's own gate (default: the interpreter's, the place channel's).
     image_habituation : bool
         Also habituate per image cell (a second :class:`PlaceHabituation` with no origin, at
         the full rate) and take the smaller of the two excesses. Off by default: on the
@@ -368,10 +372,14 @@ class ChangeChannel:
 
     def __init__(self, interpreter, cell_size_px: int, *, habituation: float = 0.01, flagged_rate: float = 0.1,
                  envelope_px: int = 0, blur_px: float = 0.0, gain: bool = False, min_size_px: int = 0,
-                 image_habituation: bool = False) -> None:
+                 image_habituation: bool = False, gate_z: float | None = None) -> None:
         if not callable(getattr(interpreter, "interpret_scores", None)):
             raise ValueError(f"the change channel needs the novelty interpreter (calibrated gate), got {type(interpreter).__name__}")
         self.interpreter = interpreter
+        self.place_gate_z = float(interpreter.gate_z)
+        if gate_z is not None:
+            interpreter.gate_z = float(gate_z)
+            interpreter._validate()
         self.change = AlignedChange(cell_size_px=cell_size_px, envelope_px=envelope_px, blur_px=blur_px, gain=gain,
                                     min_size_px=min_size_px)
         self.habituation = PlaceHabituation(rate=habituation, flagged_rate=flagged_rate) if habituation else None
@@ -404,7 +412,7 @@ class ChangeChannel:
         """:func:`combine_channels` of the place channel's interpretation of ``frame`` and the
         change of that frame; then learn the frame's places (its focus region at the flagged rate)."""
         got = self._maps.get(frame) if frame is not None else None
-        gate = float(self.interpreter.gate_z)
+        gate, cgate = self.place_gate_z, float(self.interpreter.gate_z)
         if got is None or got[0].shape != place.accepted.shape:
             return combine_channels(place, None, gate)
         cmap, origin = got
@@ -413,7 +421,7 @@ class ChangeChannel:
         scores = cmap if hab is None else hab.score(cmap, origin, cell)
         if img is not None:
             scores = np.fmin(scores, img.score(cmap, None, cell))
-        out = combine_channels(place, self.interpreter.interpret_scores(scores, cell_px, stamp_ns), gate)
+        out = combine_channels(place, self.interpreter.interpret_scores(scores, cell_px, stamp_ns), gate, cgate)
         if hab is not None:  # learnt now that the focus is known: what is flagged stays new longer
             flagged = np.zeros(cmap.shape, bool)
             cells = out[0].focus.region_cells
