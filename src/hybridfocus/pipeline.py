@@ -444,7 +444,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "memory_lag": 20,
         "warmup_s": 1.0,
         "gate_z": 4.0,
-        "isolation_z": 1.5,
+        "isolation_z": 2.0,
         "cell_z": 2.0,
         "memory_exclude": "focus",
         "focus_group": "peak",
