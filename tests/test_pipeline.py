@@ -321,3 +321,11 @@ def test_the_hold_needs_the_novelty_interpreter():
 
     with pytest.raises(ValueError, match="hold_z needs the novelty interpreter"):
         BottomUpPipeline(GridWords(), CountingModel(), PerplexityInterpreter(), hold_z=2.5)
+
+
+def test_the_frame_gate_is_the_sum_gate_when_the_channels_add():
+    from hybridfocus.pipeline import build_bottom_up_pipeline
+
+    assert build_bottom_up_pipeline(change_combine="max").frame_gate_z == 4.0
+    assert build_bottom_up_pipeline(change_combine="sum", change_sum_gate_z=6.5).frame_gate_z == 6.5
+    assert build_bottom_up_pipeline(preset="thesis").frame_gate_z is None

@@ -49,6 +49,9 @@ def test_build_kwargs_build_the_pipeline_the_flags_describe():
     assert build_bottom_up_pipeline(**c2.build_kwargs()).interpreter.isolation_z == 2.5
     # the gate's hysteresis: off unless asked
     assert build_bottom_up_pipeline(**c.build_kwargs())._hold is None
+    summed = build_bottom_up_pipeline(**options_from_args(CuriosityOptions, _parse("--channels", "sum", "--sum-gate-z", "7"))
+                                      .build_kwargs())
+    assert summed._channel.combine_mode == "sum" and summed.frame_gate_z == 7.0
     held = build_bottom_up_pipeline(**options_from_args(CuriosityOptions, _parse("--hold-z", "2.5")).build_kwargs())
     assert held._hold is not None and held._hold.hold_z == 2.5
 
@@ -74,6 +77,7 @@ def test_the_detector_runs_beside_live_sources_and_inline_for_files_unless_told(
     (CuriosityOptions, ("--preset", "thesis", "--focus-group", "peak"), "--focus-group set the novelty gate"),
     (CuriosityOptions, ("--preset", "thesis", "--hold-z", "2.5"), "--hold-z set the novelty gate"),
     (CuriosityOptions, ("--hold-z", "nan"), "--hold-z must be a finite number"),
+    (CuriosityOptions, ("--preset", "thesis", "--channels", "sum"), "--channels set the novelty gate"),
     (HybridOptions, ("--detect-every", "0"), "--detect-every must be >= 1"),
     (HybridOptions, ("--overlap", "0"), r"--overlap must be in \(0, 1\]"),
     (HybridOptions, ("--conf", "2"), r"--conf must be in \[0, 1\]"),

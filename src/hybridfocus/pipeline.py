@@ -163,13 +163,13 @@ class BottomUpPipeline:
         per frame the channel that stands out most (:func:`~hybridfocus.focus.change.combine_channels`):
         what the words miss (an object coloured like the ground, one moving through) can still
         change the pixels of its place. Default False here; the novelty preset's is True.
-    change_habituation, change_flagged_rate, change_envelope_px, change_blur_px, change_gain, change_min_size_px, change_image_habituation, change_gate_z
+    change_habituation, change_flagged_rate, change_envelope_px, change_blur_px, change_gain, change_min_size_px, change_image_habituation, change_gate_z, change_combine, change_sum_gate_z
         The change channel's :class:`~hybridfocus.focus.change.PlaceHabituation` ``rate`` (0: off)
         and ``flagged_rate`` (the focus region's cells are learned at it), and
         :class:`~hybridfocus.focus.change.AlignedChange`'s ``envelope_px``, ``blur_px``, ``gain`` and
         ``min_size_px``, and
-        :class:`~hybridfocus.focus.change.ChangeChannel`'s ``image_habituation`` and ``gate_z``
-        (the change channel's own gate; None: the interpreter's).
+        :class:`~hybridfocus.focus.change.ChangeChannel`'s ``image_habituation``, ``gate_z``
+        (the change channel's own gate; None: the interpreter's), ``combine`` and ``sum_gate_z``.
     hold_z : float or None
         Hysteresis for the gate (:class:`~hybridfocus.focus.hold.FocusHold`): once the gate gave
         a focus, keep it at its registered place while that place still scores ``hold_z``
@@ -214,6 +214,8 @@ class BottomUpPipeline:
         change_min_size_px: int = 0,
         change_image_habituation: bool = False,
         change_gate_z: float | None = None,
+        change_combine: str = "max",
+        change_sum_gate_z: float = 6.0,
         hold_z: float | None = None,
         hold_lead_z: float | None = 0.0,
         hold_max_s: float | None = None,
@@ -263,7 +265,8 @@ class BottomUpPipeline:
                                           habituation=change_habituation, flagged_rate=change_flagged_rate,
                                           envelope_px=change_envelope_px, blur_px=change_blur_px, gain=change_gain,
                                           min_size_px=change_min_size_px,
-                                          image_habituation=change_image_habituation, gate_z=change_gate_z)
+                                          image_habituation=change_image_habituation, gate_z=change_gate_z,
+                                          combine=change_combine, sum_gate_z=change_sum_gate_z)
         self._hold: Any = None
         if hold_z is not None:
             if not callable(getattr(self.interpreter, "interpret_scores", None)):
@@ -280,6 +283,17 @@ class BottomUpPipeline:
         self.image_wh_: tuple[int, int] | None = None
         self._last_stamp_ns: int | None = None
         self._origin_px = np.zeros(2)
+
+    @property
+    def frame_gate_z(self) -> float | None:
+        """The threshold a frame's ``novelty`` must reach for a focus: the change channel's sum gate
+        when the channels add (``change_combine="sum"``), else the interpreter's ``gate_z``
+        (None for the thesis interpreter)."""
+        ch = self._channel
+        if ch is not None and getattr(ch, "combine_mode", "max") == "sum":
+            return float(ch.sum_gate_z)
+        g = getattr(self.interpreter, "gate_z", None)
+        return None if g is None else float(g)
 
     def reset(self) -> "BottomUpPipeline":
         """Start a new stream: a fresh model state, interpreter statistics and registration."""

@@ -91,6 +91,13 @@ class CuriosityOptions:
         "or moving through, which the words miss (novelty interpreter; --no-change: the score alone, e.g. for a forward camera "
         "on a robot that turns: the channel assumes the image motion is one shift)", preset="change",
         boolean_optional=True))
+    channels: str | None = field(default=None, metadata=_opt(
+        "--channels", "with --change: how the two channels decide a frame: 'sum' (their novelties add, the frame's gate is "
+        "--sum-gate-z on the sum) or 'max' (the one that stands out most, gated at --gate-z) (novelty interpreter)",
+        preset="change_combine", choices=("sum", "max")))
+    sum_gate_z: float | None = field(default=None, metadata=_opt(
+        "--sum-gate-z", "with --channels sum: the frame's gate on the sum of the two channels' novelties",
+        preset="change_sum_gate_z", metavar="Z"))
     hold_z: float | None = field(default=None, metadata=_opt(
         "--hold-z", "hysteresis of the novelty gate: once the gate gave a focus, keep it at its registered place while "
         "that place still scores this many sigmas and leads the rest of the frame (default off: on the development split it "
@@ -136,7 +143,7 @@ class CuriosityOptions:
             v = getattr(self, name)
             if v is not None and not (v > 0 and _finite(v)):
                 raise ValueError(f"--{name} must be a finite number > 0, got {v}")
-        for name in ("gate_z", "cell_z", "hold_z"):
+        for name in ("gate_z", "cell_z", "hold_z", "sum_gate_z"):
             v = getattr(self, name)
             if v is not None and not _finite(v):
                 raise ValueError(f"{flag_of(CuriosityOptions, name)} must be a finite number, got {v}")
@@ -152,7 +159,8 @@ class CuriosityOptions:
         thesis_only = [o for o, v in (("--k-lo", self.k_lo), ("--k-hi", self.k_hi)) if v is not None]
         novelty_only = [o for o, v in (("--gate-z", self.gate_z), ("--cell-z", self.cell_z), ("--isolation-z", self.isolation_z),
                                        ("--focus-group", self.focus_group), ("--change", self.change or None),
-                                       ("--hold-z", self.hold_z)) if v is not None]
+                                       ("--hold-z", self.hold_z), ("--channels", self.channels),
+                                       ("--sum-gate-z", self.sum_gate_z)) if v is not None]
         if self.interpreter == "novelty" and thesis_only:
             raise ValueError(f"{', '.join(thesis_only)} set the thesis interpreter's band; this run uses --preset {self.preset} "
                              "(the novelty gate: --gate-z, --cell-z); use --preset thesis")
@@ -182,7 +190,8 @@ class CuriosityOptions:
             "preset": self.preset, "n_topics": self.topics, "budget_ms": self.budget_ms, "refine_samples": self.refine_samples,
             "warmup_s": self.warmup_s, "k_lo": self.k_lo, "k_hi": self.k_hi, "gate_z": self.gate_z, "cell_z": self.cell_z,
             "isolation_z": self.isolation_z, "focus_group": self.focus_group, "memory_exclude": self.memory_exclude,
-            "change": self.change, "hold_z": self.hold_z,
+            "change": self.change, "hold_z": self.hold_z, "change_combine": self.channels,
+            "change_sum_gate_z": self.sum_gate_z,
             "score": self.score, "scoring": self.scoring, "cell_size_px": self.cell_px,
             "random_state": self.seed, "words": self.words, "alpha": self.alpha, "beta": self.beta,
         }

@@ -39,6 +39,8 @@ PRESETS: dict[str, dict[str, Any]] = {
         "memory_exclude": "focus",
         "focus_group": "peak",
         "change": True,
+        "change_combine": "max",
+        "change_sum_gate_z": 6.0,
         "refine_samples": 40000,
         "budget_ms": 4.0,
     },
@@ -202,6 +204,12 @@ def build_bottom_up_pipeline(
     pipeline_kwargs.setdefault("score", opts["score"])
     if opts.get("memory_exclude") is not None:
         pipeline_kwargs.setdefault("memory_exclude", opts["memory_exclude"])
+    for key in ("change_combine", "change_sum_gate_z"):  # None: the preset's
+        if key in pipeline_kwargs and pipeline_kwargs[key] is None:
+            del pipeline_kwargs[key]
     if opts.get("change") and opts["interpreter"] == "novelty":
         pipeline_kwargs.setdefault("change", True)
+        for key in ("change_combine", "change_sum_gate_z"):  # how the two channels decide
+            if key in opts:
+                pipeline_kwargs.setdefault(key, opts[key])
     return BottomUpPipeline(extractor, model, interp, clock=clock, **pipeline_kwargs)

@@ -42,11 +42,13 @@ def test_two_runs_of_a_file_are_identical(clip, tmp_path):
     nov = summary["novelty"]
     cols = read_focus_csv(a / "focus.csv")
     scored = np.isfinite(cols["novelty"])
-    assert nov["gate_z"] == PRESETS["novelty"]["gate_z"] and nov["frames_scored"] == int(scored.sum()) > 10
+    pre = PRESETS["novelty"]  # the frame's gate: on the two channels' sum when they add
+    gate = pre["change_sum_gate_z"] if pre["change_combine"] == "sum" else pre["gate_z"]
+    assert nov["gate_z"] == gate and nov["frames_scored"] == int(scored.sum()) > 10
     # a focus only where the frame's novelty reached the gate
     has = cols["source"] == "bottom_up"
-    assert np.all(cols["novelty"][has] >= PRESETS["novelty"]["gate_z"])
-    assert nov["frames_above_gate"] == int((cols["novelty"][scored] >= PRESETS["novelty"]["gate_z"]).sum()) >= int(has.sum())
+    assert np.all(cols["novelty"][has] >= gate)
+    assert nov["frames_above_gate"] == int((cols["novelty"][scored] >= gate).sum()) >= int(has.sum())
 
 
 def test_gate_threshold_option(clip, tmp_path):

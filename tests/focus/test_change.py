@@ -236,3 +236,38 @@ def test_change_channel_gate_is_its_interpreters_and_is_checked():
     assert ChangeChannel(NoveltyInterpreter(gate_z=4.0), 32).interpreter.gate_z == 4.0
     with pytest.raises(ValueError, match="gate_z"):
         ChangeChannel(NoveltyInterpreter(gate_z=4.0, cell_z=2.0), 32, gate_z=1.0)
+
+
+def test_sum_channels_adds_the_votes_and_gives_the_stronger_channels_focus():
+    from hybridfocus.focus.change import sum_channels
+    from hybridfocus.focus.novelty import NoveltyInterpreter
+
+    it = NoveltyInterpreter(focus_group="peak")
+
+    def weak(novelty: float, peak_rc: tuple[int, int]) -> Interpretation:
+        """Under its own gate (no focus), with one accepted cell at ``peak_rc``."""
+        z = np.zeros((4, 5))
+        z[peak_rc] = novelty
+        return Interpretation(FocusPoint.none(0), [], z > 2.0, z, (2.0, 4.0), warming_up=False, cell_size_px=32,
+                              novelty=novelty)
+
+    # both under a gate of 4 alone, together over a sum gate of 6: the stronger one's cells
+    out, ch = sum_channels(weak(3.5, (1, 2)), weak(3.0, (3, 4)), 6.0, it.focus_of)
+    assert ch == "place" and out.focus.has_focus and out.novelty == pytest.approx(6.5)
+    assert [tuple(c) for c in out.focus.region_cells] == [(1, 2)] and out.focus.score == pytest.approx(6.5)
+    out, ch = sum_channels(weak(2.5, (1, 2)), weak(3.8, (3, 4)), 6.0, it.focus_of)
+    assert ch == "change" and [tuple(c) for c in out.focus.region_cells] == [(3, 4)]
+    # a channel's own open gate is not enough when the sum stays under
+    closed, ch = sum_channels(_interp(5.0, True), _interp(-3.0, False), 6.0, it.focus_of)
+    assert ch is None and not closed.focus.has_focus and closed.novelty == pytest.approx(5.0)  # negatives add nothing
+    assert sum_channels(_interp(7.0, True), None, 6.0, it.focus_of)[1] == "place"  # the place alone can open it
+    warm = _interp(math.nan, False, warming_up=True)
+    assert sum_channels(warm, _interp(9.0, True), 6.0, it.focus_of) == (warm, None)
+
+
+def test_combine_mode_is_checked():
+    from hybridfocus.focus.change import ChangeChannel
+    from hybridfocus.focus.novelty import NoveltyInterpreter
+
+    with pytest.raises(ValueError, match="combine"):
+        ChangeChannel(NoveltyInterpreter(), 32, combine="mean")

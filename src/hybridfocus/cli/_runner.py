@@ -125,7 +125,7 @@ def execute_run(
         sinks = [TopicSink(out, model), *sinks]
     # bounded per-run statistics: nothing here grows with the number of frames
     c: RunCounters = RunCounters() if resume is None else resume["counters"]
-    gate = getattr(getattr(getattr(pipeline, "bottom_up", pipeline), "interpreter", None), "gate_z", None)
+    gate = getattr(bottom, "frame_gate_z", getattr(getattr(bottom, "interpreter", None), "gate_z", None))
     status = "running"
     t_wall0 = time.perf_counter()
     prev_image = None

@@ -24,7 +24,7 @@ import numpy as np
 from .._validation import check_int
 from .interpreter import Interpretation
 
-__all__ = ["AlignedChange", "ChangeChannel", "PlaceHabituation", "cell_means", "combine_channels"]
+__all__ = ["AlignedChange", "ChangeChannel", "PlaceHabituation", "cell_means", "combine_channels", "sum_channels"]
 
 
 def cell_means(values: np.ndarray, valid: np.ndarray, cell_px: int, shape: tuple[int, int]) -> np.ndarray:
@@ -347,6 +347,50 @@ def combine_channels(place: Interpretation, change: Interpretation | None, gate_
     return replace(place, novelty=c), None
 
 
+def sum_channels(place: Interpretation, change: Interpretation | None, gate_z: float,
+                 focus_of) -> tuple[Interpretation, str | None]:
+    """The frame's interpretation when both channels vote: their novelties add.
+
+    The frame's novelty is the sum of the two channels' novelties (each capped by its isolation,
+    clipped at 0); the gate ``gate_z`` is on that sum. When it is open, the channel with the
+    larger novelty gives the focus -- its interpreter's focus, or, where that channel alone
+    stayed under its own gate, the focus ``focus_of(z, accepted, novelty, cell_px, stamp_ns)``
+    gives its accepted cells (:meth:`~hybridfocus.focus.novelty.NoveltyInterpreter.focus_of`).
+    Something both channels see a little stands out as much as what one sees a lot.
+
+    Returns
+    -------
+    (Interpretation, str or None)
+        As :func:`combine_channels`; the interpretation's ``novelty`` (and its focus's score) is
+        the sum.
+    """
+    from dataclasses import replace
+
+    from ..types import FocusPoint
+
+    def nov(i: Interpretation | None) -> float:
+        if i is None or i.warming_up or not np.isfinite(i.novelty):
+            return -np.inf
+        return float(i.novelty)
+
+    if place.warming_up:
+        return place, None
+    parts = [(nov(place), place, "place")]
+    if change is not None and not change.warming_up:
+        parts.append((nov(change), change, "change"))
+    total = float(sum(max(v, 0.0) for v, _, _ in parts if np.isfinite(v)))
+    v, best, name = max(parts, key=lambda t: t[0])
+    stamp = int(place.focus.stamp_ns)
+    if total >= gate_z and np.isfinite(v):
+        if best.focus.has_focus:
+            groups, focus = best.groups, best.focus
+        else:
+            groups, focus = focus_of(best.volume, best.accepted, total, best.cell_size_px, stamp)
+        if focus.has_focus:
+            return replace(best, groups=groups, focus=replace(focus, score=total), novelty=total), name
+    return replace(place, focus=FocusPoint.none(stamp), groups=[], novelty=total if parts else np.nan), None
+
+
 class ChangeChannel:
     """The change channel as the pipeline runs it: per frame :meth:`observe`, then :meth:`combine`.
 
@@ -363,6 +407,12 @@ class ChangeChannel:
         :class:`PlaceHabituation` and :class:`AlignedChange` parameters.
     gate_z : float, optional
         The change channel's own gate (default: the interpreter's, the place channel's).
+    combine : {"max", "sum"}
+        How the channels make the frame's decision: the one that stands out most
+        (:func:`combine_channels`) or the sum of both (:func:`sum_channels`, gated at
+        ``sum_gate_z``).
+    sum_gate_z : float
+        The gate on the sum (``combine="sum"``).
     image_habituation : bool
         Also habituate per image cell (a second :class:`PlaceHabituation` with no origin, at
         the full rate) and take the smaller of the two excesses. Off by default: on the
@@ -372,11 +422,18 @@ class ChangeChannel:
 
     def __init__(self, interpreter, cell_size_px: int, *, habituation: float = 0.01, flagged_rate: float = 0.1,
                  envelope_px: int = 0, blur_px: float = 0.0, gain: bool = False, min_size_px: int = 0,
-                 image_habituation: bool = False, gate_z: float | None = None) -> None:
+                 image_habituation: bool = False, gate_z: float | None = None, combine: str = "max",
+                 sum_gate_z: float = 6.0) -> None:
         if not callable(getattr(interpreter, "interpret_scores", None)):
             raise ValueError(f"the change channel needs the novelty interpreter (calibrated gate), got {type(interpreter).__name__}")
         self.interpreter = interpreter
         self.place_gate_z = float(interpreter.gate_z)
+        if combine not in ("max", "sum"):
+            raise ValueError(f"combine must be 'max' or 'sum', got {combine!r}")
+        self.combine_mode = combine
+        self.sum_gate_z = float(sum_gate_z)
+        if not np.isfinite(self.sum_gate_z):
+            raise ValueError(f"sum_gate_z must be finite, got {sum_gate_z}")
         if gate_z is not None:
             interpreter.gate_z = float(gate_z)
             interpreter._validate()
@@ -413,15 +470,21 @@ class ChangeChannel:
         change of that frame; then learn the frame's places (its focus region at the flagged rate)."""
         got = self._maps.get(frame) if frame is not None else None
         gate, cgate = self.place_gate_z, float(self.interpreter.gate_z)
+
+        def decide(change: Interpretation | None) -> tuple[Interpretation, str | None]:
+            if self.combine_mode == "sum":
+                return sum_channels(place, change, self.sum_gate_z, self.interpreter.focus_of)
+            return combine_channels(place, change, gate, cgate)
+
         if got is None or got[0].shape != place.accepted.shape:
-            return combine_channels(place, None, gate)
+            return decide(None)
         cmap, origin = got
         hab, cell = self.habituation, self.change.cell_size_px
         img = self.image_habituation
         scores = cmap if hab is None else hab.score(cmap, origin, cell)
         if img is not None:
             scores = np.fmin(scores, img.score(cmap, None, cell))
-        out = combine_channels(place, self.interpreter.interpret_scores(scores, cell_px, stamp_ns), gate, cgate)
+        out = decide(self.interpreter.interpret_scores(scores, cell_px, stamp_ns))
         if hab is not None:  # learnt now that the focus is known: what is flagged stays new longer
             flagged = np.zeros(cmap.shape, bool)
             cells = out[0].focus.region_cells

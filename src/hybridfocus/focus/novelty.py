@@ -269,20 +269,44 @@ class NoveltyInterpreter:
         if self.isolation_z is not None and math.isfinite(novelty):
             iso = peak_isolation(z, accepted)
             novelty = min(novelty, iso + float(self.gate_z) - float(self.isolation_z))
-        groups = group_cells(accepted, z, s, self.image_wh) if novelty >= float(self.gate_z) else []
-        focus = FocusPoint.none(stamp_ns)
-        if groups:
-            best = groups[0]
-            if self.focus_group == "peak":
-                # the group that holds the peak cell, the cell the gate was decided on
-                r, c = np.unravel_index(int(np.argmax(np.where(ok, z, -np.inf))), z.shape)
-                best = next((g for g in groups if bool(np.any((g.cells[:, 0] == r) & (g.cells[:, 1] == c)))), best)
-            focus = FocusPoint(xy_px=best.centroid_xy_px, score=novelty, source="bottom_up", stamp_ns=stamp_ns,
-                               region_cells=best.cells, box_xyxy_px=best.box_xyxy_px)
+        if novelty >= float(self.gate_z):
+            groups, focus = self.focus_of(z, accepted, novelty, s, stamp_ns)
+        else:
+            groups, focus = [], FocusPoint.none(stamp_ns)
         res = Interpretation(focus, groups, accepted, z, (float(self.cell_z), float(self.gate_z)), warming_up=False,
                              cell_size_px=s, novelty=novelty if math.isfinite(novelty) else math.nan)
         self.last_ = res
         return res
+
+    def focus_of(self, z: np.ndarray, accepted: np.ndarray, novelty: float, cell_size_px: int,
+                 stamp_ns: int) -> tuple[list, FocusPoint]:
+        """The groups of ``accepted`` cells and the focus they give, whether or not the gate is open.
+
+        Parameters
+        ----------
+        z : ndarray, shape (rows, cols), float64
+            Cell z-scores (NaN: no score).
+        accepted : ndarray, shape (rows, cols), bool
+        novelty : float
+            The focus's score.
+        cell_size_px, stamp_ns : int
+
+        Returns
+        -------
+        (list of FocusGroup, FocusPoint)
+            Groups best first; the focus is the first group's (``focus_group="mass"``) or the
+            one holding the peak cell (``"peak"``); no focus without groups.
+        """
+        groups = group_cells(accepted, z, cell_size_px, self.image_wh)
+        if not groups:
+            return [], FocusPoint.none(stamp_ns)
+        best = groups[0]
+        if self.focus_group == "peak":
+            # the group that holds the peak cell, the cell the gate was decided on
+            r, c = np.unravel_index(int(np.argmax(np.where(np.isfinite(z), z, -np.inf))), z.shape)
+            best = next((g for g in groups if bool(np.any((g.cells[:, 0] == r) & (g.cells[:, 1] == c)))), best)
+        return groups, FocusPoint(xy_px=best.centroid_xy_px, score=novelty, source="bottom_up", stamp_ns=stamp_ns,
+                                  region_cells=best.cells, box_xyxy_px=best.box_xyxy_px)
 
     def update(self, pmap: PerplexityMap) -> FocusPoint:
         """Stateful-stage form of :meth:`interpret`: return only the focus."""
