@@ -71,8 +71,9 @@ class CuriosityOptions:
     warmup_s: float | None = field(default=None, metadata=_opt(
         "--warmup-s", "warm-up of the interpreter's statistics, s of stream time", preset="warmup_s", metavar="S"))
     gate_z: float | None = field(default=None, metadata=_opt(
-        "--gate-z", "novelty gate: a frame has a focus only when its most novel cell is this many robust sigmas above the "
-        "running statistics (novelty interpreter)", preset="gate_z", metavar="Z"))
+        "--gate-z", "novelty gate: a channel's most novel cell must be this many robust sigmas above its running statistics "
+        "(the frame's gate without the change channel or with --channels max; with --channels sum the frame's gate is "
+        "--sum-gate-z) (novelty interpreter)", preset="gate_z", metavar="Z"))
     isolation_z: float | str | None = field(default=None, metadata=_opt(
         "--isolation-z", "novelty gate: the most novel cell must also stand this many sigmas above everything outside its own "
         "region (a new object is one peak; a broad change lifts several); 'off': the peak alone (novelty interpreter)",

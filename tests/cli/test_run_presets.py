@@ -51,12 +51,14 @@ def test_two_runs_of_a_file_are_identical(clip, tmp_path):
     assert nov["frames_above_gate"] == int((cols["novelty"][scored] >= gate).sum()) >= int(has.sum())
 
 
-def test_gate_threshold_option(clip, tmp_path):
+@pytest.mark.parametrize("gate", [("--sum-gate-z", "1000"), ("--channels", "max", "--gate-z", "1000")])
+def test_gate_threshold_option(clip, tmp_path, gate):
+    """The frame's gate: on the channels' sum by default, on the larger channel with --channels max."""
     out = tmp_path / "strict"
-    assert run("run", clip, "--out", out, "--focus", "bottom-up", "--no-video", "--refine-samples", "3000",
-               "--gate-z", "1000") == 0
+    assert run("run", clip, "--out", out, "--focus", "bottom-up", "--no-video", "--refine-samples", "3000", *gate) == 0
     cols = read_focus_csv(out / "focus.csv")
     assert (cols["source"] == "none").all() and np.isfinite(cols["novelty"]).sum() > 10
+    assert json.loads((out / "summary.json").read_text())["novelty"]["gate_z"] == 1000
 
 
 def test_thesis_preset_is_one_option_away(clip, tmp_path):
