@@ -360,8 +360,9 @@ class BottomUpPipeline:
             # a scene point moves by the shift, so the frame's origin in the common frame moves against it
             self._origin_px = self._origin_px - shift
             origin = self._origin_px.copy()
-            self._origins = {k: v for k, v in self._origins.items() if k >= index - 1}
-            self._origins[index] = origin
+            if self._hold is not None:  # the hold needs the described frame's origin, a step later
+                self._origins = {k: v for k, v in self._origins.items() if k >= index - 1}
+                self._origins[index] = origin
             if self._channel is not None:
                 self._channel.observe(index, image_bgr, shift, origin)
         t1 = clock()

@@ -312,6 +312,13 @@ class PlaceHabituation:
         return out
 
 
+def _novelty(i: Interpretation | None) -> float:
+    """A channel's novelty for the combiners: -inf without one (no channel, warm-up, not finite)."""
+    if i is None or i.warming_up or not np.isfinite(i.novelty):
+        return -np.inf
+    return float(i.novelty)
+
+
 def combine_channels(place: Interpretation, change: Interpretation | None, gate_z: float,
                      change_gate_z: float | None = None) -> tuple[Interpretation, str | None]:
     """The frame's interpretation from the place channel and the change channel.
@@ -330,12 +337,7 @@ def combine_channels(place: Interpretation, change: Interpretation | None, gate_
     """
     from dataclasses import replace
 
-    def nov(i: Interpretation | None) -> float:
-        if i is None or i.warming_up or not np.isfinite(i.novelty):
-            return -np.inf
-        return float(i.novelty)
-
-    p, c = nov(place), nov(change)
+    p, c = _novelty(place), _novelty(change)
     open_p = place.focus.has_focus and p >= gate_z
     open_c = change is not None and change.focus.has_focus and c >= (gate_z if change_gate_z is None else change_gate_z)
     if open_c and (not open_p or c > p):
@@ -368,16 +370,11 @@ def sum_channels(place: Interpretation, change: Interpretation | None, gate_z: f
 
     from ..types import FocusPoint
 
-    def nov(i: Interpretation | None) -> float:
-        if i is None or i.warming_up or not np.isfinite(i.novelty):
-            return -np.inf
-        return float(i.novelty)
-
     if place.warming_up:
         return place, None
-    parts = [(nov(place), place, "place")]
+    parts = [(_novelty(place), place, "place")]
     if change is not None and not change.warming_up:
-        parts.append((nov(change), change, "change"))
+        parts.append((_novelty(change), change, "change"))
     total = float(sum(max(v, 0.0) for v, _, _ in parts if np.isfinite(v)))
     v, best, name = max(parts, key=lambda t: t[0])
     stamp = int(place.focus.stamp_ns)
@@ -388,7 +385,7 @@ def sum_channels(place: Interpretation, change: Interpretation | None, gate_z: f
             groups, focus = focus_of(best.volume, best.accepted, total, best.cell_size_px, stamp)
         if focus.has_focus:
             return replace(best, groups=groups, focus=replace(focus, score=total), novelty=total), name
-    return replace(place, focus=FocusPoint.none(stamp), groups=[], novelty=total if parts else np.nan), None
+    return replace(place, focus=FocusPoint.none(stamp), groups=[], novelty=total), None
 
 
 class ChangeChannel:

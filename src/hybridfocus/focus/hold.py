@@ -24,6 +24,7 @@ import numpy as np
 from ..geometry import cell_centres_xy_px, cells_box_xyxy_px
 from ..types import FocusPoint
 from .interpreter import Interpretation
+from .novelty import max_outside
 
 __all__ = ["FocusHold"]
 
@@ -117,7 +118,8 @@ class FocusHold:
         rc = np.unique(rc[inside], axis=0)
         zs = z[rc[:, 0], rc[:, 1]] if len(rc) else np.zeros(0)
         zs = np.where(np.isfinite(zs), zs, -np.inf)
-        if not zs.size or zs.max() < self.hold_z or (self.lead_z is not None and zs.max() < self._rest(z, rc) + self.lead_z):
+        best = float(zs.max()) if zs.size else -math.inf
+        if best < self.hold_z or (self.lead_z is not None and best < max_outside(z, _mask(z.shape, rc)) + self.lead_z):
             self.reset()
             return interp, False
         cell_z = interp.band[0] if math.isfinite(interp.band[0]) else self.hold_z
@@ -126,18 +128,13 @@ class FocusHold:
         centres = cell_centres_xy_px(cells[:, 0], cells[:, 1], s, image_wh)
         xy = (centres * w[:, None]).sum(axis=0) / w.sum()
         self._centres = cell_centres_xy_px(cells[:, 0], cells[:, 1], s) + o
-        focus = FocusPoint(xy_px=xy, score=float(zs.max()), source=interp.focus.source if interp.focus.source != "none"
-                           else "bottom_up", stamp_ns=stamp, region_cells=cells, box_xyxy_px=cells_box_xyxy_px(cells, s, image_wh))
+        focus = FocusPoint(xy_px=xy, score=best, source="bottom_up", stamp_ns=stamp, region_cells=cells,
+                           box_xyxy_px=cells_box_xyxy_px(cells, s, image_wh))
         return replace(interp, focus=focus), True
 
-    @staticmethod
-    def _rest(z: np.ndarray, rc: np.ndarray) -> float:
-        """The best finite score outside cells ``rc`` widened by one cell (8-neighbourhood); -inf if none."""
-        near = np.zeros(z.shape, bool)
-        for dr in (-1, 0, 1):
-            for dc in (-1, 0, 1):
-                r, c = rc[:, 0] + dr, rc[:, 1] + dc
-                ok = (r >= 0) & (r < z.shape[0]) & (c >= 0) & (c < z.shape[1])
-                near[r[ok], c[ok]] = True
-        rest = z[~near & np.isfinite(z)]
-        return float(rest.max()) if rest.size else -math.inf
+
+def _mask(shape: tuple[int, int], rc: np.ndarray) -> np.ndarray:
+    """Boolean map of ``shape`` true at cells ``rc`` (m, 2)."""
+    m = np.zeros(shape, bool)
+    m[rc[:, 0], rc[:, 1]] = True
+    return m

@@ -80,15 +80,32 @@ def peak_isolation(z: np.ndarray, accepted: np.ndarray) -> float:
         region = labels == labels[r, c]
     else:
         region[r, c] = True
-    # widen by one cell (8-neighbourhood)
+    rest = max_outside(z, region)
+    return peak - rest if math.isfinite(rest) else math.inf
+
+
+def max_outside(z: np.ndarray, region: np.ndarray) -> float:
+    """The largest finite z outside ``region`` widened by one cell (8-neighbourhood).
+
+    Parameters
+    ----------
+    z : ndarray, shape (rows, cols), float
+    region : ndarray, shape (rows, cols), bool
+
+    Returns
+    -------
+    float
+        ``-inf`` when no finite cell lies outside.
+    """
+    region = np.asarray(region, bool)
     grown = region.copy()
     grown[1:, :] |= region[:-1, :]
     grown[:-1, :] |= region[1:, :]
     g2 = grown.copy()
     g2[:, 1:] |= grown[:, :-1]
     g2[:, :-1] |= grown[:, 1:]
-    rest = zz[~g2 & ok]
-    return peak - float(rest.max()) if rest.size else math.inf
+    rest = z[~g2 & np.isfinite(z)]
+    return float(rest.max()) if rest.size else -math.inf
 
 
 def _robust_location_scale(vals: np.ndarray) -> tuple[float, float]:
