@@ -99,6 +99,11 @@ class CuriosityOptions:
     sum_gate_z: float | None = field(default=None, metadata=_opt(
         "--sum-gate-z", "with --channels sum: the frame's gate on the sum of the two channels' novelties",
         preset="change_sum_gate_z", metavar="Z"))
+    background: bool | None = field(default=None, metadata=_opt(
+        "--background", "with --change and --channels sum: third channel, the frame against what each place looked like "
+        "before (a registered background of the places seen, in units of each pixel's own variation), so that what appeared "
+        "and stays still is new for tens of frames (novelty interpreter; --no-background: off)", preset="change_background",
+        boolean_optional=True))
     hold_z: float | None = field(default=None, metadata=_opt(
         "--hold-z", "hysteresis of the novelty gate: once the gate gave a focus, keep it at its registered place while "
         "that place still scores this many sigmas and leads the rest of the frame (default off: on the development split it "
@@ -161,7 +166,8 @@ class CuriosityOptions:
         novelty_only = [o for o, v in (("--gate-z", self.gate_z), ("--cell-z", self.cell_z), ("--isolation-z", self.isolation_z),
                                        ("--focus-group", self.focus_group), ("--change", self.change or None),
                                        ("--hold-z", self.hold_z), ("--channels", self.channels),
-                                       ("--sum-gate-z", self.sum_gate_z)) if v is not None]
+                                       ("--sum-gate-z", self.sum_gate_z), ("--background", self.background or None))
+                        if v is not None]
         if self.interpreter == "novelty" and thesis_only:
             raise ValueError(f"{', '.join(thesis_only)} set the thesis interpreter's band; this run uses --preset {self.preset} "
                              "(the novelty gate: --gate-z, --cell-z); use --preset thesis")
@@ -192,7 +198,7 @@ class CuriosityOptions:
             "warmup_s": self.warmup_s, "k_lo": self.k_lo, "k_hi": self.k_hi, "gate_z": self.gate_z, "cell_z": self.cell_z,
             "isolation_z": self.isolation_z, "focus_group": self.focus_group, "memory_exclude": self.memory_exclude,
             "change": self.change, "hold_z": self.hold_z, "change_combine": self.channels,
-            "change_sum_gate_z": self.sum_gate_z,
+            "change_sum_gate_z": self.sum_gate_z, "change_background": self.background,
             "score": self.score, "scoring": self.scoring, "cell_size_px": self.cell_px,
             "random_state": self.seed, "words": self.words, "alpha": self.alpha, "beta": self.beta,
         }

@@ -41,6 +41,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "change": True,
         "change_combine": "sum",
         "change_sum_gate_z": 6.5,
+        "change_background": True,
         "refine_samples": 40000,
         "budget_ms": 4.0,
     },
@@ -204,12 +205,15 @@ def build_bottom_up_pipeline(
     pipeline_kwargs.setdefault("score", opts["score"])
     if opts.get("memory_exclude") is not None:
         pipeline_kwargs.setdefault("memory_exclude", opts["memory_exclude"])
-    for key in ("change_combine", "change_sum_gate_z"):  # None: the preset's
+    for key in ("change_combine", "change_sum_gate_z", "change_background"):  # None: the preset's
         if key in pipeline_kwargs and pipeline_kwargs[key] is None:
             del pipeline_kwargs[key]
     if opts.get("change") and opts["interpreter"] == "novelty":
         pipeline_kwargs.setdefault("change", True)
-        for key in ("change_combine", "change_sum_gate_z"):  # how the two channels decide
+        user_background = "change_background" in pipeline_kwargs
+        for key in ("change_combine", "change_sum_gate_z", "change_background"):  # how the channels decide
             if key in opts:
                 pipeline_kwargs.setdefault(key, opts[key])
+        if not user_background and pipeline_kwargs.get("change_combine") != "sum":
+            pipeline_kwargs["change_background"] = False  # the background votes in the sum only
     return BottomUpPipeline(extractor, model, interp, clock=clock, **pipeline_kwargs)

@@ -121,6 +121,11 @@ class AlignedChange:
         self._prev: np.ndarray | None = None
         return self
 
+    @property
+    def grey_(self) -> np.ndarray | None:
+        """The latest frame's reduced grey image (float32, the one :meth:`update` compared), or None."""
+        return self._prev
+
     def _grey(self, image_bgr: np.ndarray) -> np.ndarray:
         import cv2
 
@@ -350,15 +355,26 @@ def combine_channels(place: Interpretation, change: Interpretation | None, gate_
 
 
 def sum_channels(place: Interpretation, change: Interpretation | None, gate_z: float,
-                 focus_of) -> tuple[Interpretation, str | None]:
-    """The frame's interpretation when both channels vote: their novelties add.
+                 focus_of, extra=()) -> tuple[Interpretation, str | None]:
+    """The frame's interpretation when the channels vote: their novelties add.
 
-    The frame's novelty is the sum of the two channels' novelties (each capped by its isolation,
-    clipped at 0); the gate ``gate_z`` is on that sum. When it is open, the channel with the
-    larger novelty gives the focus -- its interpreter's focus, or, where that channel alone
-    stayed under its own gate, the focus ``focus_of(z, accepted, novelty, cell_px, stamp_ns)``
-    gives its accepted cells (:meth:`~hybridfocus.focus.novelty.NoveltyInterpreter.focus_of`).
-    Something both channels see a little stands out as much as what one sees a lot.
+    The frame's novelty is the sum of the channels' votes: a channel's novelty (capped by its
+    isolation) less its offset, clipped at 0 (the place and change channels' offsets are 0); the
+    gate ``gate_z`` is on that sum. When it is open, the channel with the largest vote gives the
+    focus -- its interpreter's focus, or, where that channel alone stayed under its own gate,
+    the focus ``focus_of(z, accepted, novelty, cell_px, stamp_ns)`` gives its accepted cells
+    (:meth:`~hybridfocus.focus.novelty.NoveltyInterpreter.focus_of`). Something two channels see
+    a little stands out as much as what one sees a lot.
+
+    Parameters
+    ----------
+    place, change : Interpretation
+        The place channel's and the change channel's (None: none this frame).
+    gate_z : float
+    focus_of : callable
+    extra : sequence of (Interpretation or None, str, float)
+        Further channels: interpretation, name, offset (e.g. the background channel, which
+        votes with its novelty's excess over ``offset``).
 
     Returns
     -------
@@ -372,13 +388,18 @@ def sum_channels(place: Interpretation, change: Interpretation | None, gate_z: f
 
     if place.warming_up:
         return place, None
-    parts = [(_novelty(place), place, "place")]
-    if change is not None and not change.warming_up:
-        parts.append((_novelty(change), change, "change"))
-    total = float(sum(max(v, 0.0) for v, _, _ in parts if np.isfinite(v)))
-    v, best, name = max(parts, key=lambda t: t[0])
+    parts = [(place, "place", 0.0), (change, "change", 0.0), *extra]
+    votes = []
+    for interp, name, offset in parts:
+        if interp is None or interp.warming_up:
+            continue
+        v = _novelty(interp)
+        if np.isfinite(v):
+            votes.append((max(v - float(offset), 0.0), interp, name))
+    total = float(sum(v for v, _, _ in votes))
     stamp = int(place.focus.stamp_ns)
-    if total >= gate_z and np.isfinite(v):
+    if votes and total >= gate_z:
+        _, best, name = max(votes, key=lambda t: t[0])
         if best.focus.has_focus:
             groups, focus = best.groups, best.focus
         else:
@@ -410,6 +431,15 @@ class ChangeChannel:
         ``sum_gate_z``).
     sum_gate_z : float
         The gate on the sum (``combine="sum"``).
+    background : bool
+        Also run the background channel (:class:`~hybridfocus.focus.background.BackgroundMosaic`,
+        with its own copy of ``interpreter``): the frame against what its places looked like
+        before, so that what appeared and stays still is new for tens of frames, not one. Needs
+        ``combine="sum"``; it votes with its novelty's excess over ``background_offset_z``.
+    background_offset_z : float
+        The background channel's vote is ``max(novelty - background_offset_z, 0)``: its
+        deviations are in units of a pixel's own noise, and below the place gate (4) they are
+        that noise (development split of ``bench/novelty.py``).
     image_habituation : bool
         Also habituate per image cell (a second :class:`PlaceHabituation` with no origin, at
         the full rate) and take the smaller of the two excesses. Off by default: on the
@@ -420,10 +450,19 @@ class ChangeChannel:
     def __init__(self, interpreter, cell_size_px: int, *, habituation: float = 0.01, flagged_rate: float = 0.1,
                  envelope_px: int = 0, blur_px: float = 0.0, gain: bool = False, min_size_px: int = 0,
                  image_habituation: bool = False, gate_z: float | None = None, combine: str = "max",
-                 sum_gate_z: float = 6.0) -> None:
+                 sum_gate_z: float = 6.0, background: bool = False, background_offset_z: float = 4.0) -> None:
+        from copy import deepcopy
+
         if not callable(getattr(interpreter, "interpret_scores", None)):
             raise ValueError(f"the change channel needs the novelty interpreter (calibrated gate), got {type(interpreter).__name__}")
         self.interpreter = interpreter
+        # the background channel judges with the place channel's gate (a copy made before gate_z applies)
+        self.background_interpreter = deepcopy(interpreter) if background else None
+        self.background_offset_z = float(background_offset_z)
+        if not np.isfinite(self.background_offset_z):
+            raise ValueError(f"background_offset_z must be finite, got {background_offset_z}")
+        if background and combine != "sum":
+            raise ValueError("the background channel votes in the sum of the channels: use combine='sum'")
         self.place_gate_z = float(interpreter.gate_z)
         if combine not in ("max", "sum"):
             raise ValueError(f"combine must be 'max' or 'sum', got {combine!r}")
@@ -443,12 +482,19 @@ class ChangeChannel:
         # frame and would never be got used to at a tenth of it
         self.image_habituation = (PlaceHabituation(rate=habituation, flagged_rate=1.0)
                                   if habituation and image_habituation else None)
-        self._maps: dict[int, tuple[np.ndarray, np.ndarray | None] | None] = {}
+        if background:
+            from .background import BackgroundMosaic
+
+            self.background = BackgroundMosaic(cell_size_px=cell_size_px, downscale=self.change.downscale)
+        else:
+            self.background = None
+        self._maps: dict[int, dict] = {}
 
     def reset(self) -> "ChangeChannel":
         """Forget the frames, the places and the interpreter's statistics."""
         self._maps = {}
-        for stage in (self.interpreter, self.change, self.habituation, self.image_habituation):
+        for stage in (self.interpreter, self.change, self.habituation, self.image_habituation, self.background,
+                      self.background_interpreter):
             if stage is not None:
                 stage.reset()
         return self
@@ -457,25 +503,36 @@ class ChangeChannel:
         """Measure frame ``index``'s change (kept until the frame is described, one step later)."""
         self._maps = {k: v for k, v in self._maps.items() if k >= index - 1}
         cmap = self.change.update(image_bgr, shift_px)
-        if cmap is not None:
-            with np.errstate(invalid="ignore"):
-                cmap = np.log1p(cmap)
-        self._maps[index] = None if cmap is None else (cmap, origin_px)
+        bmap = None
+        if self.background is not None:
+            h, w = image_bgr.shape[:2]
+            s = self.change.cell_size_px
+            bmap = self.background.update(self.change.grey_, origin_px, shape=(-(-h // s), -(-w // s)))
+        with np.errstate(invalid="ignore"):
+            self._maps[index] = {"change": None if cmap is None else np.log1p(cmap), "origin": origin_px,
+                                 "background": None if bmap is None else np.log1p(bmap)}
 
     def combine(self, place: Interpretation, frame: int | None, cell_px: int, stamp_ns: int) -> tuple[Interpretation, str | None]:
         """:func:`combine_channels` of the place channel's interpretation of ``frame`` and the
         change of that frame; then learn the frame's places (its focus region at the flagged rate)."""
         got = self._maps.get(frame) if frame is not None else None
         gate, cgate = self.place_gate_z, float(self.interpreter.gate_z)
+        extra = []
+        if self.background_interpreter is not None:
+            bmap = None if got is None else got["background"]
+            bint = None
+            if bmap is not None and bmap.shape == place.accepted.shape:
+                bint = self.background_interpreter.interpret_scores(bmap, cell_px, stamp_ns)
+            extra.append((bint, "background", self.background_offset_z))
 
         def decide(change: Interpretation | None) -> tuple[Interpretation, str | None]:
             if self.combine_mode == "sum":
-                return sum_channels(place, change, self.sum_gate_z, self.interpreter.focus_of)
+                return sum_channels(place, change, self.sum_gate_z, self.interpreter.focus_of, extra)
             return combine_channels(place, change, gate, cgate)
 
-        if got is None or got[0].shape != place.accepted.shape:
+        if got is None or got["change"] is None or got["change"].shape != place.accepted.shape:
             return decide(None)
-        cmap, origin = got
+        cmap, origin = got["change"], got["origin"]
         hab, cell = self.habituation, self.change.cell_size_px
         img = self.image_habituation
         scores = cmap if hab is None else hab.score(cmap, origin, cell)
