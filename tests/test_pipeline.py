@@ -186,7 +186,8 @@ def test_options_of_the_other_interpreter_are_refused_not_ignored():
 def test_a_new_object_stays_new_past_the_memory_lag_with_the_defaults():
     """Default ``memory_exclude="focus"``: the focus region is left out of later place memories, so
     the object is still found 30+ frames after it came (its own frames no longer are its memory);
-    with ``memory_exclude="none"`` it fades once the memory lag has passed."""
+    with ``memory_exclude="none"`` it fades once the memory lag has passed. The background channel,
+    which keeps it new by itself (its own test), is off here, to see the place memory alone."""
     from hybridfocus.focus import focus_hit
     from hybridfocus.pipeline import build_bottom_up_pipeline
     from hybridfocus.sim.underwater import make_survey
@@ -195,7 +196,7 @@ def test_a_new_object_stays_new_past_the_memory_lag_with_the_defaults():
                               object_size_px=96, entry="appear"))
 
     def late_hits(**kw):
-        pipe = build_bottom_up_pipeline(random_state=0, **kw)
+        pipe = build_bottom_up_pipeline(random_state=0, change_background=False, **kw)
         hits = []
         for f in frames:
             r = pipe.step(f.image, f.stamp_ns)
@@ -246,9 +247,11 @@ def test_the_change_channel_finds_a_camouflaged_mover_the_words_miss():
                 out.append((r.channel, bool(r.focus.has_focus and focus_hit(frames[d][1], r.focus.xy_px, 16))))
         return out
 
-    with_change, without = hits(), hits(change=False)
+    # the background channel (default) sees the mover too: off here, to see the change channel's own part
+    with_change, without = hits(change_background=False), hits(change=False)
     assert np.mean([h for _, h in with_change]) >= 0.7
     assert sum(c == "change" for c, _ in with_change) >= 0.6 * len(with_change)
+    assert np.mean([h for _, h in hits()]) >= 0.7
     assert np.mean([h for _, h in without]) <= 0.2
     assert all(c is None or c == "place" for c, _ in without)
 
@@ -296,7 +299,8 @@ def test_the_hold_keeps_the_focus_on_an_object_whose_gate_flickers():
                               object_size_px=96, entry="appear", camouflage=True))
 
     def run(**kw):
-        pipe = build_bottom_up_pipeline(random_state=0, **kw)
+        # without the background channel, which keeps this object new by itself (29 of 29 frames)
+        pipe = build_bottom_up_pipeline(random_state=0, change_background=False, **kw)
         out = []
         for f in frames:
             r = pipe.step(f.image, f.stamp_ns)
@@ -329,3 +333,32 @@ def test_the_frame_gate_is_the_sum_gate_when_the_channels_add():
     assert build_bottom_up_pipeline(change_combine="max").frame_gate_z == 4.0
     assert build_bottom_up_pipeline(change_combine="sum", change_sum_gate_z=6.5).frame_gate_z == 6.5
     assert build_bottom_up_pipeline(preset="thesis").frame_gate_z is None
+
+
+def test_the_background_channel_keeps_a_camouflaged_object_that_appeared_new():
+    """A camouflaged object appears and stays on the seabed under a drifting, swaying camera: the
+    change channel sees it in one frame, the words hardly; the background channel (default) keeps
+    finding it; on the same surveys without the object the gate stays shut."""
+    from hybridfocus.focus import focus_hit
+    from hybridfocus.pipeline import build_bottom_up_pipeline
+    from hybridfocus.sim.underwater import make_survey
+
+    def run(seed, texture, obj, with_object=True, **kw):
+        frames = list(make_survey(texture=texture, obj=obj, seed=seed, n_frames=45, onset=15, fps=10.0,
+                                  object_size_px=48, camouflage=True, with_object=with_object, entry="appear"))
+        pipe = build_bottom_up_pipeline(random_state=0, **kw)
+        hits, focused = [], []
+        for f in frames:
+            r = pipe.step(f.image, f.stamp_ns)
+            d = r.perplexity_frame
+            if d is not None and 16 <= d < 44:
+                focused.append(r.focus.has_focus)
+                if with_object:
+                    hits.append(r.focus.has_focus and focus_hit(frames[d].mask, r.focus.xy_px, 16))
+        return float(np.mean(hits)) if with_object else float(np.mean(focused))
+
+    scenes = ((77, "gravel", "crate"), (79, "brick", "coin"))
+    with_bg = np.mean([run(*s) for s in scenes])
+    without = np.mean([run(*s, change_background=False) for s in scenes])
+    assert with_bg >= 0.5 and with_bg >= without + 0.3, (with_bg, without)
+    assert max(run(*s, with_object=False) for s in scenes) <= 0.15

@@ -8,7 +8,9 @@ mean of the grey image in the registered common frame (a mosaic), with each pixe
 absolute deviation, so the difference is measured in units of how much that pixel usually varies
 (the texture of a seabed under a residual misregistration varies; flat sand does not). A pixel
 far outside its usual range is learnt a hundred times slower, so what appeared stays new for
-tens of frames while the rest of the place keeps up with slow changes of light.
+tens of frames while the rest of the place keeps up with slow changes of light; a pixel that
+flips often from frame to frame (something swinging or flickering there) scores nothing, so what
+always moves at a place is not new.
 
 Registration. The pipeline's accumulated image shift places a frame in the mosaic to the nearest
 pixel; the residual -- a sub-pixel shift, and the rotation and zoom a shift does not model (a
@@ -53,6 +55,11 @@ class BackgroundMosaic:
         ECC iterations per frame for the residual affine warp; 0: the shift alone.
     canvas_px : int
         Side of the torus, reduced pixels.
+    flicker_max : float
+        A pixel *flips* when it differs by more than ``outlier_k`` times the frame's median
+        deviation from what it showed the last time it was seen; where the running fraction of frames it flipped in (the same
+        ``rate``) exceeds this, it scores 0: something swings or flickers there all the time
+        (one object passing by flips a pixel twice).
 
     Notes
     -----
@@ -63,7 +70,7 @@ class BackgroundMosaic:
 
     def __init__(self, cell_size_px: int = 32, downscale: int = 4, rate: float = 0.05, outlier_rate: float = 0.005,
                  outlier_k: float = 3.0, floor_grey: float = 2.0, ecc_iterations: int = 10,
-                 canvas_px: int = 1024) -> None:
+                 canvas_px: int = 1024, flicker_max: float = 0.1) -> None:
         self.cell_size_px = check_int("cell_size_px", cell_size_px, minimum=1)
         self.downscale = check_int("downscale", downscale, minimum=1)
         self.ecc_iterations = check_int("ecc_iterations", ecc_iterations, minimum=0)
@@ -76,6 +83,9 @@ class BackgroundMosaic:
                 raise ValueError(f"{name} must be a positive number, got {v}")
         self.rate, self.outlier_rate = float(rate), float(outlier_rate)
         self.outlier_k, self.floor_grey = float(outlier_k), float(floor_grey)
+        if not 0.0 < float(flicker_max) <= 1.0:
+            raise ValueError(f"flicker_max must be in (0, 1], got {flicker_max}")
+        self.flicker_max = float(flicker_max)
         self.reset()
 
     def reset(self) -> "BackgroundMosaic":
@@ -84,6 +94,8 @@ class BackgroundMosaic:
         self._mean = np.zeros((n, n), np.float32)
         self._dev = np.zeros((n, n), np.float32)
         self._seen = np.zeros((n, n), bool)
+        self._last = np.zeros((n, n), np.float32)
+        self._flicker = np.zeros((n, n), np.float32)
         self._shape: tuple[int, int] | None = None
         self._residual = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
         self.n_registered_ = 0
@@ -97,12 +109,25 @@ class BackgroundMosaic:
             return np.s_[top:top + h, left:left + w]
         return np.ix_((np.arange(h) + top) % n, (np.arange(w) + left) % n)
 
-    def _register(self, grey: np.ndarray, mean: np.ndarray, seen: np.ndarray, frac: np.ndarray):
+    def _register(self, grey: np.ndarray, mean: np.ndarray, seen: np.ndarray, frac: np.ndarray, last: np.ndarray,
+                  dev_med: float):
         """The frame resampled onto the window's pixels and its coverage (affine residual by ECC)."""
         import cv2
 
         h, w = grey.shape
         warp = None
+        fit = seen
+        if self.ecc_iterations and seen.mean() > 0.5:
+            # what moved since the last frame (under the last frame's warp) is left out of the fit:
+            # the warp is the background's, not that of a thing moving over it
+            prior = self._residual.copy()
+            prior[:, 2] -= frac
+            pre = cv2.warpAffine(grey, prior.astype(np.float32), (w, h), flags=cv2.INTER_LINEAR + cv2.WARP_INVERSE_MAP,
+                                 borderMode=cv2.BORDER_REPLICATE)
+            moved = cv2.dilate((np.abs(pre - last) > self.outlier_k * max(self.floor_grey, dev_med)).astype(np.uint8),
+                               np.ones((5, 5), np.uint8)) > 0
+            if (seen & ~moved).sum() >= 0.7 * seen.sum():  # else the warp itself changed: fit on all
+                fit = seen & ~moved
         if self.ecc_iterations and seen.mean() > 0.5:
             init = self._residual.copy()
             init[:, 2] -= frac
@@ -110,7 +135,7 @@ class BackgroundMosaic:
             try:
                 # the warp maps window pixels to frame pixels: frame(W x) ~ mosaic(x)
                 _, warp = cv2.findTransformECC(mean, grey, init.astype(np.float32), cv2.MOTION_AFFINE, crit,
-                                               seen.astype(np.uint8), 3)
+                                               fit.astype(np.uint8), 3)
             except cv2.error:  # no convergence (a frame with no texture, a jump): the shift alone
                 warp = None
         if warp is None:
@@ -157,12 +182,20 @@ class BackgroundMosaic:
         # the first frame lands in the middle of the canvas, far from its wrap-around
         half = self.canvas_px // 2
         win = self._window(int(o_int[1]) + half, int(o_int[0]) + half, h, w)
-        mean, dev, seen0 = self._mean[win], self._dev[win], self._seen[win]
-        aligned, covered = self._register(grey, mean, seen0, frac)
+        mean, dev, seen0, last = self._mean[win], self._dev[win], self._seen[win], self._last[win]
+        dev_med = float(np.median(dev[seen0])) if seen0.any() else 4.0
+        aligned, covered = self._register(grey, mean, seen0, frac, last, dev_med)
         seen = seen0 & covered
         diff = np.abs(aligned - mean)
-        dev_med = float(np.median(dev[seen])) if seen.any() else 4.0
-        excess = diff / np.maximum(dev, max(self.floor_grey, 0.5 * dev_med))
+        scale = np.maximum(dev, max(self.floor_grey, 0.5 * dev_med))
+        excess = diff / scale
+        # a pixel that flips often between frames (a thing swinging or flickering at the place, a
+        # fan, a plant in the current) is no evidence of anything new, however far from its mean
+        # (against the frame's usual deviation, not the pixel's, which such a pixel inflates)
+        flip = seen & (np.abs(aligned - last) > self.outlier_k * max(self.floor_grey, dev_med))
+        flicker = self._flicker[win]
+        flicker = np.where(covered, flicker + np.float32(self.rate) * (flip - flicker), flicker)
+        excess = np.where(flicker > self.flicker_max, np.float32(0.0), excess)
         score = self._cell_means(excess, seen, h, w, shape)
         rate = np.where(excess > self.outlier_k, np.float32(self.outlier_rate), np.float32(self.rate))
         new_mean = np.where(seen, mean + rate * (aligned - mean), aligned)
@@ -170,6 +203,8 @@ class BackgroundMosaic:
         self._mean[win] = np.where(covered, new_mean, mean)
         self._dev[win] = np.where(covered, new_dev, dev)
         self._seen[win] = seen0 | covered
+        self._last[win] = np.where(covered, aligned, last)
+        self._flicker[win] = flicker
         return score
 
     def _cell_means(self, values: np.ndarray, valid: np.ndarray, h: int, w: int, shape) -> np.ndarray:

@@ -1,0 +1,150 @@
+"""The background channel: a registered background of the places seen, and its vote in the channel sum."""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from hybridfocus.focus.background import BackgroundMosaic
+from hybridfocus.focus.change import sum_channels
+from hybridfocus.focus.interpreter import Interpretation
+from hybridfocus.types import FocusPoint
+
+F = 4  # the reduced images' factor
+
+
+def _world(seed: int = 0, size: int = 900) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    w = cv2.GaussianBlur(rng.random((size, size)).astype(np.float32) * 255, (0, 0), 2.5)
+    return cv2.normalize(w, None, 0, 255, cv2.NORM_MINMAX)
+
+
+def _view(world: np.ndarray, centre_xy, zoom=1.0, angle_deg=0.0, wh=(160, 120)) -> np.ndarray:
+    """The reduced grey view of ``world`` centred at ``centre_xy`` (world pixels), turned and zoomed."""
+    w, h = wh
+    m = cv2.getRotationMatrix2D((float(centre_xy[0]), float(centre_xy[1])), angle_deg, zoom)
+    m[:, 2] += np.array([w / 2 - centre_xy[0], h / 2 - centre_xy[1]])
+    return cv2.warpAffine(world, m, (w, h), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)
+
+
+def _drift(n=24, speed=2.0, zoom_amp=0.03, angle_amp=1.5):
+    """Views of a drifting camera that sways in heading and altitude (as the survey's), with the
+    origins (full-resolution pixels) a shift-only registration gives."""
+    world = _world()
+    out = []
+    for i in range(n):
+        cx, cy = 300 + speed * i, 300 + 0.5 * speed * i
+        z = 1.0 + zoom_amp * math.sin(i / 4.0)
+        a = angle_amp * math.sin(i / 5.0)
+        out.append((_view(world, (cx, cy), z, a), np.array([cx - 300, cy - 300]) * F))
+    return world, out
+
+
+def test_the_first_frame_has_no_background_and_a_still_view_scores_low():
+    mo = BackgroundMosaic()
+    g = _view(_world(), (300, 300))
+    first = mo.update(g, None)
+    assert first.shape == (15, 20) and np.isnan(first).all()
+    again = mo.update(g + np.random.default_rng(1).normal(0, 1, g.shape).astype(np.float32), None)
+    assert np.isfinite(again).all() and float(np.nanmax(again)) < 1.5
+
+
+def test_the_registration_absorbs_the_sway_a_shift_does_not_model():
+    """Heading and altitude sway (±1.5°, ±3 %): with the ECC residual the background matches the
+    frames; with the shift alone (``ecc_iterations=0``) the textured view looks changed everywhere."""
+    _, views = _drift()
+
+    def last_scores(**kw):
+        mo = BackgroundMosaic(**kw)
+        out = [mo.update(g, o) for g, o in views]
+        return np.nanmedian(np.stack(out[-8:]))
+
+    with_ecc, shift_only = last_scores(), last_scores(ecc_iterations=0)
+    assert with_ecc < 1.0 and shift_only > 2.0 * with_ecc, (with_ecc, shift_only)
+
+
+def test_what_appeared_and_stays_still_stays_new_for_tens_of_frames():
+    """A patch of other texture (same statistics: camouflaged) appears at a fixed world place at
+    frame 10. The background scores its cells well above the rest for the next 21 frames; a plain
+    running mean (outliers learnt at the full rate) has lost it ten frames after."""
+    world = _world()
+    other = _world(seed=5)
+
+    def run(**kw):
+        mo = BackgroundMosaic(**kw)
+        ratios = []
+        for i in range(32):
+            wd = world.copy()
+            if i >= 10:
+                wd[330:370, 320:370] = other[330:370, 320:370]
+            cx, cy = 300 + 1.5 * i, 300 + 0.5 * i
+            g = _view(wd, (cx, cy))
+            s = mo.update(g, np.array([cx - 300, cy - 300]) * F)
+            if i >= 11:
+                # the patch's cells (8 reduced px a cell) in this view
+                x0, y0 = 320 - (cx - 80), 330 - (cy - 60)
+                r0, r1, c0, c1 = int(y0 // 8), int(-(-(y0 + 40) // 8)), int(x0 // 8), int(-(-(x0 + 50) // 8))
+                on = np.zeros(s.shape, bool)
+                on[r0:r1, c0:c1] = True
+                far = np.ones(s.shape, bool)
+                far[max(0, r0 - 1):r1 + 1, max(0, c0 - 1):c1 + 1] = False
+                ratios.append(float(np.nanmedian(s[on])) / float(np.nanmax(s[far])))
+        return np.array(ratios)
+
+    slow, plain = run(), run(outlier_rate=0.05)
+    assert (slow > 1.8).all(), slow  # 21 frames
+    assert (plain[10:] < 1.5).all() and (plain[10:] < slow[10:]).all(), plain
+
+
+def test_a_change_of_image_size_starts_over_and_bad_input_is_refused():
+    mo = BackgroundMosaic()
+    mo.update(np.zeros((120, 160), np.float32), None)
+    assert np.isnan(mo.update(np.zeros((60, 80), np.float32), None)).all()
+    with pytest.raises(ValueError, match="2-D"):
+        mo.update(np.zeros((60, 80, 3), np.float32), None)
+    for kw, msg in (({"rate": 0.0}, "rate"), ({"outlier_rate": 1.5}, "outlier_rate"), ({"outlier_k": -1}, "outlier_k"),
+                    ({"floor_grey": math.nan}, "floor_grey"), ({"canvas_px": 8}, "canvas_px")):
+        with pytest.raises(ValueError, match=msg):
+            BackgroundMosaic(**kw)
+
+
+@settings(max_examples=10, deadline=None)
+@given(dx=st.integers(-3000, 3000), dy=st.integers(-3000, 3000))
+def test_places_far_away_share_the_torus_without_error(dx, dy):
+    """Any origin works (the canvas wraps); the same view at the same origin twice matches."""
+    g = _view(_world(), (300, 300))
+    mo = BackgroundMosaic(ecc_iterations=0)
+    mo.update(g, np.array([dx, dy], float))
+    s = mo.update(g, np.array([dx, dy], float))
+    assert np.isfinite(s).all() and float(s.max()) < 1e-3
+
+
+def _interp(novelty: float, has_focus: bool, stamp: int = 7) -> Interpretation:
+    z = np.zeros((3, 4))
+    z[1, 2] = novelty
+    focus = (FocusPoint(np.array([80.0, 48.0]), novelty, "bottom_up", stamp, region_cells=np.array([[1, 2]]))
+             if has_focus else FocusPoint.none(stamp))
+    return Interpretation(focus, [], z > 2.0, z, (2.0, 4.0), warming_up=False, cell_size_px=32, novelty=novelty)
+
+
+def test_the_background_votes_with_its_excess_over_its_offset():
+    place, change = _interp(3.0, False), _interp(1.0, False)
+
+    def focus_of(z, acc, nov, cell, stamp):
+        return [], FocusPoint(np.array([1.0, 2.0]), nov, "bottom_up", stamp)
+
+    bg = _interp(8.0, True)
+    out, name = sum_channels(place, change, 6.5, focus_of, [(bg, "background", 4.0)])
+    assert name == "background" and out.novelty == pytest.approx(3.0 + 1.0 + 4.0)
+    assert out.focus.score == pytest.approx(8.0) and out.focus.has_focus
+    # below its offset the background adds nothing: the other two alone stay under the gate
+    out, name = sum_channels(place, change, 6.5, focus_of, [(_interp(3.9, False), "background", 4.0)])
+    assert name is None and not out.focus.has_focus and out.novelty == pytest.approx(4.0)
+    # without the background (None: none this frame) the sum is the two channels'
+    out, name = sum_channels(_interp(5.0, True), change, 6.5, focus_of, [(None, "background", 4.0)])
+    assert name is None and out.novelty == pytest.approx(6.0)
