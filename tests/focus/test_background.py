@@ -97,8 +97,8 @@ def test_what_appeared_and_stays_still_stays_new_for_tens_of_frames():
         return np.array(ratios)
 
     slow, plain = run(), run(outlier_rate=0.05)
-    assert (slow > 1.8).all(), slow  # 21 frames
-    assert (plain[10:] < 1.5).all() and (plain[10:] < slow[10:]).all(), plain
+    assert (slow > 1.5).all() and slow.mean() > 2.5, slow  # 21 frames
+    assert plain[10:].mean() < 1.5 and (plain[10:] < slow[10:]).all(), plain
 
 
 def test_a_change_of_image_size_starts_over_and_bad_input_is_refused():

@@ -52,7 +52,8 @@ class BackgroundMosaic:
         Smallest deviation a pixel's difference is divided by, grey levels (also at least half
         the frame's median deviation): a pixel of flat sand is not judged by its near-zero noise.
     ecc_iterations : int
-        ECC iterations per frame for the residual affine warp; 0: the shift alone.
+        ECC iterations per frame for the residual affine warp (started from the last frame's, it
+        has little left to find: 3 did as well as 10 on the development scenes); 0: the shift alone.
     canvas_px : int
         Side of the torus, reduced pixels.
     flicker_max : float
@@ -69,7 +70,7 @@ class BackgroundMosaic:
     """
 
     def __init__(self, cell_size_px: int = 32, downscale: int = 4, rate: float = 0.05, outlier_rate: float = 0.005,
-                 outlier_k: float = 3.0, floor_grey: float = 2.0, ecc_iterations: int = 10,
+                 outlier_k: float = 3.0, floor_grey: float = 2.0, ecc_iterations: int = 3,
                  canvas_px: int = 1024, flicker_max: float = 0.1) -> None:
         self.cell_size_px = check_int("cell_size_px", cell_size_px, minimum=1)
         self.downscale = check_int("downscale", downscale, minimum=1)
