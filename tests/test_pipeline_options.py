@@ -52,6 +52,11 @@ def test_build_kwargs_build_the_pipeline_the_flags_describe():
     summed = build_bottom_up_pipeline(**options_from_args(CuriosityOptions, _parse("--channels", "sum", "--sum-gate-z", "7"))
                                       .build_kwargs())
     assert summed._channel.combine_mode == "sum" and summed.frame_gate_z == 7.0
+    # the background channel: on by default, off with --no-background or with the larger channel deciding
+    assert build_bottom_up_pipeline(**c.build_kwargs())._channel.background is not None
+    for argv in (("--no-background",), ("--channels", "max")):
+        off = build_bottom_up_pipeline(**options_from_args(CuriosityOptions, _parse(*argv)).build_kwargs())
+        assert off._channel.background is None and off._channel.background_interpreter is None
     held = build_bottom_up_pipeline(**options_from_args(CuriosityOptions, _parse("--hold-z", "2.5")).build_kwargs())
     assert held._hold is not None and held._hold.hold_z == 2.5
 
@@ -78,6 +83,8 @@ def test_the_detector_runs_beside_live_sources_and_inline_for_files_unless_told(
     (CuriosityOptions, ("--preset", "thesis", "--hold-z", "2.5"), "--hold-z set the novelty gate"),
     (CuriosityOptions, ("--hold-z", "nan"), "--hold-z must be a finite number"),
     (CuriosityOptions, ("--preset", "thesis", "--channels", "sum"), "--channels set the novelty gate"),
+    (CuriosityOptions, ("--preset", "thesis", "--background"), "--background set the novelty gate"),
+    (CuriosityOptions, ("--channels", "max", "--background"), "--background votes in the channels' sum"),
     (HybridOptions, ("--detect-every", "0"), "--detect-every must be >= 1"),
     (HybridOptions, ("--overlap", "0"), r"--overlap must be in \(0, 1\]"),
     (HybridOptions, ("--conf", "2"), r"--conf must be in \[0, 1\]"),

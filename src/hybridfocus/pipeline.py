@@ -110,7 +110,8 @@ class StepResult:
         The input frame's registered origin (accumulated ego-motion); None without registration.
     channel : str or None
         Which channel gave the focus: ``place`` (the score map), ``change``
-        (:mod:`hybridfocus.focus.change`, when on) or ``hold`` (a focus kept by ``hold_z``); None
+        (:mod:`hybridfocus.focus.change`, when on), ``background``
+        (:mod:`hybridfocus.focus.background`, when on) or ``hold`` (a focus kept by ``hold_z``); None
         without a focus, or without the change channel and the hold.
     """
 

@@ -168,6 +168,8 @@ class CuriosityOptions:
                                        ("--hold-z", self.hold_z), ("--channels", self.channels),
                                        ("--sum-gate-z", self.sum_gate_z), ("--background", self.background or None))
                         if v is not None]
+        if self.background and self.value("channels") == "max":
+            raise ValueError("--background votes in the channels' sum: use --channels sum (or leave --channels out)")
         if self.interpreter == "novelty" and thesis_only:
             raise ValueError(f"{', '.join(thesis_only)} set the thesis interpreter's band; this run uses --preset {self.preset} "
                              "(the novelty gate: --gate-z, --cell-z); use --preset thesis")

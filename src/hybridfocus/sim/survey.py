@@ -294,10 +294,11 @@ class SurveyRun:
             if step.focus.has_focus and d is not None and d in poses:
                 xy = self.view.pixel_to_seabed(step.focus.xy_px, poses[d])
                 # how far the peak stands alone, on the map the focus came from: the score map, or
-                # the change channel's z-scores (hybridfocus.focus.change)
+                # the change or background channel's z-scores (hybridfocus.focus.change, .background)
                 pm = getattr(step, "perplexity", None)
                 interp = getattr(step, "interpretation", None)
-                values = interp.volume if getattr(step, "channel", None) == "change" and interp is not None else (
+                from_z = getattr(step, "channel", None) in ("change", "background")
+                values = interp.volume if from_z and interp is not None else (
                     None if pm is None else pm.values)
                 target = Target(xy, float(step.focus.score), t, math.inf if values is None else peak_over_far_cells(values))
                 m.focus_frames += 1
