@@ -52,8 +52,9 @@ class BackgroundMosaic:
         Smallest deviation a pixel's difference is divided by, grey levels (also at least half
         the frame's median deviation): a pixel of flat sand is not judged by its near-zero noise.
     ecc_iterations : int
-        ECC iterations per frame for the residual affine warp (started from the last frame's, it
-        has little left to find: 3 did as well as 10 on the development scenes); 0: the shift alone.
+        ECC iterations per frame for the residual affine warp; started from the last frame's, it
+        has little left to find, so one step a frame tracks it (1 did as well as 3 and 10 on
+        development scenes, at 0.6 ms an iteration); 0: the shift alone.
     canvas_px : int
         Side of the torus, reduced pixels.
     flicker_max : float
@@ -70,7 +71,7 @@ class BackgroundMosaic:
     """
 
     def __init__(self, cell_size_px: int = 32, downscale: int = 4, rate: float = 0.05, outlier_rate: float = 0.005,
-                 outlier_k: float = 3.0, floor_grey: float = 2.0, ecc_iterations: int = 3,
+                 outlier_k: float = 3.0, floor_grey: float = 2.0, ecc_iterations: int = 1,
                  canvas_px: int = 1024, flicker_max: float = 0.1) -> None:
         self.cell_size_px = check_int("cell_size_px", cell_size_px, minimum=1)
         self.downscale = check_int("downscale", downscale, minimum=1)
@@ -184,7 +185,8 @@ class BackgroundMosaic:
         half = self.canvas_px // 2
         win = self._window(int(o_int[1]) + half, int(o_int[0]) + half, h, w)
         mean, dev, seen0, last = self._mean[win], self._dev[win], self._seen[win], self._last[win]
-        dev_med = float(np.median(dev[seen0])) if seen0.any() else 4.0
+        sub = seen0[::2, ::2]  # the median of every fourth pixel: the frame's usual deviation, at a quarter of the cost
+        dev_med = float(np.median(dev[::2, ::2][sub])) if sub.any() else 4.0
         aligned, covered = self._register(grey, mean, seen0, frac, last, dev_med)
         seen = seen0 & covered
         diff = np.abs(aligned - mean)
@@ -209,17 +211,22 @@ class BackgroundMosaic:
         return score
 
     def _cell_means(self, values: np.ndarray, valid: np.ndarray, h: int, w: int, shape) -> np.ndarray:
+        import cv2
+
         s = max(1, self.cell_size_px // self.downscale)
         if shape is None:
             shape = (-(-h * self.downscale // self.cell_size_px), -(-w * self.downscale // self.cell_size_px))
         rows, cols = (int(v) for v in shape)
-        total = np.zeros((rows * s, cols * s), np.float64)
-        count = np.zeros((rows * s, cols * s), np.float64)
-        hh, ww = min(h, rows * s), min(w, cols * s)
-        total[:hh, :ww] = np.where(valid[:hh, :ww], values[:hh, :ww], 0.0)
-        count[:hh, :ww] = valid[:hh, :ww]
-        t = total.reshape(rows, s, cols, s).sum(axis=(1, 3))
-        c = count.reshape(rows, s, cols, s).sum(axis=(1, 3))
+        ok = valid.astype(np.float32)
+        vals = np.where(valid, values, np.float32(0.0)).astype(np.float32)
+        if (rows * s, cols * s) != (h, w):  # pad (or crop) to whole cells
+            pv, po = np.zeros((rows * s, cols * s), np.float32), np.zeros((rows * s, cols * s), np.float32)
+            hh, ww = min(h, rows * s), min(w, cols * s)
+            pv[:hh, :ww], po[:hh, :ww] = vals[:hh, :ww], ok[:hh, :ww]
+            vals, ok = pv, po
+        # an area resize by whole cells is the block mean
+        total = cv2.resize(vals, (cols, rows), interpolation=cv2.INTER_AREA).astype(np.float64)
+        frac = cv2.resize(ok, (cols, rows), interpolation=cv2.INTER_AREA).astype(np.float64)
         out = np.full((rows, cols), np.nan)
-        np.divide(t, c, out=out, where=c > 0.5 * s * s)
+        np.divide(total, frac, out=out, where=frac > 0.5)
         return out

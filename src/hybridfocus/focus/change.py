@@ -463,6 +463,10 @@ class ChangeChannel:
             raise ValueError(f"background_offset_z must be finite, got {background_offset_z}")
         if background and combine != "sum":
             raise ValueError("the background channel votes in the sum of the channels: use combine='sum'")
+        if combine == "sum":  # sum_channels groups the cells of the channel that gives the focus only
+            for it in (self.interpreter, self.background_interpreter):
+                if it is not None:
+                    it.defer_focus = True
         self.place_gate_z = float(interpreter.gate_z)
         if combine not in ("max", "sum"):
             raise ValueError(f"combine must be 'max' or 'sum', got {combine!r}")

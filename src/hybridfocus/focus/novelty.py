@@ -137,6 +137,10 @@ class NoveltyInterpreter:
         When given, a frame has a focus only when, besides its peak reaching ``gate_z``, the
         peak's isolation (:func:`peak_isolation`) reaches this; the novelty becomes
         ``min(peak, isolation + gate_z - isolation_z)``. Default None: the peak alone (step 4).
+    defer_focus : bool
+        Leave the groups and the focus to the caller even when the gate is open (the result's
+        focus is ``none``; :meth:`focus_of` gives them): a channel whose frame decision is taken
+        elsewhere (:func:`~hybridfocus.focus.change.sum_channels`) spares the grouping.
 
     Attributes
     ----------
@@ -159,6 +163,7 @@ class NoveltyInterpreter:
         image_wh: tuple[int, int] | None = None,
         isolation_z: float | None = None,
         focus_group: str = "mass",
+        defer_focus: bool = False,
     ) -> None:
         self.gate_z = gate_z
         self.cell_z = cell_z
@@ -169,6 +174,7 @@ class NoveltyInterpreter:
         self.image_wh = image_wh
         self.isolation_z = isolation_z
         self.focus_group = focus_group
+        self.defer_focus = bool(defer_focus)
         self._validate()
         self.reset()
 
@@ -286,7 +292,7 @@ class NoveltyInterpreter:
         if self.isolation_z is not None and math.isfinite(novelty):
             iso = peak_isolation(z, accepted)
             novelty = min(novelty, iso + float(self.gate_z) - float(self.isolation_z))
-        if novelty >= float(self.gate_z):
+        if novelty >= float(self.gate_z) and not self.defer_focus:
             groups, focus = self.focus_of(z, accepted, novelty, s, stamp_ns)
         else:
             groups, focus = [], FocusPoint.none(stamp_ns)

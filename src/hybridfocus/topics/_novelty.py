@@ -96,6 +96,11 @@ def place_novelty(slot, past_slots, past_w, past_off, ring_weight, words_w, cell
     for k in range(K):
         pg[k] = (nk[k] + alpha) / (total + K * alpha)
         inv_d[k] = 1.0 / (nk[k] + beta_v)
+    # phi_kw once for all cells (the same products, in the same order, as per cell)
+    phi = np.empty((V, K))
+    for w in range(V):
+        for k in range(K):
+            phi[w, k] = (nwk[w, k] + beta) * inv_d[k]
     past = np.empty(K)
     theta = np.empty(K)
     own = np.empty(K)
@@ -156,7 +161,7 @@ def place_novelty(slot, past_slots, past_w, past_off, ring_weight, words_w, cell
         for w in range(V):
             p = 0.0
             for k in range(K):
-                p += (nwk[w, k] + beta) * inv_d[k] * theta[k]
+                p += phi[w, k] * theta[k]
             q = (word_count[w] + scene_prior * scene_words[w] + word_prior * p) * norm
             q_place[w] = q
             if q > 0.0:
