@@ -428,7 +428,8 @@ class ChangeChannel:
     combine : {"max", "sum"}
         How the channels make the frame's decision: the one that stands out most
         (:func:`combine_channels`) or the sum of both (:func:`sum_channels`, gated at
-        ``sum_gate_z``).
+        ``sum_gate_z``; the channel's interpreters are then set to ``defer_focus``, since the
+        sum groups the cells of the channel that gives the focus only).
     sum_gate_z : float
         The gate on the sum (``combine="sum"``).
     background : bool
