@@ -49,6 +49,26 @@ def test_a_new_region_is_focused_with_its_novelty():
     assert not it.interpret(maps[31]).focus.has_focus
 
 
+def test_a_deferred_focus_is_left_to_focus_of_with_the_same_statistics():
+    """``defer_focus``: above the gate no groups and no focus, the same novelty, z and later
+    statistics; ``focus_of`` on its z gives what the interpreter would have."""
+    maps = control_maps(40)
+    v = maps[30].values.copy()
+    v[2:4, 5:7] = np.exp(5.0)
+    maps[30] = pmap(v, 30)
+    plain, deferred = NoveltyInterpreter(warmup_s=1.0), NoveltyInterpreter(warmup_s=1.0, defer_focus=True)
+    for m in maps:
+        a, b = plain.interpret(m), deferred.interpret(m)
+        assert not b.focus.has_focus and b.groups == []
+        assert (a.novelty == b.novelty) or (math.isnan(a.novelty) and math.isnan(b.novelty))
+        np.testing.assert_array_equal(a.volume, b.volume)
+        if a.focus.has_focus:
+            groups, focus = deferred.focus_of(b.volume, b.accepted, b.novelty, 32, m.stamp_ns)
+            np.testing.assert_array_equal(focus.xy_px, a.focus.xy_px)
+            assert [g.cells.tolist() for g in groups] == [g.cells.tolist() for g in a.groups]
+    assert plain.mean_ == deferred.mean_ and plain.sigma_ == deferred.sigma_
+
+
 def test_gate_threshold_decides():
     maps = control_maps(31)
     v = maps[30].values.copy()
