@@ -65,6 +65,8 @@ PRESETS: dict[str, dict[str, Any]] = {
     },
 }
 INTERPRETERS = ("novelty", "thesis")
+#: how the channels decide a frame: pipeline keywords taken from the preset when not given
+_CHANNEL_KEYS = ("change_combine", "change_sum_gate_z", "change_background")
 
 
 def build_bottom_up_pipeline(
@@ -205,13 +207,13 @@ def build_bottom_up_pipeline(
     pipeline_kwargs.setdefault("score", opts["score"])
     if opts.get("memory_exclude") is not None:
         pipeline_kwargs.setdefault("memory_exclude", opts["memory_exclude"])
-    for key in ("change_combine", "change_sum_gate_z", "change_background"):  # None: the preset's
+    for key in _CHANNEL_KEYS:  # None: the preset's
         if key in pipeline_kwargs and pipeline_kwargs[key] is None:
             del pipeline_kwargs[key]
     if opts.get("change") and opts["interpreter"] == "novelty":
         pipeline_kwargs.setdefault("change", True)
         user_background = "change_background" in pipeline_kwargs
-        for key in ("change_combine", "change_sum_gate_z", "change_background"):  # how the channels decide
+        for key in _CHANNEL_KEYS:  # how the channels decide
             if key in opts:
                 pipeline_kwargs.setdefault(key, opts[key])
         if not user_background and pipeline_kwargs.get("change_combine") != "sum":

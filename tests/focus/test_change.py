@@ -22,17 +22,18 @@ def _texture(seed: int, h: int = 240, w: int = 320) -> np.ndarray:
 
 
 @settings(max_examples=40, deadline=None)
-@given(h=st.integers(1, 40), w=st.integers(1, 40), s=st.integers(1, 9), seed=st.integers(0, 10_000))
-def test_cell_means_match_a_loop(h, w, s, seed):
+@given(h=st.integers(1, 40), w=st.integers(1, 40), s=st.integers(1, 9), seed=st.integers(0, 10_000),
+       min_fraction=st.sampled_from([0.0, 0.5]))
+def test_cell_means_match_a_loop(h, w, s, seed, min_fraction):
     rng = np.random.default_rng(seed)
     values = rng.random((h, w))
     valid = rng.random((h, w)) > 0.3
     rows, cols = -(-h // s), -(-w // s)
-    got = cell_means(values, valid, s, (rows, cols))
+    got = cell_means(values, valid, s, (rows, cols), min_fraction=min_fraction)
     for r in range(rows):
         for c in range(cols):
             blk, ok = values[r * s:(r + 1) * s, c * s:(c + 1) * s], valid[r * s:(r + 1) * s, c * s:(c + 1) * s]
-            if ok.any():
+            if ok.any() and ok.sum() > min_fraction * s * s:
                 assert got[r, c] == pytest.approx(blk[ok].mean())
             else:
                 assert math.isnan(got[r, c])

@@ -27,6 +27,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._validation import check_int
+from .change import cell_means
 
 __all__ = ["BackgroundMosaic"]
 
@@ -112,27 +113,23 @@ class BackgroundMosaic:
         return np.ix_((np.arange(h) + top) % n, (np.arange(w) + left) % n)
 
     def _register(self, grey: np.ndarray, mean: np.ndarray, seen: np.ndarray, frac: np.ndarray, last: np.ndarray,
-                  dev_med: float):
+                  flip_grey: float):
         """The frame resampled onto the window's pixels and its coverage (affine residual by ECC)."""
         import cv2
 
         h, w = grey.shape
         warp = None
-        fit = seen
-        if self.ecc_iterations and seen.mean() > 0.5:
-            # what moved since the last frame (under the last frame's warp) is left out of the fit:
-            # the warp is the background's, not that of a thing moving over it
-            prior = self._residual.copy()
-            prior[:, 2] -= frac
-            pre = cv2.warpAffine(grey, prior.astype(np.float32), (w, h), flags=cv2.INTER_LINEAR + cv2.WARP_INVERSE_MAP,
-                                 borderMode=cv2.BORDER_REPLICATE)
-            moved = cv2.dilate((np.abs(pre - last) > self.outlier_k * max(self.floor_grey, dev_med)).astype(np.uint8),
-                               np.ones((5, 5), np.uint8)) > 0
-            if (seen & ~moved).sum() >= 0.7 * seen.sum():  # else the warp itself changed: fit on all
-                fit = seen & ~moved
         if self.ecc_iterations and seen.mean() > 0.5:
             init = self._residual.copy()
             init[:, 2] -= frac
+            # what moved since the last frame (under the last frame's warp) is left out of the fit:
+            # the warp is the background's, not that of a thing moving over it
+            pre = cv2.warpAffine(grey, init.astype(np.float32), (w, h), flags=cv2.INTER_LINEAR + cv2.WARP_INVERSE_MAP,
+                                 borderMode=cv2.BORDER_REPLICATE)
+            moved = cv2.dilate((np.abs(pre - last) > flip_grey).astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
+            fit = seen & ~moved
+            if fit.sum() < 0.7 * seen.sum():  # the warp itself changed: fit on all
+                fit = seen
             crit = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, self.ecc_iterations, 1e-4)
             try:
                 # the warp maps window pixels to frame pixels: frame(W x) ~ mosaic(x)
@@ -187,19 +184,24 @@ class BackgroundMosaic:
         mean, dev, seen0, last = self._mean[win], self._dev[win], self._seen[win], self._last[win]
         sub = seen0[::2, ::2]  # the median of every fourth pixel: the frame's usual deviation, at a quarter of the cost
         dev_med = float(np.median(dev[::2, ::2][sub])) if sub.any() else 4.0
-        aligned, covered = self._register(grey, mean, seen0, frac, last, dev_med)
+        # a pixel *flips* when it changes by more than this since it was last seen (against the
+        # frame's usual deviation, not the pixel's, which a pixel that swings or flickers inflates)
+        flip_grey = self.outlier_k * max(self.floor_grey, dev_med)
+        aligned, covered = self._register(grey, mean, seen0, frac, last, flip_grey)
         seen = seen0 & covered
         diff = np.abs(aligned - mean)
         scale = np.maximum(dev, max(self.floor_grey, 0.5 * dev_med))
         excess = diff / scale
         # a pixel that flips often between frames (a thing swinging or flickering at the place, a
         # fan, a plant in the current) is no evidence of anything new, however far from its mean
-        # (against the frame's usual deviation, not the pixel's, which such a pixel inflates)
-        flip = seen & (np.abs(aligned - last) > self.outlier_k * max(self.floor_grey, dev_med))
+        flip = seen & (np.abs(aligned - last) > flip_grey)
         flicker = self._flicker[win]
         flicker = np.where(covered, flicker + np.float32(self.rate) * (flip - flicker), flicker)
         excess = np.where(flicker > self.flicker_max, np.float32(0.0), excess)
-        score = self._cell_means(excess, seen, h, w, shape)
+        s = max(1, self.cell_size_px // self.downscale)
+        if shape is None:
+            shape = (-(-h * self.downscale // self.cell_size_px), -(-w * self.downscale // self.cell_size_px))
+        score = cell_means(excess, seen, s, shape, min_fraction=0.5)
         rate = np.where(excess > self.outlier_k, np.float32(self.outlier_rate), np.float32(self.rate))
         new_mean = np.where(seen, mean + rate * (aligned - mean), aligned)
         new_dev = np.where(seen, dev + rate * (diff - dev), np.float32(dev_med))
@@ -209,24 +211,3 @@ class BackgroundMosaic:
         self._last[win] = np.where(covered, aligned, last)
         self._flicker[win] = flicker
         return score
-
-    def _cell_means(self, values: np.ndarray, valid: np.ndarray, h: int, w: int, shape) -> np.ndarray:
-        import cv2
-
-        s = max(1, self.cell_size_px // self.downscale)
-        if shape is None:
-            shape = (-(-h * self.downscale // self.cell_size_px), -(-w * self.downscale // self.cell_size_px))
-        rows, cols = (int(v) for v in shape)
-        ok = valid.astype(np.float32)
-        vals = np.where(valid, values, np.float32(0.0)).astype(np.float32)
-        if (rows * s, cols * s) != (h, w):  # pad (or crop) to whole cells
-            pv, po = np.zeros((rows * s, cols * s), np.float32), np.zeros((rows * s, cols * s), np.float32)
-            hh, ww = min(h, rows * s), min(w, cols * s)
-            pv[:hh, :ww], po[:hh, :ww] = vals[:hh, :ww], ok[:hh, :ww]
-            vals, ok = pv, po
-        # an area resize by whole cells is the block mean
-        total = cv2.resize(vals, (cols, rows), interpolation=cv2.INTER_AREA).astype(np.float64)
-        frac = cv2.resize(ok, (cols, rows), interpolation=cv2.INTER_AREA).astype(np.float64)
-        out = np.full((rows, cols), np.nan)
-        np.divide(total, frac, out=out, where=frac > 0.5)
-        return out

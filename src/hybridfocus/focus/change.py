@@ -27,7 +27,8 @@ from .interpreter import Interpretation
 __all__ = ["AlignedChange", "ChangeChannel", "PlaceHabituation", "cell_means", "combine_channels", "sum_channels"]
 
 
-def cell_means(values: np.ndarray, valid: np.ndarray, cell_px: int, shape: tuple[int, int]) -> np.ndarray:
+def cell_means(values: np.ndarray, valid: np.ndarray, cell_px: int, shape: tuple[int, int],
+               min_fraction: float = 0.0) -> np.ndarray:
     """Mean of ``values`` over the ``valid`` pixels of each ``cell_px`` square cell.
 
     Parameters
@@ -38,11 +39,13 @@ def cell_means(values: np.ndarray, valid: np.ndarray, cell_px: int, shape: tuple
         Cell edge in pixels of ``values``.
     shape : (int, int)
         (rows, cols) of the cell grid; cells past the image are NaN.
+    min_fraction : float
+        A cell needs more than this fraction of its ``cell_px**2`` pixels valid (0: any).
 
     Returns
     -------
     ndarray, shape (rows, cols), float64
-        NaN where a cell has no valid pixel.
+        NaN where a cell has no valid pixel (or too few).
     """
     rows, cols = shape
     h, w = values.shape
@@ -54,7 +57,7 @@ def cell_means(values: np.ndarray, valid: np.ndarray, cell_px: int, shape: tuple
         total = cv2.resize(np.where(valid, values, 0.0).astype(np.float32), (cols, rows), interpolation=cv2.INTER_AREA)
         frac = cv2.resize(ok, (cols, rows), interpolation=cv2.INTER_AREA)
         out = np.full((rows, cols), np.nan)
-        np.divide(total, frac, out=out, where=frac > 0)
+        np.divide(total, frac, out=out, where=frac > min_fraction)
         return out
     ph, pw = rows * s, cols * s
     v = np.zeros((ph, pw))
@@ -66,7 +69,7 @@ def cell_means(values: np.ndarray, valid: np.ndarray, cell_px: int, shape: tuple
     total = v.reshape(rows, s, cols, s).sum(axis=(1, 3))
     count = m.reshape(rows, s, cols, s).sum(axis=(1, 3))
     out = np.full((rows, cols), np.nan)
-    np.divide(total, count, out=out, where=count > 0)
+    np.divide(total, count, out=out, where=count > min_fraction * s * s)
     return out
 
 
