@@ -40,8 +40,10 @@ PRESETS: dict[str, dict[str, Any]] = {
         "focus_group": "peak",
         "change": True,
         "change_combine": "sum",
-        "change_sum_gate_z": 6.5,
+        "change_sum_gate_z": 6.0,
         "change_background": True,
+        "change_background_offset_z": 3.0,
+        "change_agree_cells": 1,
         "min_motion_confidence": 0.2,
         "refine_samples": 40000,
         "budget_ms": 4.0,
@@ -67,7 +69,8 @@ PRESETS: dict[str, dict[str, Any]] = {
 }
 INTERPRETERS = ("novelty", "thesis")
 #: how the channels decide a frame: pipeline keywords taken from the preset when not given
-_CHANNEL_KEYS = ("change_combine", "change_sum_gate_z", "change_background")
+_CHANNEL_KEYS = ("change_combine", "change_sum_gate_z", "change_background", "change_background_offset_z",
+                 "change_agree_cells")
 
 
 def build_bottom_up_pipeline(

@@ -71,7 +71,8 @@ def test_the_registration_absorbs_the_sway_a_shift_does_not_model():
 def test_what_appeared_and_stays_still_stays_new_for_tens_of_frames():
     """A patch of other texture (same statistics: camouflaged) appears at a fixed world place at
     frame 10. The background scores its cells well above the rest for the next 21 frames; a plain
-    running mean (outliers learnt at the full rate) has lost it ten frames after."""
+    running mean and deviation (outliers learnt at the full rate, unclipped) has lost it ten
+    frames after."""
     world = _world()
     other = _world(seed=5)
 
@@ -96,7 +97,7 @@ def test_what_appeared_and_stays_still_stays_new_for_tens_of_frames():
                 ratios.append(float(np.nanmedian(s[on])) / float(np.nanmax(s[far])))
         return np.array(ratios)
 
-    slow, plain = run(), run(outlier_rate=0.05)
+    slow, plain = run(), run(outlier_rate=0.05, clip_deviation=False)
     assert (slow > 1.5).all() and slow.mean() > 2.5, slow  # 21 frames
     assert plain[10:].mean() < 1.5 and (plain[10:] < slow[10:]).all(), plain
 
@@ -148,3 +149,99 @@ def test_the_background_votes_with_its_excess_over_its_offset():
     # without the background (None: none this frame) the sum is the two channels'
     out, name = sum_channels(_interp(5.0, True), change, 6.5, focus_of, [(None, "background", 4.0)])
     assert name is None and out.novelty == pytest.approx(6.0)
+
+
+def _lamp(wh=(160, 120)) -> np.ndarray:
+    """A camera-fixed light: bright off-centre, dark corners (about 2.5x from spot to corner), float32 (h, w)."""
+    w, h = wh
+    yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
+    spot = np.exp(-0.5 * ((xx - 0.6 * w) ** 2 + (yy - 0.45 * h) ** 2) / (0.45 * w) ** 2)
+    vig = 1 - 0.3 * (np.hypot(xx - w / 2, yy - h / 2) / (0.5 * math.hypot(w, h))) ** 4
+    return (vig * (0.45 + 0.7 * spot)).astype(np.float32)
+
+
+def _lit_drift(n: int, lamp: np.ndarray, seed: int = 0):
+    world = _world(seed)
+    out = []
+    for i in range(n):  # a lawnmower-like path: right, then down, so both axes are seen moving
+        cx, cy = (300 + 3.0 * i, 300.0) if i < n // 2 else (300 + 3.0 * (n // 2), 300 + 3.0 * (i - n // 2))
+        out.append((_view(world, (cx, cy)) * lamp, np.array([cx - 300, cy - 300]) * F))
+    return out
+
+
+def test_the_lamp_carried_by_the_camera_is_estimated_and_divided_out():
+    """A lamp lights the view unevenly and moves with the camera: a place brightens as it drifts to
+    the lit spot. The self-calibrated field matches the lamp's shape within a few per cent, and the
+    last frames' background is quiet; without it (``lighting=False``) every place looks changed."""
+    lamp = _lamp()
+    views = _lit_drift(60, lamp)
+
+    def run(**kw):
+        mo = BackgroundMosaic(**kw)
+        out = [mo.update(g, o) for g, o in views]
+        return mo, np.stack(out[-10:])
+
+    lit, s_lit = run()
+    dark, s_dark = run(lighting=False)
+    est = lit.lighting_field()
+    rel = (est / est.mean()) / (lamp / lamp.mean())
+    err = np.abs(rel - 1)
+    assert float(np.percentile(err, 90)) < 0.06 and float(err.max()) < 0.12, (np.percentile(err, 90), err.max())
+    assert float(np.nanpercentile(s_lit, 99)) < 2.0 and float(np.nanpercentile(s_dark, 99)) > 2.0 * float(
+        np.nanpercentile(s_lit, 99)), (np.nanpercentile(s_lit, 99), np.nanpercentile(s_dark, 99))
+    assert dark.lighting_field() is None
+
+
+def test_a_fixed_camera_leaves_the_light_alone():
+    """Without motion the light cannot be told from the scene: the estimate stays flat."""
+    g = _view(_world(), (300, 300)) * _lamp()
+    mo = BackgroundMosaic()
+    rng = np.random.default_rng(3)
+    for _ in range(30):
+        mo.update(g + rng.normal(0, 1, g.shape).astype(np.float32), None)
+    assert np.allclose(mo.lighting_coef_, 0.0, atol=1e-6)
+    assert np.allclose(mo.lighting_field(), 1.0, atol=1e-5)
+
+
+def _thin_line_run(n: int = 40, **kw) -> np.ndarray:
+    """A dark line one reduced pixel wide appears at a world place at frame 5 under a sub-pixel
+    drift; per frame from 6 on, its cells' score over the largest score elsewhere."""
+    world = _world()
+    mo = BackgroundMosaic(**kw)
+    out = []
+    for i in range(n):
+        wd = world.copy()
+        if i >= 5:
+            wd[318:320, 300:360] = 60.0  # two pixels wide, dark (the views are reduced images already)
+        cx, cy = 300 + 0.37 * i, 300 + 0.29 * i
+        g = _view(wd, (cx, cy))
+        s = mo.update(g, np.array([cx - 300, cy - 300]) * F)
+        if i >= 6:
+            x0, y0 = 300 - (cx - 80), 318 - (cy - 60)
+            r0, r1, c0, c1 = int(y0 // 8), int(-(-(y0 + 2) // 8)), int(x0 // 8), int(-(-(x0 + 60) // 8))
+            on = np.zeros(s.shape, bool)
+            on[r0:r1, c0:c1] = True
+            far = np.ones(s.shape, bool)
+            far[max(0, r0 - 1):r1 + 1, max(0, c0 - 1):c1 + 1] = False
+            out.append(float(np.nanmax(s[on])) / float(np.nanmax(s[far])))
+    return np.array(out)
+
+
+def test_a_thin_thing_that_lies_still_stays_new_under_a_sub_pixel_drift():
+    """Its edges change under the drift's resampling by more than the flip threshold: compared
+    with the last view's range within half a pixel they do not flip and the thin line stays new
+    for 34 frames; compared pixel by pixel (``flip_tolerance_px=0``) the flicker rule mutes about
+    half of it, and without the clipped deviation it fades."""
+    kept = _thin_line_run()
+    flipped = _thin_line_run(flip_tolerance_px=0.0)
+    unclipped = _thin_line_run(clip_deviation=False)
+    assert (kept > 2.0).all(), kept
+    assert flipped[4:].mean() < 0.6 * kept[4:].mean(), (flipped, kept)
+    assert unclipped[-10:].mean() < 0.65 * kept[-10:].mean(), (unclipped, kept)
+
+
+def test_new_options_are_validated():
+    for kw, msg in (({"flip_tolerance_px": 1.5}, "flip_tolerance_px"), ({"lighting_ridge": 0.0}, "lighting_ridge"),
+                    ({"lighting_step": 0.0}, "lighting_step")):
+        with pytest.raises(ValueError, match=msg):
+            BackgroundMosaic(**kw)

@@ -266,6 +266,39 @@ def test_sum_channels_adds_the_votes_and_gives_the_stronger_channels_focus():
     assert sum_channels(warm, _interp(9.0, True), 6.0, it.focus_of) == (warm, None)
 
 
+def test_with_agreement_the_channels_vote_for_one_place():
+    """``agree_cells``: what two channels see a little at two far-apart places does not add up
+    to a focus; at the same place (or one cell apart) it does, as in the plain sum."""
+    from hybridfocus.focus.change import ChangeChannel, sum_channels
+    from hybridfocus.focus.novelty import NoveltyInterpreter
+
+    it = NoveltyInterpreter(focus_group="peak")
+
+    def weak(novelty: float, peak_rc: tuple[int, int], rest: float = 0.0) -> Interpretation:
+        z = np.full((6, 8), rest)
+        z[peak_rc] = novelty
+        return Interpretation(FocusPoint.none(0), [], z > 2.0, z, (2.0, 4.0), warming_up=False, cell_size_px=32,
+                              novelty=novelty)
+
+    apart = (weak(3.5, (1, 1)), weak(3.0, (4, 6)))
+    out, ch = sum_channels(*apart, 6.0, it.focus_of)
+    assert ch == "place" and out.novelty == pytest.approx(6.5)  # the plain sum adds them
+    out, ch = sum_channels(*apart, 6.0, it.focus_of, agree_cells=1)
+    assert ch is None and not out.focus.has_focus and out.novelty == pytest.approx(3.5)
+    for rc in ((1, 1), (2, 2), (0, 1)):  # the same cell, or within one
+        out, ch = sum_channels(weak(3.5, (1, 1)), weak(3.0, rc), 6.0, it.focus_of, agree_cells=1)
+        assert ch == "place" and out.novelty == pytest.approx(6.5), rc
+    # what the other channel shows at the leader's place counts, at most its novelty, less its offset
+    out, _ = sum_channels(weak(3.5, (1, 1)), weak(3.0, (4, 6), rest=1.5), 6.0, it.focus_of, agree_cells=1)
+    assert out.novelty == pytest.approx(5.0)
+    bg = weak(9.0, (1, 2))
+    out, ch = sum_channels(weak(1.0, (4, 6)), weak(2.0, (1, 1)), 6.0, it.focus_of, [(bg, "background", 3.0)],
+                           agree_cells=1)
+    assert ch == "background" and out.novelty == pytest.approx(6.0 + 2.0 + 0.0)
+    with pytest.raises(ValueError, match="agree_cells"):
+        ChangeChannel(NoveltyInterpreter(), 32, combine="sum", agree_cells=-2)
+
+
 def test_combine_mode_is_checked():
     from hybridfocus.focus.change import ChangeChannel
     from hybridfocus.focus.novelty import NoveltyInterpreter

@@ -18,6 +18,20 @@ vehicle's heading and altitude sway) -- is an affine warp fitted by OpenCV's ECC
 (:func:`cv2.findTransformECC`, Evangelidis & Psarakis 2008) between the mosaic's view of the
 place and the frame, started from the previous frame's residual, so that a few iterations suffice.
 
+Lighting. A lamp carried by the vehicle lights the view unevenly (bright where it points, dark
+towards the corners), and that field moves with the camera: a place that comes in at a dark
+corner and drifts to the lit middle brightens by a factor of two, and without a model of the
+light every place that moves across the view looks changed. The field is estimated from the
+mosaic itself (*self-calibration*): its log is a low-order polynomial of the image position,
+``log L(x) = theta . phi(x)`` (the terms u, v, u^2, uv, v^2 and r^4 of the centred, normalised
+image coordinates); the frame is divided by ``L`` before it is compared and learnt, and each
+mosaic pixel also keeps the running mean ``phibar`` of ``phi`` over the image positions it was seen
+at, with the mean's own weights. A place seen now at ``x`` then differs from its mean by
+``dtheta . (phi(x) - phibar)`` in the log, where ``dtheta`` is the error of the estimate; a ridge
+least-squares fit of that over the frame's inliers corrects ``theta`` a frame at a time. What the
+camera's motion does not reveal (a fixed camera; a gradient along a straight path) has
+``phi(x) - phibar`` near zero and is left alone by the ridge.
+
 The mosaic lives on a torus of ``canvas_px`` reduced pixels a side (a place that far away shares
 its pixels with another: by then the camera has long forgotten it).
 """
@@ -30,6 +44,19 @@ from .._validation import check_int
 from .change import cell_means
 
 __all__ = ["BackgroundMosaic"]
+
+_N_TERMS = 6
+
+
+def _lighting_basis(h: int, w: int) -> np.ndarray:
+    """Terms of the lighting polynomial over an (h, w) image, shape (6, h, w), float32: u, v,
+    u^2, uv, v^2, r^4 with u, v the pixel centre's offset from the image centre over the half width."""
+    half = 0.5 * max(h, w)
+    v, u = np.mgrid[0:h, 0:w].astype(np.float32)
+    u = (u + 0.5 - 0.5 * w) / half
+    v = (v + 0.5 - 0.5 * h) / half
+    r2 = u * u + v * v
+    return np.stack([u, v, u * u, u * v, v * v, r2 * r2]).astype(np.float32)
 
 
 class BackgroundMosaic:
@@ -58,11 +85,32 @@ class BackgroundMosaic:
         development scenes, at 0.6 ms an iteration); 0: the shift alone.
     canvas_px : int
         Side of the torus, reduced pixels.
+    lighting : bool
+        Estimate and divide out the camera-fixed lighting field (see the module notes).
+    lighting_ridge : float
+        Ridge of the lighting fit, in the units of the mean square of ``phi(x) - phibar``.
+    lighting_step : float
+        Fraction of each frame's correction applied (0 < step <= 1): a damped update.
     flicker_max : float
         A pixel *flips* when it differs by more than ``outlier_k`` times the frame's median
         deviation from what it showed the last time it was seen; where the running fraction of frames it flipped in (the same
         ``rate``) exceeds this, it scores 0: something swings or flickers there all the time
         (one object passing by flips a pixel twice).
+    flip_tolerance_px : float
+        A pixel flips only when it lies outside the range of the last view within ``t`` pixels
+        (interpolated towards the 3x3 neighbourhood's minimum and maximum), ``t`` the frame's
+        displacement since the last one (reduced pixels) up to this (0..1): the edges of a thin,
+        contrasted thing resampled at another sub-pixel phase do not flip, and the flicker rule
+        does not silence a knife or a cable that lies still; a fixed camera compares the pixel
+        itself, so a thing moving slowly in its view still flips (0: always the pixel itself).
+    clip_deviation : bool
+        Learn a pixel's deviation from its difference clipped at ``outlier_k`` times its scale:
+        an outlier's difference does not widen its own pixels' range (without the clip, what
+        appeared stopped looking new in about five frames on the reef scenes).
+    small_px : int
+        A cell scores the larger of its mean excess and the largest mean excess over a square of
+        this many full-resolution pixels inside it, so that a thing a quarter of a cell across is
+        not averaged away by the rest of the cell (0: the cell mean alone).
 
     Notes
     -----
@@ -73,7 +121,8 @@ class BackgroundMosaic:
 
     def __init__(self, cell_size_px: int = 32, downscale: int = 4, rate: float = 0.05, outlier_rate: float = 0.005,
                  outlier_k: float = 3.0, floor_grey: float = 2.0, ecc_iterations: int = 1,
-                 canvas_px: int = 1024, flicker_max: float = 0.1) -> None:
+                 canvas_px: int = 1024, flicker_max: float = 0.1, flip_tolerance_px: float = 0.5, clip_deviation: bool = True, small_px: int = 16, lighting: bool = True,
+                 lighting_ridge: float = 1e-2, lighting_step: float = 0.5) -> None:
         self.cell_size_px = check_int("cell_size_px", cell_size_px, minimum=1)
         self.downscale = check_int("downscale", downscale, minimum=1)
         self.ecc_iterations = check_int("ecc_iterations", ecc_iterations, minimum=0)
@@ -89,6 +138,17 @@ class BackgroundMosaic:
         if not 0.0 < float(flicker_max) <= 1.0:
             raise ValueError(f"flicker_max must be in (0, 1], got {flicker_max}")
         self.flicker_max = float(flicker_max)
+        self.clip_deviation = bool(clip_deviation)
+        self.small_px = check_int("small_px", small_px, minimum=0)
+        self.flip_tolerance_px = float(flip_tolerance_px)
+        if not 0.0 <= self.flip_tolerance_px <= 1.0:
+            raise ValueError(f"flip_tolerance_px must be in [0, 1], got {flip_tolerance_px}")
+        self.lighting = bool(lighting)
+        if not (np.isfinite(float(lighting_ridge)) and float(lighting_ridge) > 0):
+            raise ValueError(f"lighting_ridge must be a positive number, got {lighting_ridge}")
+        if not 0.0 < float(lighting_step) <= 1.0:
+            raise ValueError(f"lighting_step must be in (0, 1], got {lighting_step}")
+        self.lighting_ridge, self.lighting_step = float(lighting_ridge), float(lighting_step)
         self.reset()
 
     def reset(self) -> "BackgroundMosaic":
@@ -100,9 +160,45 @@ class BackgroundMosaic:
         self._last = np.zeros((n, n), np.float32)
         self._flicker = np.zeros((n, n), np.float32)
         self._shape: tuple[int, int] | None = None
+        self._last_o: np.ndarray | None = None
         self._residual = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
         self.n_registered_ = 0
+        #: lighting: coefficients of log L over the basis terms, and each pixel's mean basis
+        self.lighting_coef_ = np.zeros(_N_TERMS)
+        self._phibar = np.zeros((_N_TERMS, n, n), np.float32) if self.lighting else None
+        self._phi: np.ndarray | None = None
         return self
+
+    def lighting_field(self) -> np.ndarray | None:
+        """The current lighting estimate ``L`` over the reduced image, shape (h, w), float32
+        (None before the first frame or with ``lighting=False``); its value at the image centre is 1."""
+        if self._phi is None:
+            return None
+        return np.exp(np.tensordot(self.lighting_coef_, self._phi, axes=1)).astype(np.float32)
+
+    def _fit_lighting(self, aligned: np.ndarray, mean: np.ndarray, dphi: np.ndarray, inlier: np.ndarray) -> None:
+        """Refit ``lighting_coef_`` from the log ratio of the frame to its places' means (inliers only).
+
+        ``aligned`` and ``mean`` are normalised by the current estimate and ``dphi`` is
+        ``phi(x) - phibar``, so the raw log ratio is ``log(aligned / mean) + theta . dphi`` and
+        equals ``theta_true . dphi`` plus the frame's exposure change (an intercept) and noise."""
+        sel = inlier[::2, ::2]
+        if sel.sum() < 200:
+            return
+        a = dphi[:, ::2, ::2][:, sel].astype(np.float64)  # (K, N)
+        theta = self.lighting_coef_
+        d = (np.log(aligned[::2, ::2][sel]) - np.log(mean[::2, ::2][sel])).astype(np.float64) + theta @ a
+        a = np.vstack([a, np.ones(d.size)])  # the intercept: a change of the whole frame's exposure
+        n = d.size
+        m = a @ a.T / n
+        b = a @ d / n
+        # ridge towards the current estimate: what this frame's motion does not reveal is kept
+        k = len(theta)
+        ridge = np.zeros(k + 1)
+        ridge[:k] = self.lighting_ridge
+        prior = np.append(theta, 0.0)
+        fit = np.linalg.solve(m + np.diag(ridge), b + ridge * prior)[:k]
+        self.lighting_coef_ = np.clip(theta + self.lighting_step * (fit - theta), -3.0, 3.0)
 
     def _window(self, top: int, left: int, h: int, w: int):
         """Index of the canvas window (views when it does not wrap)."""
@@ -111,6 +207,28 @@ class BackgroundMosaic:
         if top + h <= n and left + w <= n:
             return np.s_[top:top + h, left:left + w]
         return np.ix_((np.arange(h) + top) % n, (np.arange(w) + left) % n)
+
+    def _small_peaks(self, excess: np.ndarray, seen: np.ndarray, s: int, shape: tuple[int, int]) -> np.ndarray:
+        """Per cell, the largest mean excess over a ``small_px`` square (at least 3/4 seen) inside it."""
+        import cv2
+
+        b = max(1, int(round(self.small_px / self.downscale)))
+        num = cv2.blur(np.where(seen, excess, 0).astype(np.float32), (b, b), borderType=cv2.BORDER_CONSTANT)
+        den = cv2.blur(seen.astype(np.float32), (b, b), borderType=cv2.BORDER_CONSTANT)
+        loc = np.where(den > 0.75, num / np.maximum(den, 1e-6), 0.0).astype(np.float32)
+        rows, cols = shape
+        h, w = loc.shape
+        pad = np.zeros((rows * s, cols * s), np.float32)
+        hh, ww = min(h, rows * s), min(w, cols * s)
+        pad[:hh, :ww] = loc[:hh, :ww]
+        return pad.reshape(rows, s, cols, s).max(axis=(1, 3))
+
+    def _phibar_window(self, win) -> np.ndarray:
+        """The mean basis terms of the window's pixels, shape (K, h, w) (a copy when it wraps)."""
+        return self._phibar[:, win[0], win[1]]
+
+    def _phibar_store(self, win, values: np.ndarray) -> None:
+        self._phibar[:, win[0], win[1]] = values
 
     def _register(self, grey: np.ndarray, mean: np.ndarray, seen: np.ndarray, frac: np.ndarray, last: np.ndarray,
                   flip_grey: float):
@@ -164,8 +282,9 @@ class BackgroundMosaic:
         Returns
         -------
         ndarray, shape (rows, cols), float64
-            Per cell, the mean over its pixels with a background of ``|frame - mean| / deviation``;
-            NaN where less than half the cell has been seen before.
+            Per cell, the mean over its pixels with a background of ``|frame - mean| / deviation``
+            (or the largest such mean over a ``small_px`` square inside it, when larger); NaN
+            where less than half the cell has been seen before.
         """
         grey = np.asarray(grey, dtype=np.float32)
         if grey.ndim != 2:
@@ -174,6 +293,12 @@ class BackgroundMosaic:
             self.reset()
         self._shape = grey.shape
         h, w = grey.shape
+        field = None
+        if self.lighting:
+            if self._phi is None or self._phi.shape[1:] != grey.shape:
+                self._phi = _lighting_basis(h, w)
+            field = self.lighting_field()
+            grey = grey / field
         f = self.downscale
         o = np.zeros(2) if origin_px is None else np.asarray(origin_px, dtype=np.float64).reshape(2) / f
         o_int = np.floor(o)
@@ -181,7 +306,14 @@ class BackgroundMosaic:
         # the first frame lands in the middle of the canvas, far from its wrap-around
         half = self.canvas_px // 2
         win = self._window(int(o_int[1]) + half, int(o_int[0]) + half, h, w)
-        mean, dev, seen0, last = self._mean[win], self._dev[win], self._seen[win], self._last[win]
+        mean_raw, dev, seen0, last = self._mean[win], self._dev[win], self._seen[win], self._last[win]
+        if field is not None:
+            # the mosaic holds raw grey levels; its places, lit as they were on average, are seen
+            # through the current estimate: mean_raw / L(phibar)
+            phibar = self._phibar_window(win)
+            mean = mean_raw * np.exp(-np.tensordot(self.lighting_coef_, phibar, axes=1)).astype(np.float32)
+        else:
+            mean = mean_raw
         sub = seen0[::2, ::2]  # the median of every fourth pixel: the frame's usual deviation, at a quarter of the cost
         dev_med = float(np.median(dev[::2, ::2][sub])) if sub.any() else 4.0
         # a pixel *flips* when it changes by more than this since it was last seen (against the
@@ -190,11 +322,29 @@ class BackgroundMosaic:
         aligned, covered = self._register(grey, mean, seen0, frac, last, flip_grey)
         seen = seen0 & covered
         diff = np.abs(aligned - mean)
-        scale = np.maximum(dev, max(self.floor_grey, 0.5 * dev_med))
+        if field is None:
+            scale = np.maximum(dev, max(self.floor_grey, 0.5 * dev_med))
+        else:  # the sensor's noise is in raw grey levels: a dark corner's, normalised, is larger
+            scale = np.maximum(dev, np.maximum(self.floor_grey / field, np.float32(0.5 * dev_med)))
         excess = diff / scale
         # a pixel that flips often between frames (a thing swinging or flickering at the place, a
         # fan, a plant in the current) is no evidence of anything new, however far from its mean
-        flip = seen & (np.abs(aligned - last) > flip_grey)
+        # (outside the range of the last view within one pixel: the edges of a thin, contrasted thing
+        # -- a knife, a cable -- under a sub-pixel misregistration do not flip)
+        if self.flip_tolerance_px:
+            import cv2
+
+            # the range within t pixels (interpolated), t the frame's displacement since the last
+            # one up to the tolerance: resampling a view at another sub-pixel phase blurs edges
+            # differently, while a fixed camera's frames are sampled alike (and a thing moving
+            # slowly in its view still flips)
+            moved = float(np.hypot(*(o - self._last_o))) if self._last_o is not None else 0.0
+            t = np.float32(min(self.flip_tolerance_px, moved))
+            k = np.ones((3, 3), np.uint8)
+            lo, hi = last + t * (cv2.erode(last, k) - last), last + t * (cv2.dilate(last, k) - last)
+            flip = seen & ((aligned < lo - flip_grey) | (aligned > hi + flip_grey))
+        else:
+            flip = seen & (np.abs(aligned - last) > flip_grey)
         flicker = self._flicker[win]
         flicker = np.where(covered, flicker + np.float32(self.rate) * (flip - flicker), flicker)
         excess = np.where(flicker > self.flicker_max, np.float32(0.0), excess)
@@ -202,12 +352,25 @@ class BackgroundMosaic:
         if shape is None:
             shape = (-(-h * self.downscale // self.cell_size_px), -(-w * self.downscale // self.cell_size_px))
         score = cell_means(excess, seen, s, shape, min_fraction=0.5)
+        if self.small_px:
+            score = np.where(np.isfinite(score), np.maximum(score, self._small_peaks(excess, seen, s, shape)), score)
         rate = np.where(excess > self.outlier_k, np.float32(self.outlier_rate), np.float32(self.rate))
-        new_mean = np.where(seen, mean + rate * (aligned - mean), aligned)
-        new_dev = np.where(seen, dev + rate * (diff - dev), np.float32(dev_med))
-        self._mean[win] = np.where(covered, new_mean, mean)
+        aligned_raw = aligned
+        if field is not None:
+            aligned_raw = aligned * field
+            inlier = seen & (excess < self.outlier_k) & (flicker <= self.flicker_max) & (mean > 8.0) & (aligned > 8.0)
+            self._fit_lighting(aligned, mean, self._phi - phibar, inlier)
+            new_phibar = np.where(seen, phibar + rate * (self._phi - phibar), self._phi)
+            self._phibar_store(win, np.where(covered, new_phibar, phibar))
+        new_mean = np.where(seen, mean_raw + rate * (aligned_raw - mean_raw), aligned_raw)
+        # an outlier's difference, clipped, teaches the deviation: else what appeared widens its own
+        # pixels' range by a tenth of its contrast in twenty frames and stops looking new
+        clip = np.float32(self.outlier_k) * scale if self.clip_deviation else diff
+        new_dev = np.where(seen, dev + rate * (np.minimum(diff, clip) - dev), np.float32(dev_med))
+        self._mean[win] = np.where(covered, new_mean, mean_raw)
         self._dev[win] = np.where(covered, new_dev, dev)
         self._seen[win] = seen0 | covered
         self._last[win] = np.where(covered, aligned, last)
         self._flicker[win] = flicker
+        self._last_o = o
         return score

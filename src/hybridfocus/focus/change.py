@@ -357,8 +357,15 @@ def combine_channels(place: Interpretation, change: Interpretation | None, gate_
     return replace(place, novelty=c), None
 
 
+def _local_peak(z: np.ndarray, rc: tuple[int, int], r: int) -> float:
+    """The largest finite z within ``r`` cells (Chebyshev) of cell ``rc``; -inf without one."""
+    win = z[max(0, rc[0] - r):rc[0] + r + 1, max(0, rc[1] - r):rc[1] + r + 1]
+    ok = np.isfinite(win)
+    return float(win[ok].max()) if ok.any() else -np.inf
+
+
 def sum_channels(place: Interpretation, change: Interpretation | None, gate_z: float,
-                 focus_of, extra=()) -> tuple[Interpretation, str | None]:
+                 focus_of, extra=(), agree_cells: int = -1) -> tuple[Interpretation, str | None]:
     """The frame's interpretation when the channels vote: their novelties add.
 
     The frame's novelty is the sum of the channels' votes: a channel's novelty (capped by its
@@ -369,6 +376,12 @@ def sum_channels(place: Interpretation, change: Interpretation | None, gate_z: f
     (:meth:`~hybridfocus.focus.novelty.NoveltyInterpreter.focus_of`). Something two channels see
     a little stands out as much as what one sees a lot.
 
+    With ``agree_cells`` r >= 0 the channels vote for a *place*: the channel with the largest
+    vote leads, and each other channel votes with the largest z of its own map within r cells
+    of the leader's peak cell (at most its novelty), less its offset: two channels that each
+    rise a little at different places (a shell at the border for one, sand ripples for the other)
+    do not add up to something new.
+
     Parameters
     ----------
     place, change : Interpretation
@@ -378,6 +391,9 @@ def sum_channels(place: Interpretation, change: Interpretation | None, gate_z: f
     extra : sequence of (Interpretation or None, str, float)
         Further channels: interpretation, name, offset (e.g. the background channel, which
         votes with its novelty's excess over ``offset``).
+    agree_cells : int
+        -1 (default): the channels' novelties add wherever they are; r >= 0: only what the other
+        channels see within r cells of the leading channel's peak adds.
 
     Returns
     -------
@@ -399,6 +415,20 @@ def sum_channels(place: Interpretation, change: Interpretation | None, gate_z: f
         v = _novelty(interp)
         if np.isfinite(v):
             votes.append((max(v - float(offset), 0.0), interp, name))
+    if agree_cells >= 0 and len(votes) > 1:
+        lead_v, lead, lead_name = max(votes, key=lambda t: t[0])
+        zl = np.asarray(lead.volume, dtype=np.float64)
+        if np.isfinite(zl).any():
+            rc = np.unravel_index(int(np.argmax(np.where(np.isfinite(zl), zl, -np.inf))), zl.shape)
+            offsets = {name: float(offset) for _, name, offset in parts}
+            agreed = [(lead_v, lead, lead_name)]
+            for v, interp, name in votes:
+                if interp is lead:
+                    continue
+                z = np.asarray(interp.volume, dtype=np.float64)
+                there = _local_peak(z, rc, int(agree_cells)) if z.shape == zl.shape else -np.inf
+                agreed.append((max(min(there, _novelty(interp)) - offsets[name], 0.0), interp, name))
+            votes = agreed
     total = float(sum(v for v, _, _ in votes))
     stamp = int(place.focus.stamp_ns)
     if votes and total >= gate_z:
@@ -444,6 +474,8 @@ class ChangeChannel:
         The background channel's vote is ``max(novelty - background_offset_z, 0)``: its
         deviations are in units of a pixel's own noise, and below the place gate (4) they are
         that noise (development split of ``bench/novelty.py``).
+    agree_cells : int
+        :func:`sum_channels`' ``agree_cells`` (-1: the channels' novelties add wherever they are).
     image_habituation : bool
         Also habituate per image cell (a second :class:`PlaceHabituation` with no origin, at
         the full rate) and take the smaller of the two excesses. Off by default: on the
@@ -454,7 +486,8 @@ class ChangeChannel:
     def __init__(self, interpreter, cell_size_px: int, *, habituation: float = 0.01, flagged_rate: float = 0.1,
                  envelope_px: int = 0, blur_px: float = 0.0, gain: bool = False, min_size_px: int = 0,
                  image_habituation: bool = False, gate_z: float | None = None, combine: str = "max",
-                 sum_gate_z: float = 6.0, background: bool = False, background_offset_z: float = 4.0) -> None:
+                 sum_gate_z: float = 6.0, background: bool = False, background_offset_z: float = 4.0,
+                 agree_cells: int = -1) -> None:
         from copy import deepcopy
 
         if not callable(getattr(interpreter, "interpret_scores", None)):
@@ -463,6 +496,9 @@ class ChangeChannel:
         # the background channel judges with the place channel's gate (a copy made before gate_z applies)
         self.background_interpreter = deepcopy(interpreter) if background else None
         self.background_offset_z = float(background_offset_z)
+        if isinstance(agree_cells, bool) or not isinstance(agree_cells, (int, np.integer)) or agree_cells < -1:
+            raise ValueError(f"agree_cells must be an int >= -1 (-1: off), got {agree_cells!r}")
+        self.agree_cells = int(agree_cells)
         if not np.isfinite(self.background_offset_z):
             raise ValueError(f"background_offset_z must be finite, got {background_offset_z}")
         if background and combine != "sum":
@@ -547,7 +583,7 @@ class ChangeChannel:
 
         def decide(change: Interpretation | None) -> tuple[Interpretation, str | None]:
             if self.combine_mode == "sum":
-                return sum_channels(place, change, self.sum_gate_z, self.interpreter.focus_of, extra)
+                return sum_channels(place, change, self.sum_gate_z, self.interpreter.focus_of, extra, self.agree_cells)
             return combine_channels(place, change, gate, cgate)
 
         if got is None or got["change"] is None or got["change"].shape != place.accepted.shape:
