@@ -245,3 +245,24 @@ def test_new_options_are_validated():
                     ({"lighting_step": 0.0}, "lighting_step")):
         with pytest.raises(ValueError, match=msg):
             BackgroundMosaic(**kw)
+
+
+def test_the_places_just_come_into_view_are_judged_with_their_few_views():
+    """A drift over noisy texture: the cells along the entering border have a background of one
+    or two views; ``young_views`` widens their scale by ``1 + 1/n``, so they score like the rest
+    (without it their median is the frame's highest), and the long-seen interior is unchanged."""
+    _, views = _drift(n=30, zoom_amp=0.0, angle_amp=0.0)
+    rng = np.random.default_rng(0)
+    noisy = [(g + rng.normal(0, 3, g.shape).astype(np.float32), o) for g, o in views]
+
+    def medians(young):
+        mo = BackgroundMosaic(young_views=young)
+        s = np.stack([mo.update(g, o) for g, o in noisy][-10:])
+        edge = np.concatenate([s[:, :, -1].ravel(), s[:, -1, :].ravel()])  # the camera moves to +x, +y
+        return float(np.nanmedian(edge)), float(np.nanmedian(s[:, 3:-3, 3:-3]))
+
+    (edge_0, inner_0), (edge_1, inner_1) = medians(0.0), medians(1.0)
+    assert edge_0 > inner_0 and edge_1 < 0.85 * edge_0, (edge_0, edge_1)
+    assert abs(inner_1 / inner_0 - 1) < 0.1, (inner_0, inner_1)
+    with pytest.raises(ValueError, match="young_views"):
+        BackgroundMosaic(young_views=-1)

@@ -111,6 +111,10 @@ class BackgroundMosaic:
         A cell scores the larger of its mean excess and the largest mean excess over a square of
         this many full-resolution pixels inside it, so that a thing a quarter of a cell across is
         not averaged away by the rest of the cell (0: the cell mean alone).
+    young_views : float
+        A pixel seen ``n`` times before has its scale multiplied by ``1 + young_views / n``: the
+        mean of a few views is itself uncertain, and the places that have just come in at the
+        border of the view are where the frame's largest excesses sat (0: off).
 
     Notes
     -----
@@ -121,7 +125,8 @@ class BackgroundMosaic:
 
     def __init__(self, cell_size_px: int = 32, downscale: int = 4, rate: float = 0.05, outlier_rate: float = 0.005,
                  outlier_k: float = 3.0, floor_grey: float = 2.0, ecc_iterations: int = 1,
-                 canvas_px: int = 1024, flicker_max: float = 0.1, flip_tolerance_px: float = 0.5, clip_deviation: bool = True, small_px: int = 16, lighting: bool = True,
+                 canvas_px: int = 1024, flicker_max: float = 0.1, flip_tolerance_px: float = 0.5, clip_deviation: bool = True, small_px: int = 16,
+                 young_views: float = 1.0, lighting: bool = True,
                  lighting_ridge: float = 1e-2, lighting_step: float = 0.5) -> None:
         self.cell_size_px = check_int("cell_size_px", cell_size_px, minimum=1)
         self.downscale = check_int("downscale", downscale, minimum=1)
@@ -140,6 +145,9 @@ class BackgroundMosaic:
         self.flicker_max = float(flicker_max)
         self.clip_deviation = bool(clip_deviation)
         self.small_px = check_int("small_px", small_px, minimum=0)
+        if not (np.isfinite(float(young_views)) and float(young_views) >= 0):
+            raise ValueError(f"young_views must be a number >= 0, got {young_views}")
+        self.young_views = float(young_views)
         self.flip_tolerance_px = float(flip_tolerance_px)
         if not 0.0 <= self.flip_tolerance_px <= 1.0:
             raise ValueError(f"flip_tolerance_px must be in [0, 1], got {flip_tolerance_px}")
@@ -157,6 +165,7 @@ class BackgroundMosaic:
         self._mean = np.zeros((n, n), np.float32)
         self._dev = np.zeros((n, n), np.float32)
         self._seen = np.zeros((n, n), bool)
+        self._count = np.zeros((n, n), np.uint8)
         self._last = np.zeros((n, n), np.float32)
         self._flicker = np.zeros((n, n), np.float32)
         self._shape: tuple[int, int] | None = None
@@ -326,6 +335,9 @@ class BackgroundMosaic:
             scale = np.maximum(dev, max(self.floor_grey, 0.5 * dev_med))
         else:  # the sensor's noise is in raw grey levels: a dark corner's, normalised, is larger
             scale = np.maximum(dev, np.maximum(self.floor_grey / field, np.float32(0.5 * dev_med)))
+        count = self._count[win]
+        if self.young_views:  # the mean of a few views is itself uncertain
+            scale = scale * (1.0 + np.float32(self.young_views) / np.maximum(count, 1).astype(np.float32))
         excess = diff / scale
         # a pixel that flips often between frames (a thing swinging or flickering at the place, a
         # fan, a plant in the current) is no evidence of anything new, however far from its mean
@@ -370,6 +382,7 @@ class BackgroundMosaic:
         self._mean[win] = np.where(covered, new_mean, mean_raw)
         self._dev[win] = np.where(covered, new_dev, dev)
         self._seen[win] = seen0 | covered
+        self._count[win] = np.where(covered, np.minimum(count, 254) + 1, count).astype(np.uint8)
         self._last[win] = np.where(covered, aligned, last)
         self._flicker[win] = flicker
         self._last_o = o
