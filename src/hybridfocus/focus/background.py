@@ -83,6 +83,13 @@ class BackgroundMosaic:
         ECC iterations per frame for the residual affine warp; started from the last frame's, it
         has little left to find, so one step a frame tracks it (1 did as well as 3 and 10 on
         development scenes, at 0.6 ms an iteration); 0: the shift alone.
+    max_warp : float
+        The residual's linear part may differ from the identity by this much (scale, rotation,
+        shear), and it may move the view's centre by at most a reduced pixel from one frame to
+        the next; beyond, the fit ran off (a view with little texture: a dish, open water) and
+        the frame is placed by the shift alone, the residual started again (``n_runaway_``
+        counts those frames). On the stytra clip (a larva in an empty dish) the fit ran off
+        and misplaced the frames for tens of frames at a time.
     canvas_px : int
         Side of the torus, reduced pixels.
     lighting : bool
@@ -126,7 +133,7 @@ class BackgroundMosaic:
     def __init__(self, cell_size_px: int = 32, downscale: int = 4, rate: float = 0.05, outlier_rate: float = 0.005,
                  outlier_k: float = 3.0, floor_grey: float = 2.0, ecc_iterations: int = 1,
                  canvas_px: int = 1024, flicker_max: float = 0.1, flip_tolerance_px: float = 0.5, clip_deviation: bool = True, small_px: int = 16,
-                 young_views: float = 1.0, lighting: bool = True,
+                 young_views: float = 1.0, max_warp: float = 0.05, lighting: bool = True,
                  lighting_ridge: float = 1e-2, lighting_step: float = 0.5) -> None:
         self.cell_size_px = check_int("cell_size_px", cell_size_px, minimum=1)
         self.downscale = check_int("downscale", downscale, minimum=1)
@@ -148,6 +155,9 @@ class BackgroundMosaic:
         if not (np.isfinite(float(young_views)) and float(young_views) >= 0):
             raise ValueError(f"young_views must be a number >= 0, got {young_views}")
         self.young_views = float(young_views)
+        if not (np.isfinite(float(max_warp)) and float(max_warp) > 0):
+            raise ValueError(f"max_warp must be a positive number, got {max_warp}")
+        self.max_warp = float(max_warp)
         self.flip_tolerance_px = float(flip_tolerance_px)
         if not 0.0 <= self.flip_tolerance_px <= 1.0:
             raise ValueError(f"flip_tolerance_px must be in [0, 1], got {flip_tolerance_px}")
@@ -172,6 +182,7 @@ class BackgroundMosaic:
         self._last_o: np.ndarray | None = None
         self._residual = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
         self.n_registered_ = 0
+        self.n_runaway_ = 0
         #: lighting: coefficients of log L over the basis terms, and each pixel's mean basis
         self.lighting_coef_ = np.zeros(_N_TERMS)
         self._phibar = np.zeros((_N_TERMS, n, n), np.float32) if self.lighting else None
@@ -264,6 +275,17 @@ class BackgroundMosaic:
                                                fit.astype(np.uint8), 3)
             except cv2.error:  # no convergence (a frame with no texture, a jump): the shift alone
                 warp = None
+        if warp is not None:
+            # a residual beyond what a sway makes (5 % of scale, rotation or shear), or one that
+            # moved the view's centre by more than a pixel since the last frame, is the fit
+            # running off on a view with little texture: the shift alone, and start over
+            wd = np.asarray(warp, np.float64)
+            centre = np.array([0.5 * w, 0.5 * h, 1.0])
+            jump = float(np.abs((wd - init) @ centre).max())
+            if np.abs(wd[:, :2] - np.eye(2)).max() > self.max_warp or jump > 1.0:
+                warp = None
+                self._residual = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+                self.n_runaway_ += 1
         if warp is None:
             warp = np.float32([[1, 0, -frac[0]], [0, 1, -frac[1]]])
         else:
