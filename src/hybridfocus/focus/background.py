@@ -84,12 +84,12 @@ class BackgroundMosaic:
         has little left to find, so one step a frame tracks it (1 did as well as 3 and 10 on
         development scenes, at 0.6 ms an iteration); 0: the shift alone.
     max_warp : float
-        The residual's linear part may differ from the identity by this much (scale, rotation,
-        shear), and it may move the view's centre by at most a reduced pixel from one frame to
-        the next; beyond, the fit ran off (a view with little texture: a dish, open water) and
-        the frame is placed by the shift alone, the residual started again (``n_runaway_``
-        counts those frames). On the stytra clip (a larva in an empty dish) the fit ran off
-        and misplaced the frames for tens of frames at a time.
+        From one frame to the next the residual's linear part may change by this much (scale,
+        rotation, shear: a sway or a curving path turns it by a few thousandths a frame) and the
+        view's centre may move by a reduced pixel; beyond, the fit ran off (a view with little
+        texture: a dish, open water) and the frame is placed by the shift alone, the residual
+        started again (``n_runaway_`` counts those frames). On the stytra clip (a larva in an
+        empty dish) the fit ran off and misplaced the frames for tens of frames at a time.
     canvas_px : int
         Side of the torus, reduced pixels.
     lighting : bool
@@ -133,7 +133,7 @@ class BackgroundMosaic:
     def __init__(self, cell_size_px: int = 32, downscale: int = 4, rate: float = 0.05, outlier_rate: float = 0.005,
                  outlier_k: float = 3.0, floor_grey: float = 2.0, ecc_iterations: int = 1,
                  canvas_px: int = 1024, flicker_max: float = 0.1, flip_tolerance_px: float = 0.5, clip_deviation: bool = True, small_px: int = 16,
-                 young_views: float = 1.0, max_warp: float = 0.05, lighting: bool = True,
+                 young_views: float = 1.0, max_warp: float = 0.02, lighting: bool = True,
                  lighting_ridge: float = 1e-2, lighting_step: float = 0.5) -> None:
         self.cell_size_px = check_int("cell_size_px", cell_size_px, minimum=1)
         self.downscale = check_int("downscale", downscale, minimum=1)
@@ -276,13 +276,13 @@ class BackgroundMosaic:
             except cv2.error:  # no convergence (a frame with no texture, a jump): the shift alone
                 warp = None
         if warp is not None:
-            # a residual beyond what a sway makes (5 % of scale, rotation or shear), or one that
-            # moved the view's centre by more than a pixel since the last frame, is the fit
-            # running off on a view with little texture: the shift alone, and start over
+            # a residual that changed by more than a sway does in one frame (its linear part by
+            # max_warp, the view's centre by a reduced pixel) is the fit running off on a view
+            # with little texture: the shift alone, and start over
             wd = np.asarray(warp, np.float64)
             centre = np.array([0.5 * w, 0.5 * h, 1.0])
             jump = float(np.abs((wd - init) @ centre).max())
-            if np.abs(wd[:, :2] - np.eye(2)).max() > self.max_warp or jump > 1.0:
+            if np.abs(wd[:, :2] - init[:, :2]).max() > self.max_warp or jump > 1.0:
                 warp = None
                 self._residual = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
                 self.n_runaway_ += 1
