@@ -266,3 +266,27 @@ def test_the_places_just_come_into_view_are_judged_with_their_few_views():
     assert abs(inner_1 / inner_0 - 1) < 0.1, (inner_0, inner_1)
     with pytest.raises(ValueError, match="young_views"):
         BackgroundMosaic(young_views=-1)
+
+
+def test_the_affine_fit_that_runs_off_a_plain_view_is_set_aside():
+    """A plain dish (a smooth glow and sensor noise, nothing for ECC to hold on to) under a noisy
+    shift: without the guard (``max_warp=None``) the residual warp runs away and most frames
+    lose their background (all NaN); with it the frames are placed by the shift alone."""
+    yy, xx = np.mgrid[0:20, 0:52]
+    dish = (120 + 20 * np.exp(-((xx - 26) ** 2 + (yy - 10) ** 2) / 400.0)).astype(np.float32)
+
+    def run(max_warp):
+        rng = np.random.default_rng(0)
+        mo = BackgroundMosaic(max_warp=max_warp)
+        lost = 0
+        for i in range(120):
+            s = mo.update(dish + rng.normal(0, 2, dish.shape).astype(np.float32), rng.normal(0, 1.0, 2))
+            lost += int(i > 1 and np.isnan(s).all())
+        return mo, lost
+
+    guarded, lost = run(0.02)
+    assert lost == 0 and guarded.n_runaway_ > 0 and np.allclose(guarded._residual, np.eye(2, 3))
+    free, lost_free = run(None)
+    assert lost_free > 50 and np.abs(free._residual[:, :2] - np.eye(2)).max() > 1.0
+    with pytest.raises(ValueError, match="max_warp"):
+        BackgroundMosaic(max_warp=0.0)

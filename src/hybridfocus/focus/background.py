@@ -89,7 +89,8 @@ class BackgroundMosaic:
         view's centre may move by a reduced pixel; beyond, the fit ran off (a view with little
         texture: a dish, open water) and the frame is placed by the shift alone, the residual
         started again (``n_runaway_`` counts those frames). On the stytra clip (a larva in an
-        empty dish) the fit ran off and misplaced the frames for tens of frames at a time.
+        empty dish) the fit ran off and misplaced the frames for tens of frames at a time. None:
+        no guard.
     canvas_px : int
         Side of the torus, reduced pixels.
     lighting : bool
@@ -133,7 +134,7 @@ class BackgroundMosaic:
     def __init__(self, cell_size_px: int = 32, downscale: int = 4, rate: float = 0.05, outlier_rate: float = 0.005,
                  outlier_k: float = 3.0, floor_grey: float = 2.0, ecc_iterations: int = 1,
                  canvas_px: int = 1024, flicker_max: float = 0.1, flip_tolerance_px: float = 0.5, clip_deviation: bool = True, small_px: int = 16,
-                 young_views: float = 1.0, max_warp: float = 0.02, lighting: bool = True,
+                 young_views: float = 1.0, max_warp: float | None = 0.02, lighting: bool = True,
                  lighting_ridge: float = 1e-2, lighting_step: float = 0.5) -> None:
         self.cell_size_px = check_int("cell_size_px", cell_size_px, minimum=1)
         self.downscale = check_int("downscale", downscale, minimum=1)
@@ -155,9 +156,9 @@ class BackgroundMosaic:
         if not (np.isfinite(float(young_views)) and float(young_views) >= 0):
             raise ValueError(f"young_views must be a number >= 0, got {young_views}")
         self.young_views = float(young_views)
-        if not (np.isfinite(float(max_warp)) and float(max_warp) > 0):
-            raise ValueError(f"max_warp must be a positive number, got {max_warp}")
-        self.max_warp = float(max_warp)
+        if max_warp is not None and not (np.isfinite(float(max_warp)) and float(max_warp) > 0):
+            raise ValueError(f"max_warp must be a positive number or None, got {max_warp}")
+        self.max_warp = None if max_warp is None else float(max_warp)
         self.flip_tolerance_px = float(flip_tolerance_px)
         if not 0.0 <= self.flip_tolerance_px <= 1.0:
             raise ValueError(f"flip_tolerance_px must be in [0, 1], got {flip_tolerance_px}")
@@ -282,7 +283,7 @@ class BackgroundMosaic:
             wd = np.asarray(warp, np.float64)
             centre = np.array([0.5 * w, 0.5 * h, 1.0])
             jump = float(np.abs((wd - init) @ centre).max())
-            if np.abs(wd[:, :2] - init[:, :2]).max() > self.max_warp or jump > 1.0:
+            if self.max_warp is not None and (np.abs(wd[:, :2] - init[:, :2]).max() > self.max_warp or jump > 1.0):
                 warp = None
                 self._residual = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
                 self.n_runaway_ += 1
