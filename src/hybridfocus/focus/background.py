@@ -195,20 +195,21 @@ class BackgroundMosaic:
         (None before the first frame or with ``lighting=False``); its value at the image centre is 1."""
         if self._phi is None:
             return None
-        return np.exp(np.tensordot(self.lighting_coef_, self._phi, axes=1)).astype(np.float32)
+        k, h, w = self._phi.shape
+        return np.exp(self.lighting_coef_.astype(np.float32) @ self._phi.reshape(k, h * w)).reshape(h, w)
 
     def _fit_lighting(self, aligned: np.ndarray, mean: np.ndarray, dphi: np.ndarray, inlier: np.ndarray) -> None:
         """Refit ``lighting_coef_`` from the log ratio of the frame to its places' means (inliers only).
 
         ``aligned`` and ``mean`` are normalised by the current estimate and ``dphi`` is
-        ``phi(x) - phibar``, so the raw log ratio is ``log(aligned / mean) + theta . dphi`` and
+        ``phi(x) - phibar`` on every fourth pixel of every fourth row, so the raw log ratio is ``log(aligned / mean) + theta . dphi`` and
         equals ``theta_true . dphi`` plus the frame's exposure change (an intercept) and noise."""
-        sel = inlier[::2, ::2]
-        if sel.sum() < 200:
+        sel = inlier[::4, ::4]  # every 16th pixel: plenty for seven unknowns
+        if sel.sum() < 100:
             return
-        a = dphi[:, ::2, ::2][:, sel].astype(np.float64)  # (K, N)
+        a = dphi[:, sel].astype(np.float64)  # (K, N)
         theta = self.lighting_coef_
-        d = (np.log(aligned[::2, ::2][sel]) - np.log(mean[::2, ::2][sel])).astype(np.float64) + theta @ a
+        d = np.log(aligned[::4, ::4][sel] / mean[::4, ::4][sel]).astype(np.float64) + theta @ a
         a = np.vstack([a, np.ones(d.size)])  # the intercept: a change of the whole frame's exposure
         n = d.size
         m = a @ a.T / n
@@ -343,7 +344,8 @@ class BackgroundMosaic:
             # the mosaic holds raw grey levels; its places, lit as they were on average, are seen
             # through the current estimate: mean_raw / L(phibar)
             phibar = self._phibar_window(win)
-            mean = mean_raw * np.exp(-np.tensordot(self.lighting_coef_, phibar, axes=1)).astype(np.float32)
+            k = phibar.shape[0]
+            mean = mean_raw * np.exp(-(self.lighting_coef_.astype(np.float32) @ phibar.reshape(k, h * w))).reshape(h, w)
         else:
             mean = mean_raw
         sub = seen0[::2, ::2]  # the median of every fourth pixel: the frame's usual deviation, at a quarter of the cost
@@ -394,7 +396,7 @@ class BackgroundMosaic:
         if field is not None:
             aligned_raw = aligned * field
             inlier = seen & (excess < self.outlier_k) & (flicker <= self.flicker_max) & (mean > 8.0) & (aligned > 8.0)
-            self._fit_lighting(aligned, mean, self._phi - phibar, inlier)
+            self._fit_lighting(aligned, mean, self._phi[:, ::4, ::4] - phibar[:, ::4, ::4], inlier)
             new_phibar = np.where(seen, phibar + rate * (self._phi - phibar), self._phi)
             self._phibar_store(win, np.where(covered, new_phibar, phibar))
         new_mean = np.where(seen, mean_raw + rate * (aligned_raw - mean_raw), aligned_raw)
