@@ -397,8 +397,11 @@ class BackgroundMosaic:
             aligned_raw = aligned * field
             inlier = seen & (excess < self.outlier_k) & (flicker <= self.flicker_max) & (mean > 8.0) & (aligned > 8.0)
             self._fit_lighting(aligned, mean, self._phi[:, ::4, ::4] - phibar[:, ::4, ::4], inlier)
-            new_phibar = np.where(seen, phibar + rate * (self._phi - phibar), self._phi)
-            self._phibar_store(win, np.where(covered, new_phibar, phibar))
+            # phibar moves towards phi at the mean's own rate; where first seen it is phi; where not
+            # covered it stays
+            w8 = np.where(seen, rate, np.float32(1.0)) * covered
+            phibar += w8 * (self._phi - phibar)
+            self._phibar_store(win, phibar)
         new_mean = np.where(seen, mean_raw + rate * (aligned_raw - mean_raw), aligned_raw)
         # an outlier's difference, clipped, teaches the deviation: else what appeared widens its own
         # pixels' range by a tenth of its contrast in twenty frames and stops looking new
