@@ -53,3 +53,13 @@ def test_nan_left_out_and_stage_stats_skip_the_first_frames():
     only_first = StageStats(skip_first=2)
     only_first.add({"total": 5.0})
     assert only_first.summary()["total"]["median"] == 5.0
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(1, 400), st.integers(0, 2**31 - 1), st.sampled_from([np.float32, np.float64]))
+def test_median_is_numpys_to_the_bit(n, seed, dtype):
+    from hybridfocus._stats import median
+
+    x = np.random.default_rng(seed).normal(size=n).astype(dtype)
+    x[: n // 3] = x[0]  # ties
+    assert median(x) == float(np.median(x))

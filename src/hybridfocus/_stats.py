@@ -14,7 +14,32 @@ import math
 
 import numpy as np
 
-__all__ = ["StreamStats", "StageStats"]
+__all__ = ["StreamStats", "StageStats", "median"]
+
+
+def median(values: np.ndarray) -> float:
+    """``float(np.median(values))`` of a 1-D array without NaN, by a partial sort (about ten
+    times faster for a few thousand values, the same number: the mean of the two middle values
+    is taken in the array's own dtype, as numpy's).
+
+    Parameters
+    ----------
+    values : ndarray, shape (n,), float
+        n >= 1, no NaN.
+
+    Returns
+    -------
+    float
+    """
+    x = np.asarray(values).ravel()
+    n = x.size
+    if n == 0:
+        raise ValueError("median of an empty array")
+    k = n // 2
+    if n % 2:
+        return float(np.partition(x, k)[k])
+    p = np.partition(x, (k - 1, k))
+    return float((p[k - 1] + p[k]) / x.dtype.type(2)) if np.issubdtype(x.dtype, np.floating) else float(np.median(x))
 
 
 class StreamStats:

@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._stats import median
 from .._validation import check_int
 from .change import cell_means
 
@@ -349,7 +350,7 @@ class BackgroundMosaic:
         else:
             mean = mean_raw
         sub = seen0[::2, ::2]  # the median of every fourth pixel: the frame's usual deviation, at a quarter of the cost
-        dev_med = float(np.median(dev[::2, ::2][sub])) if sub.any() else 4.0
+        dev_med = median(dev[::2, ::2][sub]) if sub.any() else 4.0
         # a pixel *flips* when it changes by more than this since it was last seen (against the
         # frame's usual deviation, not the pixel's, which a pixel that swings or flickers inflates)
         flip_grey = self.outlier_k * max(self.floor_grey, dev_med)

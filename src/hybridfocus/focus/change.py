@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._stats import median
 from .._validation import check_int
 from .interpreter import Interpretation
 
@@ -254,8 +255,8 @@ class PlaceHabituation:
         vals = x[ok]
         if not vals.size:
             return None
-        med = float(np.median(vals))
-        mad = max(float(np.median(np.abs(vals - med))), 1e-3)
+        med = median(vals)
+        mad = max(median(np.abs(vals - med)), 1e-3)
         ox, oy = (0, 0) if origin_px is None else (int(round(float(v) / cell_px)) for v in np.asarray(origin_px).reshape(2))
         rr, cc = np.nonzero(ok)
         n = self.grid_cells

@@ -34,6 +34,7 @@ import math
 
 import numpy as np
 
+from .._stats import median
 from .._validation import check_int, check_nonneg, check_positive
 from ..types import FocusPoint, PerplexityMap
 from .interpreter import Interpretation, group_cells, label_4connected
@@ -110,8 +111,8 @@ def max_outside(z: np.ndarray, region: np.ndarray) -> float:
 
 def _robust_location_scale(vals: np.ndarray) -> tuple[float, float]:
     """Median and 1.4826 x median absolute deviation (the standard deviation for normal data)."""
-    med = float(np.median(vals))
-    return med, 1.4826 * float(np.median(np.abs(vals - med)))
+    med = median(vals)
+    return med, 1.4826 * median(np.abs(vals - med))
 
 
 class NoveltyInterpreter:
