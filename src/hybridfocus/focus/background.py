@@ -26,11 +26,14 @@ mosaic itself (*self-calibration*): its log is a low-order polynomial of the ima
 ``log L(x) = theta . phi(x)`` (the terms u, v, u^2, uv, v^2 and r^4 of the centred, normalised
 image coordinates); the frame is divided by ``L`` before it is compared and learnt, and each
 mosaic pixel also keeps the running mean ``phibar`` of ``phi`` over the image positions it was seen
-at, with the mean's own weights. A place seen now at ``x`` then differs from its mean by
-``dtheta . (phi(x) - phibar)`` in the log, where ``dtheta`` is the error of the estimate; a ridge
-least-squares fit of that over the frame's inliers corrects ``theta`` a frame at a time. What the
-camera's motion does not reveal (a fixed camera; a gradient along a straight path) has
-``phi(x) - phibar`` near zero and is left alone by the ridge.
+at, with the mean's own weights. The mosaic holds raw grey levels, so a place seen now at ``x``
+differs from its mean by ``theta . (phi(x) - phibar)`` in the log (plus the frame's exposure
+change and noise); a ridge least-squares fit of that over the frame's inliers (every 16th pixel,
+with an intercept, the ridge pulling towards the current estimate) gives ``theta``, and half of
+the step is taken each frame. What the camera's motion does not reveal (a fixed camera; a
+gradient along a straight path) has ``phi(x) - phibar`` near zero and is left alone by the
+ridge. (Storing normalised grey levels instead fed the estimate's own error back into the
+means, and the fit diverged.)
 
 The mosaic lives on a torus of ``canvas_px`` reduced pixels a side (a place that far away shares
 its pixels with another: by then the camera has long forgotten it).
@@ -134,8 +137,9 @@ class BackgroundMosaic:
 
     def __init__(self, cell_size_px: int = 32, downscale: int = 4, rate: float = 0.05, outlier_rate: float = 0.005,
                  outlier_k: float = 3.0, floor_grey: float = 2.0, ecc_iterations: int = 1,
-                 canvas_px: int = 1024, flicker_max: float = 0.1, flip_tolerance_px: float = 0.5, clip_deviation: bool = True, small_px: int = 16,
-                 young_views: float = 1.0, max_warp: float | None = 0.02, lighting: bool = True,
+                 canvas_px: int = 1024, flicker_max: float = 0.1, flip_tolerance_px: float = 0.5,
+                 clip_deviation: bool = True, small_px: int = 16, young_views: float = 1.0,
+                 max_warp: float | None = 0.02, lighting: bool = True,
                  lighting_ridge: float = 1e-2, lighting_step: float = 0.5) -> None:
         self.cell_size_px = check_int("cell_size_px", cell_size_px, minimum=1)
         self.downscale = check_int("downscale", downscale, minimum=1)
@@ -203,8 +207,9 @@ class BackgroundMosaic:
         """Refit ``lighting_coef_`` from the log ratio of the frame to its places' means (inliers only).
 
         ``aligned`` and ``mean`` are normalised by the current estimate and ``dphi`` is
-        ``phi(x) - phibar`` on every fourth pixel of every fourth row, so the raw log ratio is ``log(aligned / mean) + theta . dphi`` and
-        equals ``theta_true . dphi`` plus the frame's exposure change (an intercept) and noise."""
+        ``phi(x) - phibar`` on every fourth pixel of every fourth row, so the raw log ratio is
+        ``log(aligned / mean) + theta . dphi`` and equals ``theta_true . dphi`` plus the frame's
+        exposure change (an intercept) and noise."""
         sel = inlier[::4, ::4]  # every 16th pixel: plenty for seven unknowns
         if sel.sum() < 100:
             return
@@ -367,15 +372,14 @@ class BackgroundMosaic:
         excess = diff / scale
         # a pixel that flips often between frames (a thing swinging or flickering at the place, a
         # fan, a plant in the current) is no evidence of anything new, however far from its mean
-        # (outside the range of the last view within one pixel: the edges of a thin, contrasted thing
-        # -- a knife, a cable -- under a sub-pixel misregistration do not flip)
         if self.flip_tolerance_px:
             import cv2
 
-            # the range within t pixels (interpolated), t the frame's displacement since the last
-            # one up to the tolerance: resampling a view at another sub-pixel phase blurs edges
-            # differently, while a fixed camera's frames are sampled alike (and a thing moving
-            # slowly in its view still flips)
+            # outside the last view's range within t pixels (interpolated), t the frame's
+            # displacement since the last one up to the tolerance: the edges of a thin,
+            # contrasted thing (a knife, a cable) resampled at another sub-pixel phase do not
+            # flip, while a fixed camera's frames are sampled alike and a thing moving slowly in
+            # its view still flips
             moved = float(np.hypot(*(o - self._last_o))) if self._last_o is not None else 0.0
             t = np.float32(min(self.flip_tolerance_px, moved))
             k = np.ones((3, 3), np.uint8)
