@@ -33,6 +33,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "refine_window": 60,
         "memory_lag": 20,
         "warmup_s": 1.0,
+        "warmup_max_frames": 25,
         "gate_z": 4.0,
         "isolation_z": 2.0,
         "cell_z": 2.0,
@@ -193,8 +194,12 @@ def build_bottom_up_pipeline(
 
         iso = opts.get("isolation_z") if isolation_z is None else (None if isolation_z is False or isolation_z == "off" else isolation_z)
         iso_kw = {} if iso is None else {"isolation_z": float(iso)}
+        # the preset's warm-up ends after its frames at a high frame rate; a warm-up given in
+        # seconds is kept as given
+        cap = opts.get("warmup_max_frames") if warmup_s is None else None
         interp: Any = NoveltyInterpreter(gate_z=opts["gate_z"], cell_z=opts["cell_z"], warmup_s=opts["warmup_s"],
-                                         warmup_frames=max(warmup_frames, 3), focus_group=opts.get("focus_group", "mass"), **iso_kw)
+                                         warmup_frames=max(warmup_frames, 3), focus_group=opts.get("focus_group", "mass"),
+                                         warmup_max_frames=cap, **iso_kw)
     else:
         interp = PerplexityInterpreter(k_lo=opts.get("k_lo", 1.0), k_hi=opts.get("k_hi", 2.0), warmup_s=opts["warmup_s"],
                                        warmup_frames=warmup_frames, scoring=scoring)

@@ -154,3 +154,26 @@ def test_novelty_ignores_the_layout_of_cells_and_never_picks_an_empty_one(seed, 
             assert rb.novelty == pytest.approx(ra.novelty, rel=1e-6, abs=1e-6)
         else:
             assert not math.isfinite(rb.novelty)
+
+
+def test_the_warm_up_ends_after_its_frames_at_a_high_frame_rate():
+    """At 50 frames/s a 1 s warm-up is 50 maps; ``warmup_max_frames=25`` ends it after 25 (the
+    novelty preset's, unless a warm-up time is given); at 10 frames/s the time ends it first."""
+    from hybridfocus.pipeline import build_bottom_up_pipeline
+
+    rng = np.random.default_rng(0)
+
+    def first_warm(fps, **kw):
+        it = NoveltyInterpreter(warmup_s=1.0, **kw)
+        for i in range(80):
+            r = it.interpret_scores(rng.normal(0, 1, (6, 8)), 32, int(i * 1e9 / fps))
+            if not r.warming_up:
+                return i
+        return None
+
+    assert first_warm(50.0) == 50 and first_warm(50.0, warmup_max_frames=25) == 25
+    assert first_warm(10.0) == first_warm(10.0, warmup_max_frames=25) == 10
+    assert build_bottom_up_pipeline().interpreter.warmup_max_frames == 25
+    assert build_bottom_up_pipeline(warmup_s=1.0).interpreter.warmup_max_frames is None
+    with pytest.raises(ValueError, match="warmup_max_frames"):
+        NoveltyInterpreter(warmup_max_frames=0)

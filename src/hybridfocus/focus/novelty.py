@@ -130,6 +130,10 @@ class NoveltyInterpreter:
         Stream time that only gathers statistics (default 1 s).
     warmup_frames : int
         At least this many maps in the warm-up (default 3).
+    warmup_max_frames : int, optional
+        The warm-up ends after this many maps even before ``warmup_s`` has passed: what the
+        statistics need is a number of maps, and at 50 frames/s a second is twice what 25 give
+        (the novelty preset: 25; None: the time alone).
     min_sigma : float
         Floor of the running standard deviation, nats (default 0.05).
     image_wh : (width, height), optional
@@ -161,6 +165,7 @@ class NoveltyInterpreter:
         warmup_s: float = 1.0,
         warmup_frames: int = 3,
         min_sigma: float = 0.05,
+        warmup_max_frames: int | None = None,
         image_wh: tuple[int, int] | None = None,
         isolation_z: float | None = None,
         focus_group: str = "mass",
@@ -171,6 +176,7 @@ class NoveltyInterpreter:
         self.memory_frames = memory_frames
         self.warmup_s = warmup_s
         self.warmup_frames = warmup_frames
+        self.warmup_max_frames = warmup_max_frames
         self.min_sigma = min_sigma
         self.image_wh = image_wh
         self.isolation_z = isolation_z
@@ -191,6 +197,8 @@ class NoveltyInterpreter:
             raise ValueError(f"memory_frames must be >= 1, got {self.memory_frames}")
         check_nonneg("warmup_s", self.warmup_s)
         check_int("warmup_frames", self.warmup_frames, minimum=1)
+        if self.warmup_max_frames is not None:
+            check_int("warmup_max_frames", self.warmup_max_frames, minimum=1)
         check_positive("min_sigma", self.min_sigma)
         if self.focus_group not in ("mass", "peak"):
             raise ValueError(f"focus_group must be 'mass' or 'peak', got {self.focus_group!r}")
@@ -272,7 +280,10 @@ class NoveltyInterpreter:
         if not self._warm:
             elapsed_s = (stamp_ns - self._t0_ns) * 1e-9
             no_values_yet = not any(v.size for v in self._warm_vals)
-            if elapsed_s < float(self.warmup_s) or self.n_maps_ <= self.warmup_frames or no_values_yet:
+            short = elapsed_s < float(self.warmup_s)
+            if short and self.warmup_max_frames is not None and self.n_maps_ > self.warmup_max_frames:
+                short = False  # enough maps, whatever the time
+            if short or self.n_maps_ <= self.warmup_frames or no_values_yet:
                 self._warm_vals.append(vals)
                 res = Interpretation(FocusPoint.none(stamp_ns), [], np.zeros(score.shape, bool),
                                      np.full(score.shape, np.nan), warming_up=True, cell_size_px=s)
