@@ -251,6 +251,14 @@ class BackgroundMosaic:
         pad[:hh, :ww] = loc[:hh, :ww]
         return pad.reshape(rows, s, cols, s).max(axis=(1, 3))
 
+    @staticmethod
+    def _put(canvas: np.ndarray, win, values: np.ndarray, where: np.ndarray) -> None:
+        """``canvas[win] = values`` where ``where`` (in place when the window is a view)."""
+        if isinstance(win[0], slice):
+            np.copyto(canvas[win], values, where=where, casting="unsafe")
+        else:
+            canvas[win] = np.where(where, values, canvas[win]).astype(canvas.dtype, copy=False)
+
     def _phibar_window(self, win) -> np.ndarray:
         """The mean basis terms of the window's pixels, shape (K, h, w) (a copy when it wraps)."""
         return self._phibar[:, win[0], win[1]]
@@ -406,17 +414,18 @@ class BackgroundMosaic:
             # covered it stays
             w8 = np.where(seen, rate, np.float32(1.0)) * covered
             phibar += w8 * (self._phi - phibar)
-            self._phibar_store(win, phibar)
+            if not isinstance(win[0], slice):  # a wrapped window's phibar is a copy
+                self._phibar_store(win, phibar)
         new_mean = np.where(seen, mean_raw + rate * (aligned_raw - mean_raw), aligned_raw)
         # an outlier's difference, clipped, teaches the deviation: else what appeared widens its own
         # pixels' range by a tenth of its contrast in twenty frames and stops looking new
         clip = np.float32(self.outlier_k) * scale if self.clip_deviation else diff
         new_dev = np.where(seen, dev + rate * (np.minimum(diff, clip) - dev), np.float32(dev_med))
-        self._mean[win] = np.where(covered, new_mean, mean_raw)
-        self._dev[win] = np.where(covered, new_dev, dev)
+        self._put(self._mean, win, new_mean, covered)
+        self._put(self._dev, win, new_dev, covered)
         self._seen[win] = seen0 | covered
-        self._count[win] = np.where(covered, np.minimum(count, 254) + 1, count).astype(np.uint8)
-        self._last[win] = np.where(covered, aligned, last)
+        self._put(self._count, win, np.minimum(count, 254) + 1, covered)
+        self._put(self._last, win, aligned, covered)
         self._flicker[win] = flicker
         self._last_o = o
         return score
