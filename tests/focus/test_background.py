@@ -68,6 +68,19 @@ def test_the_registration_absorbs_the_sway_a_shift_does_not_model():
     assert with_ecc < 1.0 and shift_only > 2.0 * with_ecc, (with_ecc, shift_only)
 
 
+def _patch_cells(shape, world_xywh, centre_xy):
+    """The cells (8 reduced px each) a world rectangle covers in the 160x120 view centred at
+    ``centre_xy``, and the cells more than one cell away from them."""
+    x, y, w, h = world_xywh
+    x0, y0 = x - (centre_xy[0] - 80), y - (centre_xy[1] - 60)
+    r0, r1, c0, c1 = int(y0 // 8), int(-(-(y0 + h) // 8)), int(x0 // 8), int(-(-(x0 + w) // 8))
+    on = np.zeros(shape, bool)
+    on[r0:r1, c0:c1] = True
+    far = np.ones(shape, bool)
+    far[max(0, r0 - 1):r1 + 1, max(0, c0 - 1):c1 + 1] = False
+    return on, far
+
+
 def test_what_appeared_and_stays_still_stays_new_for_tens_of_frames():
     """A patch of other texture (same statistics: camouflaged) appears at a fixed world place at
     frame 10. The background scores its cells well above the rest for the next 21 frames; a plain
@@ -87,13 +100,7 @@ def test_what_appeared_and_stays_still_stays_new_for_tens_of_frames():
             g = _view(wd, (cx, cy))
             s = mo.update(g, np.array([cx - 300, cy - 300]) * F)
             if i >= 11:
-                # the patch's cells (8 reduced px a cell) in this view
-                x0, y0 = 320 - (cx - 80), 330 - (cy - 60)
-                r0, r1, c0, c1 = int(y0 // 8), int(-(-(y0 + 40) // 8)), int(x0 // 8), int(-(-(x0 + 50) // 8))
-                on = np.zeros(s.shape, bool)
-                on[r0:r1, c0:c1] = True
-                far = np.ones(s.shape, bool)
-                far[max(0, r0 - 1):r1 + 1, max(0, c0 - 1):c1 + 1] = False
+                on, far = _patch_cells(s.shape, (320, 330, 50, 40), (cx, cy))
                 ratios.append(float(np.nanmedian(s[on])) / float(np.nanmax(s[far])))
         return np.array(ratios)
 
@@ -217,12 +224,7 @@ def _thin_line_run(n: int = 40, **kw) -> np.ndarray:
         g = _view(wd, (cx, cy))
         s = mo.update(g, np.array([cx - 300, cy - 300]) * F)
         if i >= 6:
-            x0, y0 = 300 - (cx - 80), 318 - (cy - 60)
-            r0, r1, c0, c1 = int(y0 // 8), int(-(-(y0 + 2) // 8)), int(x0 // 8), int(-(-(x0 + 60) // 8))
-            on = np.zeros(s.shape, bool)
-            on[r0:r1, c0:c1] = True
-            far = np.ones(s.shape, bool)
-            far[max(0, r0 - 1):r1 + 1, max(0, c0 - 1):c1 + 1] = False
+            on, far = _patch_cells(s.shape, (300, 318, 60, 2), (cx, cy))
             out.append(float(np.nanmax(s[on])) / float(np.nanmax(s[far])))
     return np.array(out)
 

@@ -44,7 +44,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._stats import median
-from .._validation import check_int
+from .._validation import check_int, check_nonneg, check_positive
 from .change import cell_means
 
 __all__ = ["BackgroundMosaic"]
@@ -158,21 +158,16 @@ class BackgroundMosaic:
         self.flicker_max = float(flicker_max)
         self.clip_deviation = bool(clip_deviation)
         self.small_px = check_int("small_px", small_px, minimum=0)
-        if not (np.isfinite(float(young_views)) and float(young_views) >= 0):
-            raise ValueError(f"young_views must be a number >= 0, got {young_views}")
-        self.young_views = float(young_views)
-        if max_warp is not None and not (np.isfinite(float(max_warp)) and float(max_warp) > 0):
-            raise ValueError(f"max_warp must be a positive number or None, got {max_warp}")
-        self.max_warp = None if max_warp is None else float(max_warp)
+        self.young_views = check_nonneg("young_views", young_views)
+        self.max_warp = None if max_warp is None else check_positive("max_warp", max_warp)
         self.flip_tolerance_px = float(flip_tolerance_px)
         if not 0.0 <= self.flip_tolerance_px <= 1.0:
             raise ValueError(f"flip_tolerance_px must be in [0, 1], got {flip_tolerance_px}")
         self.lighting = bool(lighting)
-        if not (np.isfinite(float(lighting_ridge)) and float(lighting_ridge) > 0):
-            raise ValueError(f"lighting_ridge must be a positive number, got {lighting_ridge}")
+        self.lighting_ridge = check_positive("lighting_ridge", lighting_ridge)
         if not 0.0 < float(lighting_step) <= 1.0:
             raise ValueError(f"lighting_step must be in (0, 1], got {lighting_step}")
-        self.lighting_ridge, self.lighting_step = float(lighting_ridge), float(lighting_step)
+        self.lighting_step = float(lighting_step)
         self.reset()
 
     def reset(self) -> "BackgroundMosaic":
