@@ -39,6 +39,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "cell_z": 2.0,
         "memory_exclude": "focus",
         "focus_group": "peak",
+        "focus_radius_cells": 1,
         "change": True,
         "change_combine": "sum",
         "change_sum_gate_z": 6.0,
@@ -199,7 +200,8 @@ def build_bottom_up_pipeline(
         cap = opts.get("warmup_max_frames") if warmup_s is None else None
         interp: Any = NoveltyInterpreter(gate_z=opts["gate_z"], cell_z=opts["cell_z"], warmup_s=opts["warmup_s"],
                                          warmup_frames=max(warmup_frames, 3), focus_group=opts.get("focus_group", "mass"),
-                                         warmup_max_frames=cap, **iso_kw)
+                                         warmup_max_frames=cap,
+                                         focus_radius_cells=opts.get("focus_radius_cells"), **iso_kw)
     else:
         interp = PerplexityInterpreter(k_lo=opts.get("k_lo", 1.0), k_hi=opts.get("k_hi", 2.0), warmup_s=opts["warmup_s"],
                                        warmup_frames=warmup_frames, scoring=scoring)

@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hybridfocus.focus.background import BackgroundMosaic
+from hybridfocus.focus.background import BackgroundMosaic, chroma_planes
 from hybridfocus.focus.change import sum_channels
 from hybridfocus.focus.interpreter import Interpretation
 from hybridfocus.types import FocusPoint
@@ -107,6 +107,49 @@ def test_what_appeared_and_stays_still_stays_new_for_tens_of_frames():
     slow, plain = run(), run(outlier_rate=0.05, clip_deviation=False)
     assert (slow > 1.5).all() and slow.mean() > 2.5, slow  # 21 frames
     assert plain[10:].mean() < 1.5 and (plain[10:] < slow[10:]).all(), plain
+
+
+def _coloured(world: np.ndarray, bgr) -> np.ndarray:
+    """``world``'s texture (40..200 grey levels) in a colour of BGR weights, as float32 BGR."""
+    t = 40.0 + world * (160.0 / 255.0)
+    return np.dstack([t * bgr[0], t * bgr[1], t * bgr[2]]).astype(np.float32)
+
+
+def test_what_differs_in_hue_alone_is_new_to_the_colour_background():
+    """A patch of the bluish seabed turns green at frame 10 with each pixel's grey level kept
+    (Y = 0.299 R + 0.587 G + 0.114 B): the grey background cannot see it, the chroma planes do,
+    for the next 20 frames of a drifting camera; a grey scene has no chroma and scores as grey."""
+    world = _world()
+    blue, green = (1.0, 0.8, 0.6), (0.4, 1.0, 0.5)
+    y = lambda c: 0.114 * c[0] + 0.587 * c[1] + 0.299 * c[2]  # noqa: E731
+    k = y(blue) / y(green)
+    seabed, changed = _coloured(world, blue), _coloured(world, tuple(k * c for c in green))
+
+    def run(chroma: bool):
+        mo = BackgroundMosaic(chroma=chroma)
+        ratios = []
+        for i in range(31):
+            wd = seabed.copy()
+            if i >= 10:
+                wd[330:370, 320:370] = changed[330:370, 320:370]
+            cx, cy = 300 + 1.5 * i, 300 + 0.5 * i
+            bgr = np.clip(np.rint(_view(wd, (cx, cy))), 0, 255).astype(np.uint8)
+            grey = cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY).astype(np.float32)
+            s = mo.update(grey, np.array([cx - 300, cy - 300]) * F, chroma=chroma_planes(bgr, 1))
+            if i >= 11:
+                on, far = _patch_cells(s.shape, (320, 330, 50, 40), (cx, cy))
+                ratios.append(float(np.nanmedian(s[on])) / float(np.nanmax(s[far])))
+        return np.array(ratios)
+
+    colour, grey_only = run(True), run(False)
+    assert (colour > 5.0).all(), colour
+    assert grey_only.max() < 1.5, grey_only
+    grey_img = np.zeros((120, 160), np.uint8)
+    assert chroma_planes(grey_img, 1) is None
+    planes = chroma_planes(cv2.cvtColor(grey_img + 90, cv2.COLOR_GRAY2BGR), 4)
+    assert planes.shape == (2, 30, 40) and np.abs(planes).max() == 0.0
+    with pytest.raises(ValueError, match="chroma must have shape"):
+        BackgroundMosaic().update(np.zeros((120, 160), np.float32), None, chroma=np.zeros((60, 80, 2), np.float32))
 
 
 def test_a_change_of_image_size_starts_over_and_bad_input_is_refused():
@@ -244,7 +287,7 @@ def test_a_thin_thing_that_lies_still_stays_new_under_a_sub_pixel_drift():
 
 def test_new_options_are_validated():
     for kw, msg in (({"flip_tolerance_px": 1.5}, "flip_tolerance_px"), ({"lighting_ridge": 0.0}, "lighting_ridge"),
-                    ({"lighting_step": 0.0}, "lighting_step")):
+                    ({"lighting_step": 0.0}, "lighting_step"), ({"floor_chroma": 0.0}, "floor_chroma")):
         with pytest.raises(ValueError, match=msg):
             BackgroundMosaic(**kw)
 

@@ -177,3 +177,24 @@ def test_the_warm_up_ends_after_its_frames_at_a_high_frame_rate():
     assert build_bottom_up_pipeline(warmup_s=1.0).interpreter.warmup_max_frames is None
     with pytest.raises(ValueError, match="warmup_max_frames"):
         NoveltyInterpreter(warmup_max_frames=0)
+
+
+def test_the_focus_of_a_spread_group_is_where_it_stands_out():
+    """One accepted group runs along the top row and down the left column (a channel raised over a
+    misregistered strip) with its peak at the far end of the row: the whole group's centroid lies
+    in empty image between the two arms; the peak-local centroid (``focus_radius_cells=1``) lies
+    within one cell of the peak, weighted towards it."""
+    z = np.zeros((6, 8))
+    accepted = np.zeros((6, 8), bool)
+    accepted[0, :] = accepted[:, 0] = True
+    z[accepted] = 3.0
+    z[0, 7], z[0, 6] = 12.0, 6.0
+    whole = NoveltyInterpreter(focus_group="peak").focus_of(z, accepted, 9.0, 32, 1)[1]
+    local = NoveltyInterpreter(focus_group="peak", focus_radius_cells=1).focus_of(z, accepted, 9.0, 32, 1)[1]
+    peak_xy = np.array([7 * 32 + 16, 16])
+    assert np.hypot(*(whole.xy_px - peak_xy)) > 3 * 32
+    # (12 * 240 + 6 * 208 + 0 * 176) / 18 along x: between the peak's and its neighbour's centres
+    np.testing.assert_allclose(local.xy_px, [(12 * 240 + 6 * 208) / 18, 16.0])
+    np.testing.assert_array_equal(local.region_cells, whole.region_cells)  # the region stays the group's
+    with pytest.raises(ValueError, match="focus_radius_cells"):
+        NoveltyInterpreter(focus_radius_cells=-1)

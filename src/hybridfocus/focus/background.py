@@ -35,6 +35,14 @@ gradient along a straight path) has ``phi(x) - phibar`` near zero and is left al
 ridge. (Storing normalised grey levels instead fed the estimate's own error back into the
 means, and the fit diverged.)
 
+Colour. A grey image hides what differs from the seabed in hue and not in brightness: a green
+bottle on blue rubble, an orange fish on sand (on the reef scenes such objects stood out by 5-30
+deviations in a chroma plane and by less than one in grey). With ``chroma=True`` the mosaic also
+keeps the running mean and deviation of two opponent chromaticities of the reduced colour image
+(:func:`chroma_planes`: ratios to the pixel's brightness, so that the lamp's field and an exposure
+change leave them alone), and a pixel's excess is the largest of its grey and its chroma excesses.
+A grey input (or a grey scene) has no chroma and scores as before.
+
 The mosaic lives on a torus of ``canvas_px`` reduced pixels a side (a place that far away shares
 its pixels with another: by then the camera has long forgotten it).
 """
@@ -45,13 +53,13 @@ import numpy as np
 
 from .._stats import median
 from .._validation import check_int, check_nonneg, check_positive
+from . import _chroma
+from ._chroma import chroma_planes
 from .change import cell_means
 
-__all__ = ["BackgroundMosaic"]
+__all__ = ["BackgroundMosaic", "chroma_planes"]
 
 _N_TERMS = 6
-
-
 def _lighting_basis(h: int, w: int) -> np.ndarray:
     """Terms of the lighting polynomial over an (h, w) image, shape (6, h, w), float32: u, v,
     u^2, uv, v^2, r^4 with u, v the pixel centre's offset from the image centre over the half width."""
@@ -127,6 +135,11 @@ class BackgroundMosaic:
         A pixel seen ``n`` times before has its scale multiplied by ``1 + young_views / n``: the
         mean of a few views is itself uncertain, and the places that have just come in at the
         border of the view are where the frame's largest excesses sat (0: off).
+    chroma : bool
+        Also keep the places' colour (two chromaticity planes, see the module notes) when
+        :meth:`update` is given them; a pixel's excess is the larger of grey and chroma.
+    floor_chroma : float
+        As ``floor_grey`` for the chromaticities (their units: :func:`chroma_planes`).
 
     Notes
     -----
@@ -140,7 +153,8 @@ class BackgroundMosaic:
                  canvas_px: int = 1024, flicker_max: float = 0.1, flip_tolerance_px: float = 0.5,
                  clip_deviation: bool = True, small_px: int = 16, young_views: float = 1.0,
                  max_warp: float | None = 0.02, lighting: bool = True,
-                 lighting_ridge: float = 1e-2, lighting_step: float = 0.5) -> None:
+                 lighting_ridge: float = 1e-2, lighting_step: float = 0.5, chroma: bool = True,
+                 floor_chroma: float = 1.0) -> None:
         self.cell_size_px = check_int("cell_size_px", cell_size_px, minimum=1)
         self.downscale = check_int("downscale", downscale, minimum=1)
         self.ecc_iterations = check_int("ecc_iterations", ecc_iterations, minimum=0)
@@ -168,6 +182,8 @@ class BackgroundMosaic:
         if not 0.0 < float(lighting_step) <= 1.0:
             raise ValueError(f"lighting_step must be in (0, 1], got {lighting_step}")
         self.lighting_step = float(lighting_step)
+        self.chroma = bool(chroma)
+        self.floor_chroma = check_positive("floor_chroma", floor_chroma)
         self.reset()
 
     def reset(self) -> "BackgroundMosaic":
@@ -179,6 +195,9 @@ class BackgroundMosaic:
         self._count = np.zeros((n, n), np.uint8)
         self._last = np.zeros((n, n), np.float32)
         self._flicker = np.zeros((n, n), np.float32)
+        #: chroma: running mean and deviation of the two chromaticities, allocated on first use
+        self._cmean: np.ndarray | None = None
+        self._cdev: np.ndarray | None = None
         self._shape: tuple[int, int] | None = None
         self._last_o: np.ndarray | None = None
         self._residual = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
@@ -261,9 +280,39 @@ class BackgroundMosaic:
     def _phibar_store(self, win, values: np.ndarray) -> None:
         self._phibar[:, win[0], win[1]] = values
 
+    def _chroma_excess(self, chroma: np.ndarray, win, warp: np.ndarray, sub: np.ndarray, young: np.ndarray | None,
+                       excess: np.ndarray):
+        """Raise ``excess`` (h, w) to the chroma planes' excess; what :meth:`_chroma_learn` needs."""
+        import cv2
+
+        if self._cmean is None:
+            self._cmean = np.zeros((2, self.canvas_px, self.canvas_px), np.float32)
+            self._cdev = np.zeros((2, self.canvas_px, self.canvas_px), np.float32)
+        h, w = chroma.shape[1:]
+        flags = cv2.INTER_LINEAR + cv2.WARP_INVERSE_MAP
+        cal = np.stack([cv2.warpAffine(chroma[p], warp, (w, h), flags=flags, borderMode=cv2.BORDER_CONSTANT)
+                        for p in range(2)])
+        # views of the canvas when the window does not wrap (the kernels then learn in place)
+        cmean, cdev = self._cmean[:, win[0], win[1]], self._cdev[:, win[0], win[1]]
+        meds = np.array([median(cdev[p][::2, ::2][sub]) if sub.any() else self.floor_chroma for p in range(2)],
+                        np.float32)
+        floors = np.maximum(np.float32(self.floor_chroma), np.float32(0.5) * meds)
+        y = young if young is not None else np.ones((h, w), np.float32)
+        _chroma.excess_into(cal, cmean, cdev, floors, y, excess)
+        return cal, cmean, cdev, floors, y, meds
+
+    def _chroma_learn(self, state, win, rate: np.ndarray, seen: np.ndarray, covered: np.ndarray) -> None:
+        """Learn the chroma planes' means and deviations as the grey one's (same rates, same clip)."""
+        cal, cmean, cdev, floors, y, meds = state
+        clip_k = float(self.outlier_k) if self.clip_deviation else 0.0
+        _chroma.learn(cal, cmean, cdev, floors, y, rate.astype(np.float32, copy=False), seen, covered, clip_k, meds)
+        if not isinstance(win[0], slice):  # a wrapped window's planes are copies
+            self._cmean[:, win[0], win[1]] = cmean
+            self._cdev[:, win[0], win[1]] = cdev
+
     def _register(self, grey: np.ndarray, mean: np.ndarray, seen: np.ndarray, frac: np.ndarray, last: np.ndarray,
                   flip_grey: float):
-        """The frame resampled onto the window's pixels and its coverage (affine residual by ECC)."""
+        """The frame resampled onto the window's pixels, its coverage and the warp used (affine residual by ECC)."""
         import cv2
 
         h, w = grey.shape
@@ -306,10 +355,10 @@ class BackgroundMosaic:
         flags = cv2.INTER_LINEAR + cv2.WARP_INVERSE_MAP
         aligned = cv2.warpAffine(grey, warp, (w, h), flags=flags, borderMode=cv2.BORDER_CONSTANT)
         covered = cv2.warpAffine(np.ones_like(grey), warp, (w, h), flags=flags, borderMode=cv2.BORDER_CONSTANT) > 0.999
-        return aligned, covered
+        return aligned, covered, warp
 
     def update(self, grey: np.ndarray, origin_px: np.ndarray | tuple[float, float] | None,
-               shape: tuple[int, int] | None = None) -> np.ndarray:
+               shape: tuple[int, int] | None = None, chroma: np.ndarray | None = None) -> np.ndarray:
         """Score a frame against its places' background, then learn it.
 
         Parameters
@@ -320,6 +369,8 @@ class BackgroundMosaic:
             The frame's origin in the common frame, full-resolution pixels (None: 0, a fixed camera).
         shape : (int, int), optional
             (rows, cols) of the cell grid (default: from the reduced image's size).
+        chroma : ndarray, shape (2, h, w), float32, optional
+            The frame's :func:`chroma_planes` (used with ``chroma=True``; None: grey alone).
 
         Returns
         -------
@@ -335,6 +386,12 @@ class BackgroundMosaic:
             self.reset()
         self._shape = grey.shape
         h, w = grey.shape
+        if not self.chroma:
+            chroma = None
+        if chroma is not None:
+            chroma = np.asarray(chroma, dtype=np.float32)
+            if chroma.shape != (2, h, w):
+                raise ValueError(f"chroma must have shape {(2, h, w)} (two planes of the grey image's), got {chroma.shape}")
         field = None
         if self.lighting:
             if self._phi is None or self._phi.shape[1:] != grey.shape:
@@ -362,7 +419,7 @@ class BackgroundMosaic:
         # a pixel *flips* when it changes by more than this since it was last seen (against the
         # frame's usual deviation, not the pixel's, which a pixel that swings or flickers inflates)
         flip_grey = self.outlier_k * max(self.floor_grey, dev_med)
-        aligned, covered = self._register(grey, mean, seen0, frac, last, flip_grey)
+        aligned, covered, warp = self._register(grey, mean, seen0, frac, last, flip_grey)
         seen = seen0 & covered
         diff = np.abs(aligned - mean)
         if field is None:
@@ -370,9 +427,14 @@ class BackgroundMosaic:
         else:  # the sensor's noise is in raw grey levels: a dark corner's, normalised, is larger
             scale = np.maximum(dev, np.maximum(self.floor_grey / field, np.float32(0.5 * dev_med)))
         count = self._count[win]
+        young = None
         if self.young_views:  # the mean of a few views is itself uncertain
-            scale = scale * (1.0 + np.float32(self.young_views) / np.maximum(count, 1).astype(np.float32))
+            young = 1.0 + np.float32(self.young_views) / np.maximum(count, 1).astype(np.float32)
+            scale = scale * young
         excess = diff / scale
+        if chroma is not None:
+            excess = np.ascontiguousarray(excess, dtype=np.float32)
+            cstate = self._chroma_excess(chroma, win, warp, sub, young, excess)
         # a pixel that flips often between frames (a thing swinging or flickering at the place, a
         # fan, a plant in the current) is no evidence of anything new, however far from its mean
         if self.flip_tolerance_px:
@@ -416,6 +478,8 @@ class BackgroundMosaic:
         # pixels' range by a tenth of its contrast in twenty frames and stops looking new
         clip = np.float32(self.outlier_k) * scale if self.clip_deviation else diff
         new_dev = np.where(seen, dev + rate * (np.minimum(diff, clip) - dev), np.float32(dev_med))
+        if chroma is not None:
+            self._chroma_learn(cstate, win, rate, seen, covered)
         self._put(self._mean, win, new_mean, covered)
         self._put(self._dev, win, new_dev, covered)
         self._seen[win] = seen0 | covered

@@ -114,6 +114,8 @@ class AlignedChange:
         self.min_size_px = check_int("min_size_px", min_size_px, minimum=0)
         self.downscale = check_int("downscale", downscale, minimum=1)
         self.blur_px = float(blur_px)
+        #: also reduce the frame's chromaticities (:attr:`chroma_`), for the background channel
+        self.with_chroma = False
         self.envelope_px = check_int("envelope_px", envelope_px, minimum=0)
         self.gain = bool(gain)
         if not self.blur_px >= 0:
@@ -123,6 +125,8 @@ class AlignedChange:
     def reset(self) -> "AlignedChange":
         """Forget the previous frame."""
         self._prev: np.ndarray | None = None
+        #: the latest frame's chromaticities (2, h, w) when ``with_chroma`` and it is in colour
+        self.chroma_: np.ndarray | None = None
         return self
 
     @property
@@ -133,6 +137,13 @@ class AlignedChange:
     def _grey(self, image_bgr: np.ndarray) -> np.ndarray:
         import cv2
 
+        self.chroma_ = None
+        if self.with_chroma and image_bgr.ndim == 3 and image_bgr.shape[2] == 3 and image_bgr.dtype == np.uint8:
+            from ._chroma import grey_and_chroma
+
+            # one pass over the frame for both (the background's colour planes)
+            g, self.chroma_ = grey_and_chroma(image_bgr, self.downscale)
+            return cv2.GaussianBlur(g, (0, 0), self.blur_px) if self.blur_px > 0 else g
         g = cv2.cvtColor(image_bgr, cv2.COLOR_BGR2GRAY)
         f = self.downscale
         if f > 1:
@@ -531,6 +542,7 @@ class ChangeChannel:
             from .background import BackgroundMosaic
 
             self.background = BackgroundMosaic(cell_size_px=cell_size_px, downscale=self.change.downscale)
+            self.change.with_chroma = self.background.chroma
         else:
             self.background = None
         self._maps: dict[int, dict] = {}
@@ -564,7 +576,8 @@ class ChangeChannel:
         if self.background is not None:
             h, w = image_bgr.shape[:2]
             s = self.change.cell_size_px
-            bmap = self.background.update(self.change.grey_, origin_px, shape=(-(-h // s), -(-w // s)))
+            bmap = self.background.update(self.change.grey_, origin_px, shape=(-(-h // s), -(-w // s)),
+                                          chroma=self.change.chroma_)
         with np.errstate(invalid="ignore"):
             self._maps[index] = {"change": None if cmap is None else np.log1p(cmap), "origin": origin_px,
                                  "background": None if bmap is None else np.log1p(bmap)}

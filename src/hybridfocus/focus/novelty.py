@@ -37,6 +37,7 @@ import numpy as np
 from .._stats import median
 from .._validation import check_int, check_nonneg, check_positive
 from ..types import FocusPoint, PerplexityMap
+from ..geometry import cell_centres_xy_px
 from .interpreter import Interpretation, group_cells, label_4connected
 
 __all__ = ["NoveltyInterpreter", "score_of_map", "peak_isolation"]
@@ -109,6 +110,20 @@ def max_outside(z: np.ndarray, region: np.ndarray) -> float:
     return float(rest.max()) if rest.size else -math.inf
 
 
+def _peak_centroid(cells: np.ndarray, z: np.ndarray, radius: int, cell_size_px: int,
+                   image_wh: tuple[int, int] | None) -> np.ndarray:
+    """The z-weighted centroid (x, y px) of the group ``cells`` (n, 2) within ``radius`` cells of its peak."""
+    v = z[cells[:, 0], cells[:, 1]]
+    v = np.where(np.isfinite(v), v, -np.inf)
+    pr, pc = cells[int(np.argmax(v))]
+    near = (np.abs(cells[:, 0] - pr) <= radius) & (np.abs(cells[:, 1] - pc) <= radius)
+    rr, cc = cells[near, 0], cells[near, 1]
+    w = v[near]
+    w = w if np.all(np.isfinite(w)) and w.sum() > 0 else np.ones(rr.size)
+    centres = cell_centres_xy_px(rr, cc, cell_size_px, image_wh)
+    return (centres * w[:, None]).sum(axis=0) / w.sum()
+
+
 def _robust_location_scale(vals: np.ndarray) -> tuple[float, float]:
     """Median and 1.4826 x median absolute deviation (the standard deviation for normal data)."""
     med = median(vals)
@@ -142,6 +157,12 @@ class NoveltyInterpreter:
         When given, a frame has a focus only when, besides its peak reaching ``gate_z``, the
         peak's isolation (:func:`peak_isolation`) reaches this; the novelty becomes
         ``min(peak, isolation + gate_z - isolation_z)``. Default None: the peak alone (step 4).
+    focus_radius_cells : int, optional
+        The focus point is the z-weighted centroid of the chosen group's cells within this many
+        cells (Chebyshev) of the group's peak cell, not of the whole group: a group that spreads
+        over a large part of the view (a channel raised over a misregistered region, an object
+        with its wake) is focused where it stands out most (None: the whole group's centroid).
+        The region and box stay the whole group's.
     defer_focus : bool
         Leave the groups and the focus to the caller even when the gate is open (the result's
         focus is ``none``; :meth:`focus_of` gives them): a channel whose frame decision is taken
@@ -170,6 +191,7 @@ class NoveltyInterpreter:
         isolation_z: float | None = None,
         focus_group: str = "mass",
         defer_focus: bool = False,
+        focus_radius_cells: int | None = None,
     ) -> None:
         self.gate_z = gate_z
         self.cell_z = cell_z
@@ -182,6 +204,7 @@ class NoveltyInterpreter:
         self.isolation_z = isolation_z
         self.focus_group = focus_group
         self.defer_focus = bool(defer_focus)
+        self.focus_radius_cells = focus_radius_cells
         self._validate()
         self.reset()
 
@@ -202,6 +225,8 @@ class NoveltyInterpreter:
         check_positive("min_sigma", self.min_sigma)
         if self.focus_group not in ("mass", "peak"):
             raise ValueError(f"focus_group must be 'mass' or 'peak', got {self.focus_group!r}")
+        if self.focus_radius_cells is not None:
+            check_int("focus_radius_cells", self.focus_radius_cells, minimum=0)
         if self.isolation_z is not None and not math.isfinite(float(self.isolation_z)):
             raise ValueError(f"isolation_z must be finite or None, got {self.isolation_z}")
 
@@ -340,7 +365,10 @@ class NoveltyInterpreter:
             # the group that holds the peak cell, the cell the gate was decided on
             r, c = np.unravel_index(int(np.argmax(np.where(np.isfinite(z), z, -np.inf))), z.shape)
             best = next((g for g in groups if bool(np.any((g.cells[:, 0] == r) & (g.cells[:, 1] == c)))), best)
-        return groups, FocusPoint(xy_px=best.centroid_xy_px, score=novelty, source="bottom_up", stamp_ns=stamp_ns,
+        xy = best.centroid_xy_px
+        if self.focus_radius_cells is not None:
+            xy = _peak_centroid(best.cells, z, int(self.focus_radius_cells), cell_size_px, self.image_wh)
+        return groups, FocusPoint(xy_px=xy, score=novelty, source="bottom_up", stamp_ns=stamp_ns,
                                   region_cells=best.cells, box_xyxy_px=best.box_xyxy_px)
 
     def update(self, pmap: PerplexityMap) -> FocusPoint:
