@@ -44,6 +44,18 @@ def test_build_kwargs_build_the_pipeline_the_flags_describe():
                                                                                 "mass")).build_kwargs())
     assert o.memory_exclude is None and o.interpreter.focus_group == "mass"
     assert build_bottom_up_pipeline(preset="thesis").memory_exclude is None
+    # the focus point where the region stands out: one cell around its peak by default, or as asked
+    assert d.interpreter.focus_radius_cells == 1
+    for flag, want in (("2", 2), ("off", None)):
+        r = options_from_args(CuriosityOptions, _parse("--focus-radius-cells", flag))
+        assert build_bottom_up_pipeline(**r.build_kwargs()).interpreter.focus_radius_cells == want
+    for bad in ("-1", "1.5", "near"):
+        with pytest.raises(CLIError, match="--focus-radius-cells"):
+            options_from_args(CuriosityOptions, _parse("--focus-radius-cells", bad))
+    with pytest.raises(ValueError, match="focus_radius_cells"):
+        build_bottom_up_pipeline(focus_radius_cells=-2)
+    with pytest.raises(ValueError, match="focus_radius_cells"):
+        build_bottom_up_pipeline(preset="thesis", focus_radius_cells=1)
     c2 = options_from_args(CuriosityOptions, _parse("--isolation-z", "2.5"))
     assert c2.isolation_z == 2.5
     assert build_bottom_up_pipeline(**c2.build_kwargs()).interpreter.isolation_z == 2.5

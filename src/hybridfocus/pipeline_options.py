@@ -83,6 +83,10 @@ class CuriosityOptions:
     focus_group: str | None = field(default=None, metadata=_opt(
         "--focus-group", "which accepted region is the focus: the one holding the peak the gate was decided on, or the one of "
         "the largest z-mass (novelty interpreter)", preset="focus_group", choices=("peak", "mass")))
+    focus_radius_cells: str | None = field(default=None, metadata=_opt(
+        "--focus-radius-cells", "the focus point is the centroid of the focus region's cells within this many cells of its "
+        "peak (where the region stands out most); 'off': of the whole region (novelty interpreter)",
+        preset="focus_radius_cells", metavar="N|off", type=str))
     memory_exclude: str | None = field(default=None, metadata=_opt(
         "--memory-exclude", "cells left out of later place memories once flagged, so that what is new stays new at its place: "
         "the focus region's, every accepted cell's, or none", preset="memory_exclude", choices=("focus", "accepted", "none")))
@@ -140,6 +144,15 @@ class CuriosityOptions:
         if self.scoring not in ("mass", "area", "peak"):
             raise ValueError(f"--scoring must be one of ['mass', 'area', 'peak'], got {self.scoring!r}")
         object.__setattr__(self, "isolation_z", _parse_isolation(self.isolation_z))
+        if self.focus_radius_cells is not None:
+            from .presets import _radius
+
+            try:
+                r = _radius(self.focus_radius_cells)
+            except ValueError:
+                raise ValueError(f"--focus-radius-cells must be a whole number of cells >= 0 or 'off', "
+                                 f"got {self.focus_radius_cells!r}") from None
+            object.__setattr__(self, "focus_radius_cells", "off" if r is None else r)
         if self.budget_ms is not None and not (self.budget_ms >= 0 and _finite(self.budget_ms)):
             raise ValueError(f"--budget-ms must be >= 0, got {self.budget_ms}")
         if self.refine_samples is not None and self.refine_samples < 0:
@@ -173,6 +186,7 @@ class CuriosityOptions:
         thesis_only = [o for o, v in (("--k-lo", self.k_lo), ("--k-hi", self.k_hi)) if v is not None]
         novelty_only = [o for o, v in (("--gate-z", self.gate_z), ("--cell-z", self.cell_z), ("--isolation-z", self.isolation_z),
                                        ("--focus-group", self.focus_group), ("--change", self.change or None),
+                                       ("--focus-radius-cells", self.focus_radius_cells),
                                        ("--hold-z", self.hold_z), ("--channels", self.channels),
                                        ("--sum-gate-z", self.sum_gate_z), ("--background", self.background or None))
                         if v is not None]
@@ -207,6 +221,7 @@ class CuriosityOptions:
             "preset": self.preset, "n_topics": self.topics, "budget_ms": self.budget_ms, "refine_samples": self.refine_samples,
             "warmup_s": self.warmup_s, "k_lo": self.k_lo, "k_hi": self.k_hi, "gate_z": self.gate_z, "cell_z": self.cell_z,
             "isolation_z": self.isolation_z, "focus_group": self.focus_group, "memory_exclude": self.memory_exclude,
+            "focus_radius_cells": self.focus_radius_cells,
             "change": self.change, "hold_z": self.hold_z, "change_combine": self.channels,
             "change_sum_gate_z": self.sum_gate_z, "change_background": self.background,
             "score": self.score, "scoring": self.scoring, "cell_size_px": self.cell_px,

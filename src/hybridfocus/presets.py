@@ -75,6 +75,19 @@ _CHANNEL_KEYS = ("change_combine", "change_sum_gate_z", "change_background", "ch
                  "change_agree_cells")
 
 
+def _radius(v: int | str | None) -> int | None:
+    """A focus radius option: None or "off" -> None (the whole region), else a whole number of cells."""
+    if v is None or (isinstance(v, str) and v.lower() == "off"):
+        return None
+    try:
+        r = int(v)
+    except (TypeError, ValueError):
+        raise ValueError(f"focus_radius_cells must be a whole number of cells >= 0 or 'off', got {v!r}") from None
+    if r != float(v) or r < 0:
+        raise ValueError(f"focus_radius_cells must be a whole number of cells >= 0 or 'off', got {v!r}")
+    return r
+
+
 def build_bottom_up_pipeline(
     *,
     preset: str = "novelty",
@@ -90,6 +103,7 @@ def build_bottom_up_pipeline(
     cell_z: float | None = None,
     isolation_z: float | None = None,
     focus_group: str | None = None,
+    focus_radius_cells: int | str | None = None,
     memory_exclude: str | None = None,
     score: str | None = None,
     interpreter: str | None = None,
@@ -133,6 +147,9 @@ def build_bottom_up_pipeline(
     focus_group : {"peak", "mass"}, optional
         Novelty interpreter: the focus is the accepted group holding the peak cell the gate was
         decided on (``peak``, the novelty preset's) or the group of the largest z-mass (``mass``).
+    focus_radius_cells : int or "off", optional
+        Novelty interpreter: the focus point is the centroid of the focus region's cells within
+        this many cells of its peak ("off": the whole region's; the novelty preset's: 1).
     memory_exclude : {"focus", "accepted", "none"}, optional
         Cells left out of later place memories once the interpreter has flagged them: the focus
         region's (``focus``, the novelty preset's), every accepted cell's, or none; what is
@@ -167,12 +184,14 @@ def build_bottom_up_pipeline(
         "score": score, "interpreter": interpreter, "words": words, "alpha": alpha, "beta": beta,
         "cell_size_px": cell_size_px, "refine_window": refine_window, "memory_lag": memory_lag,
         "focus_group": focus_group, "memory_exclude": memory_exclude, "change": change,
+        "focus_radius_cells": focus_radius_cells,
     }
     opts.update({k: v for k, v in given.items() if v is not None})
     check_in("interpreter", opts["interpreter"], INTERPRETERS)
     # options of the other interpreter would be silently ignored: refuse them
     other = {"novelty": {"k_lo": k_lo, "k_hi": k_hi, "scoring": None if scoring == "mass" else scoring},
-             "thesis": {"gate_z": gate_z, "cell_z": cell_z, "isolation_z": isolation_z, "focus_group": focus_group, "change": change or None}}[opts["interpreter"]]
+             "thesis": {"gate_z": gate_z, "cell_z": cell_z, "isolation_z": isolation_z, "focus_group": focus_group, "change": change or None,
+                        "focus_radius_cells": focus_radius_cells}}[opts["interpreter"]]
     if any(v is not None for v in other.values()):
         names = ", ".join(k for k, v in other.items() if v is not None)
         raise ValueError(f"{names} do(es) not apply to the {opts['interpreter']} interpreter (preset {preset!r}); "
@@ -201,7 +220,7 @@ def build_bottom_up_pipeline(
         interp: Any = NoveltyInterpreter(gate_z=opts["gate_z"], cell_z=opts["cell_z"], warmup_s=opts["warmup_s"],
                                          warmup_frames=max(warmup_frames, 3), focus_group=opts.get("focus_group", "mass"),
                                          warmup_max_frames=cap,
-                                         focus_radius_cells=opts.get("focus_radius_cells"), **iso_kw)
+                                         focus_radius_cells=_radius(opts.get("focus_radius_cells")), **iso_kw)
     else:
         interp = PerplexityInterpreter(k_lo=opts.get("k_lo", 1.0), k_hi=opts.get("k_hi", 2.0), warmup_s=opts["warmup_s"],
                                        warmup_frames=warmup_frames, scoring=scoring)
