@@ -411,3 +411,39 @@ def test_frames_of_a_turn_on_the_spot_get_no_focus():
     assert not foci[0.2] & turn
     before = set(range(min(turn)))
     assert foci[0.2] & before == foci[None] & before
+
+
+def test_a_revote_without_the_focus_region_looks_elsewhere_and_learns_nothing():
+    """``revote(mask)`` repeats the step's channel vote with the masked cells left out: an empty
+    mask gives the step's own focus; the focus region (grown by a cell) masked, the focus is
+    elsewhere or none; and a pipeline asked to revote every frame focuses exactly as a twin
+    that is never asked."""
+    from hybridfocus.pipeline import build_bottom_up_pipeline
+    from hybridfocus.sim.underwater import make_survey
+
+    frames = list(make_survey(texture="gravel", obj="crate", seed=1003, n_frames=36, onset=12, fps=10.0,
+                              object_size_px=96, entry="appear"))
+    asked, twin = build_bottom_up_pipeline(random_state=0), build_bottom_up_pipeline(random_state=0)
+    revoted = elsewhere = 0
+    for f in frames:
+        r, t = asked.step(f.image, f.stamp_ns), twin.step(f.image, f.stamp_ns)
+        assert (r.focus.xy_px is None) == (t.focus.xy_px is None)
+        if r.focus.xy_px is not None:
+            np.testing.assert_array_equal(r.focus.xy_px, t.focus.xy_px)
+        if not r.focus.has_focus or r.interpretation is None:
+            continue
+        same = asked.revote(np.zeros(r.interpretation.accepted.shape, bool))
+        np.testing.assert_array_equal(same.focus.region_cells, r.focus.region_cells)
+        mask = np.zeros(r.interpretation.accepted.shape, bool)
+        cells = r.focus.region_cells
+        for dr, dc in itertools.product((-1, 0, 1), repeat=2):
+            rr, cc = np.clip(cells[:, 0] + dr, 0, mask.shape[0] - 1), np.clip(cells[:, 1] + dc, 0, mask.shape[1] - 1)
+            mask[rr, cc] = True
+        other = asked.revote(mask)
+        revoted += 1
+        if other.focus.has_focus:
+            elsewhere += 1
+            assert not mask[other.focus.region_cells[:, 0], other.focus.region_cells[:, 1]].any()
+    assert revoted >= 10, revoted
+    with pytest.raises(ValueError, match="mask must have the grid's shape"):
+        asked.revote(np.zeros((2, 2), bool))

@@ -21,14 +21,16 @@ and the stage clock is injected.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Callable, Protocol, runtime_checkable
 
 import numpy as np
 
 from ._validation import check_image_bgr, check_int
 from .egomotion import EgoMotionSource, ImageMotion, PhaseCorrelationMotion
+from .focus._hybrid_geometry import group_coverage
 from .focus.hybrid import HybridDecision, HybridFocus
+from .focus.interpreter import Interpretation
 from .pipeline import BottomUpPipeline, StepResult, build_bottom_up_pipeline
 from .types import Detections, FocusPoint
 
@@ -111,6 +113,13 @@ class HybridPipeline:
         the next request goes out at once. A new target on a region no detection has checked is
         still checked at once, inline (``detect_new_targets``). Fixed frames in, fixed frames
         out: file inputs stay deterministic.
+    revote_known : bool
+        When the bottom-up focus lies on a known object (its region at least the hybrid focus's
+        ``overlap`` inside the known boxes it will use), the channels vote again without those
+        cells (:meth:`~hybridfocus.pipeline.BottomUpPipeline.revote`) and their groups join the
+        candidates after the known one, which is suppressed as always: the top-down knowledge
+        steers the bottom-up vote to what else is new (default True; False: only the leading
+        channel's groups are candidates).
     clock : callable returning float seconds
         Times the added stages (default ``time.perf_counter``; ``detect`` is the time spent
         waiting for the detector).
@@ -119,6 +128,8 @@ class HybridPipeline:
     ----------
     n_detections_ : int
         Times the detector ran.
+    n_revotes_ : int
+        Frames whose candidates gained a vote without the known objects (``revote_known``).
     """
 
     def __init__(
@@ -131,6 +142,7 @@ class HybridPipeline:
         detect_every: int = 3,
         detect_new_targets: bool = True,
         detect_beside: bool = False,
+        revote_known: bool = True,
         clock: Callable[[], float] = time.perf_counter,
     ) -> None:
         if not callable(getattr(bottom_up, "step", None)):
@@ -148,6 +160,8 @@ class HybridPipeline:
         self.detect_every = check_int("detect_every", detect_every, minimum=1)
         self.detect_new_targets = bool(detect_new_targets)
         self.detect_beside = bool(detect_beside)
+        self.revote_known = bool(revote_known)
+        self.n_revotes_ = 0
         self._pool: Any = None
         # a request on the worker: (future, frame it describes, that frame's stamp, motion since then, frame it is used at)
         self._pending: tuple[Any, int, int, ImageMotion, int] | None = None
@@ -215,6 +229,8 @@ class HybridPipeline:
                 self._since_detection = 0
             else:
                 self._since_detection += 1
+        if self.revote_known and isinstance(candidates, Interpretation):
+            candidates = self._revote_known(candidates, dets, motion)
         t2 = clock()
         decision = self.hybrid.decide(candidates, dets, motion, stamp_ns=stamp)
         t3 = clock()
@@ -225,6 +241,24 @@ class HybridPipeline:
         extra = {} if detected is None else {"detected": detected[0], "detected_stamp_ns": int(detected[1])}
         return _result(r, decision.focus, timings, bottom_up_focus=r.focus, hybrid=decision, detections=dets, motion=motion,
                        **extra)
+
+    def _revote_known(self, interp: Interpretation, dets: Detections | None, motion: ImageMotion) -> Interpretation:
+        """When the bottom-up focus lies on a known object (as the hybrid focus will judge it),
+        add the groups of the channels' vote without the known objects' cells: the known object
+        is suppressed as always, and what else is new in the frame is the next candidate."""
+        f = interp.focus
+        if not f.has_focus or f.region_cells is None or not len(f.region_cells) or not interp.accepted.size:
+            return interp
+        grid = interp.accepted.shape
+        cov = self.hybrid.known_coverage_preview(dets, motion, grid, interp.cell_size_px or self.hybrid.cell_size_px)
+        if cov is None or group_coverage(f.region_cells, cov, interp.volume) < float(self.hybrid.overlap):
+            return interp
+        other = self.bottom_up.revote(cov > 0) if callable(getattr(self.bottom_up, "revote", None)) else None
+        if other is None or not other.focus.has_focus or not other.groups:
+            return interp
+        self.n_revotes_ += 1
+        vol = np.where(np.isfinite(other.volume), other.volume, interp.volume) if other.volume.shape == grid else interp.volume
+        return replace(interp, groups=list(interp.groups) + list(other.groups), volume=vol)
 
     def _detect_beside(self, image: np.ndarray, frame: int, stamp_ns: int, motion: ImageMotion,
                        candidates: Any) -> tuple[Detections | None, tuple[Detections, int] | None]:
@@ -349,6 +383,7 @@ def build_hybrid_pipeline(
     detect_every: int = 3,
     detect_new_targets: bool = True,
     detect_beside: bool = False,
+    revote_known: bool = True,
     motion: EgoMotionSource | None = None,
     hybrid_kwargs: dict[str, Any] | None = None,
     clock: Callable[[], float] = time.perf_counter,
@@ -368,6 +403,9 @@ def build_hybrid_pipeline(
         Run the detector at once before a new target starts (see :class:`HybridPipeline`).
     detect_beside : bool
         Run the detector on a worker thread beside the loop (see :class:`HybridPipeline`).
+    revote_known : bool
+        Vote again without the known objects when the bottom-up focus is on one (see
+        :class:`HybridPipeline`).
     motion : EgoMotionSource, optional
         Default: phase correlation of the images.
     hybrid_kwargs : dict, optional
@@ -404,7 +442,7 @@ def build_hybrid_pipeline(
         if hk.get("known_classes") is not None:
             match_class_ids(names, hk["known_classes"])
     return HybridPipeline(bottom_up, hybrid, detector, motion, detect_every=detect_every, detect_new_targets=detect_new_targets,
-                          detect_beside=detect_beside, clock=clock)
+                          detect_beside=detect_beside, revote_known=revote_known, clock=clock)
 
 
 def _spelled_as_detector(classes: Any, aliases: dict[str, str]) -> Any:

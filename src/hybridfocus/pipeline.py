@@ -301,6 +301,7 @@ class BottomUpPipeline:
         self.min_motion_confidence = None if min_motion_confidence is None else float(min_motion_confidence)
         self._unregistered: set[int] = set()  # recent frames whose ego-motion was not trusted
         self._low_last = False
+        self._last_unregistered = False
         self.motion = motion
         if not callable(clock):
             raise TypeError("clock must be a callable returning seconds")
@@ -335,6 +336,7 @@ class BottomUpPipeline:
         self._origins = {}
         self._unregistered = set()
         self._low_last = False
+        self._last_unregistered = False
         self.n_frames_ = 0
         self.image_wh_ = None
         self._last_stamp_ns = None
@@ -439,6 +441,7 @@ class BottomUpPipeline:
                                              self.image_wh_)
             if held:
                 focus, channel = interp.focus, "hold"
+        self._last_unregistered = pframe is not None and pframe in self._unregistered
         if pframe is not None and pframe in self._unregistered and focus.has_focus:
             focus, channel = FocusPoint.none(focus.stamp_ns), None  # the frame's places are not known
         t5 = clock()
@@ -453,6 +456,23 @@ class BottomUpPipeline:
         }
         novelty = float(getattr(interp, "novelty", float("nan"))) if interp is not None else float("nan")
         return StepResult(index, stamp_ns, focus, pmap, pframe, interp, len(words), n_resamples, timings, novelty, origin, channel)
+
+    def revote(self, mask: np.ndarray) -> Interpretation | None:
+        """The last step's channel vote again without the cells of ``mask`` (bool (rows, cols)):
+        what else in the described frame is new (see
+        :meth:`~hybridfocus.focus.change.ChangeChannel.revote`). Nothing is learnt; None
+        without summed channels. A focus it finds on a frame set aside as unregistered is none."""
+        if self._channel is None:
+            return None
+        got = self._channel.revote(mask)
+        if got is None:
+            return None
+        interp = got[0]
+        if self._last_unregistered and interp.focus.has_focus:
+            from dataclasses import replace
+
+            interp = replace(interp, focus=FocusPoint.none(interp.focus.stamp_ns), groups=[])
+        return interp
 
     def _exclude(self, interp: Any, focus: FocusPoint) -> None:
         mode = self.memory_exclude

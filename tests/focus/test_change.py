@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hybridfocus.focus.change import AlignedChange, PlaceHabituation, cell_means, combine_channels
+from hybridfocus.focus.change import AlignedChange, PlaceHabituation, cell_means, combine_channels, mask_interpretation, sum_channels
 from hybridfocus.focus.interpreter import Interpretation
 from hybridfocus.types import FocusPoint
 
@@ -330,3 +330,34 @@ def test_an_unregistered_frame_has_no_change_and_a_turn_starts_the_background_ag
     assert registered_before[4] == 0 and registered_before[6] == 1  # every place forgotten
     assert registered_before[7] == registered_before[8] == 0
     assert np.isfinite(chan._maps[10]["background"]).mean() > 0.8 and chan.background.n_registered_ == 1
+
+
+def test_a_masked_vote_finds_what_else_is_new():
+    """Two channels see a known object (left) more than a new one (right); with the known object's
+    cells masked out of both, the vote's focus is the new one, and with everything masked there
+    is none."""
+    from hybridfocus.focus.novelty import NoveltyInterpreter
+
+    def channel(known_z, new_z):
+        z = np.zeros((6, 8))
+        z[2, 1], z[3, 6] = known_z, new_z
+        acc = z > 2.0
+        return Interpretation(focus=FocusPoint.none(7), accepted=acc, volume=z, novelty=float(z.max()), cell_size_px=32)
+
+    place, background = channel(6.0, 4.0), channel(12.0, 9.0)
+    focus_of = NoveltyInterpreter(focus_group="peak").focus_of
+    interp, name = sum_channels(place, None, 6.0, focus_of, [(background, "background", 3.0)], 1)
+    assert name == "background" and interp.focus.has_focus
+    np.testing.assert_array_equal(interp.focus.region_cells, [[2, 1]])
+    known = np.zeros((6, 8), bool)
+    known[1:4, 0:3] = True
+    masked = [mask_interpretation(i, known) for i in (place, background)]
+    assert masked[1].novelty == 9.0 and not masked[1].accepted[known].any() and np.isnan(masked[1].volume[2, 1])
+    interp2, name2 = sum_channels(masked[0], None, 6.0, focus_of, [(masked[1], "background", 3.0)], 1)
+    assert name2 == "background"
+    np.testing.assert_array_equal(interp2.focus.region_cells, [[3, 6]])
+    assert interp2.novelty == pytest.approx((9.0 - 3.0) + 4.0)
+    everything = [mask_interpretation(i, np.ones((6, 8), bool)) for i in (place, background)]
+    interp3, name3 = sum_channels(everything[0], None, 6.0, focus_of, [(everything[1], "background", 3.0)], 1)
+    assert name3 is None and not interp3.focus.has_focus
+    assert mask_interpretation(None, known) is None

@@ -13,7 +13,7 @@ from hybridfocus.focus.hybrid import HybridFocus
 from hybridfocus.egomotion import ImageMotion, NoMotion
 from hybridfocus.hybrid_pipeline import HYBRID_STAGES, HybridPipeline, HybridStepResult, build_hybrid_pipeline
 from hybridfocus.pipeline import BottomUpPipeline
-from hybridfocus.types import Detections, PerplexityMap, WordObservations
+from hybridfocus.types import Detections, FocusPoint, PerplexityMap, WordObservations
 
 W, H, S = 320, 256, 32
 SEC = 1_000_000_000
@@ -292,3 +292,79 @@ def test_coco_aliases_name_the_classes_of_interest():
     assert list(pipe.hybrid.classes) == ["tv", "Person"] and list(pipe.hybrid.known_classes) == ["airplane"]
     with pytest.raises(ValueError, match="unknown class 'tvmonitr'"):
         build_hybrid_pipeline(NanoDetDetector(), classes="tvmonitr", refine_samples=1000)
+
+
+class VotingBottomUp:
+    """Scripted bottom-up loop with a channel vote: its focus is a known object's region (cells
+    rows 2-3, cols 6-7); voted again without those cells, it finds a new thing at row 5, cols 1-2."""
+
+    model = None
+
+    def __init__(self):
+        self.n_frames_ = 0
+        self.masks = []
+
+    @staticmethod
+    def _interp(z, stamp):
+        from hybridfocus.focus.interpreter import Interpretation, group_cells
+
+        acc = np.nan_to_num(z, nan=0.0) > 2.0
+        groups = group_cells(acc, z, S, (W, H))
+        g = groups[0] if groups else None
+        focus = (FocusPoint.none(stamp) if g is None else
+                 FocusPoint(g.centroid_xy_px, float(np.nanmax(z)), "bottom_up", stamp, region_cells=g.cells, box_xyxy_px=g.box_xyxy_px))
+        return Interpretation(focus=focus, groups=groups, accepted=acc, volume=z, novelty=float(np.nanmax(z)), cell_size_px=S)
+
+    def _z(self):
+        z = np.zeros((H // S, W // S))
+        z[2:4, 6:8] = 9.0
+        z[5, 1:3] = 5.0
+        return z
+
+    def step(self, image_bgr, stamp_ns):
+        from hybridfocus.pipeline import StepResult
+
+        i = self.n_frames_
+        self.n_frames_ += 1
+        if i == 0:
+            return StepResult(i, stamp_ns, FocusPoint.none(stamp_ns), None, None, None, 0, 0)
+        prev = stamp_ns - SEC // 10
+        z = self._z()
+        only_known = np.where(z == 9.0, z, 0.0)  # the vote's focus and its only group: the known object
+        interp = self._interp(only_known, prev)
+        return StepResult(i, stamp_ns, interp.focus, PerplexityMap(only_known.astype(np.float32), S, prev, "predictive_z"),
+                          i - 1, interp, 0, 0)
+
+    def revote(self, mask):
+        self.masks.append(mask.copy())
+        z = self._z()
+        z[mask] = np.nan
+        return self._interp(z, self.n_frames_)
+
+
+class PersonOnTheLeftCells:
+    class_names = NAMES
+
+    def detect(self, image_bgr):
+        return Detections(np.array([[192, 64, 256, 128]], np.float32), np.array([0.9], np.float32), np.array([0], np.int32), NAMES)
+
+
+def test_the_vote_without_the_known_object_gives_the_next_candidate():
+    """The bottom-up focus lies on a person the detector knows: with ``revote_known`` the channels
+    vote again without the person's cells and the hybrid focus takes the new thing that vote finds;
+    without it the person, suppressed, was the only candidate: the focus names the known object."""
+    def run(revote_known):
+        bu = VotingBottomUp()
+        pipe = HybridPipeline(bu, HybridFocus(confirm_frames=2), PersonOnTheLeftCells(), NoMotion(), clock=fake_clock(),
+                              detect_every=1, revote_known=revote_known)
+        img = np.zeros((H, W, 3), np.uint8)
+        return [pipe.step(img, t * SEC // 10) for t in range(7)], bu, pipe
+
+    with_vote, bu, pipe = run(True)
+    assert [s.decision for s in with_vote[3:]] == ["novel_target"] * 4
+    for s in with_vote[3:]:
+        np.testing.assert_allclose(s.focus.xy_px, [64.0, 176.0])  # cells (5, 1) and (5, 2)
+        assert s.hybrid.suppressed[0] and s.hybrid.suppressed_by[0] == "person"
+    assert pipe.n_revotes_ == 6 and all(m[2:4, 6:8].all() and not m[5, 1:3].any() for m in bu.masks)
+    without, bu2, pipe2 = run(False)
+    assert all(s.decision == "known_object" for s in without[1:]) and not bu2.masks and pipe2.n_revotes_ == 0

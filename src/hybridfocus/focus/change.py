@@ -376,6 +376,26 @@ def _local_peak(z: np.ndarray, rc: tuple[int, int], r: int) -> float:
     return float(win[ok].max()) if ok.any() else -np.inf
 
 
+def mask_interpretation(interp: Interpretation | None, mask: np.ndarray) -> Interpretation | None:
+    """``interp`` with the cells of ``mask`` left out: their z NaN and not accepted, the novelty
+    at most the largest z left, no focus or groups of its own (:func:`sum_channels` groups the
+    accepted cells of the channel that leads). None and a warming-up interpretation stay as they are."""
+    from dataclasses import replace
+
+    from ..types import FocusPoint
+
+    if interp is None or interp.warming_up:
+        return interp
+    z = np.array(interp.volume, dtype=np.float64)
+    if z.shape != mask.shape:
+        return interp
+    z[mask] = np.nan
+    left = float(np.nanmax(z)) if np.isfinite(z).any() else -np.inf
+    nov = min(float(interp.novelty), left) if np.isfinite(interp.novelty) else interp.novelty
+    return replace(interp, volume=z, accepted=interp.accepted & ~mask, novelty=nov, groups=[],
+                   focus=FocusPoint.none(int(interp.focus.stamp_ns)))
+
+
 def sum_channels(place: Interpretation, change: Interpretation | None, gate_z: float,
                  focus_of, extra=(), agree_cells: int = -1) -> tuple[Interpretation, str | None]:
     """The frame's interpretation when the channels vote: their novelties add.
@@ -546,10 +566,12 @@ class ChangeChannel:
         else:
             self.background = None
         self._maps: dict[int, dict] = {}
+        self._last_vote: tuple | None = None
         self._n_unregistered = 0
 
     def reset(self) -> "ChangeChannel":
         """Forget the frames, the places and the interpreter's statistics."""
+        self._last_vote: tuple | None = None
         self._maps = {}
         self._n_unregistered = 0
         for stage in (self.interpreter, self.change, self.habituation, self.image_habituation, self.background,
@@ -582,6 +604,22 @@ class ChangeChannel:
             self._maps[index] = {"change": None if cmap is None else np.log1p(cmap), "origin": origin_px,
                                  "background": None if bmap is None else np.log1p(bmap)}
 
+    def revote(self, mask: np.ndarray) -> tuple[Interpretation, str | None] | None:
+        """The last :meth:`combine`'s vote again with the cells of ``mask`` (bool (rows, cols))
+        left out of every channel (:func:`mask_interpretation`): what else in the frame is new
+        when the focus fell on something already known (the hybrid focus's known objects).
+        Nothing is learnt. None without a vote to repeat (``combine="max"``, or none yet)."""
+        last = self._last_vote
+        if last is None:
+            return None
+        place, change, extra = last
+        m = np.asarray(mask, dtype=bool)
+        if m.shape != place.accepted.shape:
+            raise ValueError(f"mask must have the grid's shape {place.accepted.shape}, got {m.shape}")
+        return sum_channels(mask_interpretation(place, m), mask_interpretation(change, m), self.sum_gate_z,
+                            self.interpreter.focus_of, [(mask_interpretation(i, m), n, o) for i, n, o in extra],
+                            self.agree_cells)
+
     def combine(self, place: Interpretation, frame: int | None, cell_px: int, stamp_ns: int) -> tuple[Interpretation, str | None]:
         """:func:`combine_channels` of the place channel's interpretation of ``frame`` and the
         change of that frame; then learn the frame's places (its focus region at the flagged rate)."""
@@ -597,6 +635,7 @@ class ChangeChannel:
 
         def decide(change: Interpretation | None) -> tuple[Interpretation, str | None]:
             if self.combine_mode == "sum":
+                self._last_vote = (place, change, extra)
                 return sum_channels(place, change, self.sum_gate_z, self.interpreter.focus_of, extra, self.agree_cells)
             return combine_channels(place, change, gate, cgate)
 

@@ -346,6 +346,26 @@ class HybridFocus:
             return Detections.empty(), -1
         return self._dets, self._dets_age
 
+    def known_coverage_preview(self, detections: Detections | None, ego_motion: Any, grid: tuple[int, int],
+                               cell_size_px: int) -> np.ndarray | None:
+        """Per cell (``grid``), the fraction inside the known objects' boxes (grown by
+        ``box_margin_px``) that :meth:`decide` with these arguments would use, without changing
+        any state; None when no known object is at hand."""
+        motion = as_image_motion(ego_motion)
+        if detections is not None:
+            dets = detections[np.flatnonzero(detections.confidence >= float(self.min_confidence))]
+        elif self._dets is not None and self._dets_age + 1 <= self.max_detection_age:
+            dets = self._dets
+            if len(dets) and not motion.is_identity:
+                moved = motion.apply_box(dets.xyxy.astype(np.float64))
+                dets = Detections(moved.astype(np.float32), dets.confidence, dets.class_id, dets.class_names)
+        else:
+            return None
+        known = dets[np.flatnonzero(self._known_mask(dets))] if len(dets) else dets
+        if not len(known):
+            return None
+        return known_coverage(known.xyxy, grid, int(cell_size_px), self.image_wh, self.box_margin_px)
+
     def _known_mask(self, dets: Detections) -> np.ndarray:
         if self._known is None or not len(dets):
             return np.ones(len(dets), bool)
