@@ -81,6 +81,23 @@ def _patch_cells(shape, world_xywh, centre_xy):
     return on, far
 
 
+def _patch_ratios(mo: BackgroundMosaic, before: np.ndarray, after: np.ndarray, n: int, score) -> np.ndarray:
+    """A drifting camera's ``n`` views of ``before``, whose 50x40 world patch at (320, 330) is
+    ``after``'s from frame 10; from frame 11, the patch cells' median score over the largest
+    score more than a cell away. ``score(mo, view, origin_px)`` scores a view."""
+    ratios = []
+    for i in range(n):
+        wd = before.copy()
+        if i >= 10:
+            wd[330:370, 320:370] = after[330:370, 320:370]
+        cx, cy = 300 + 1.5 * i, 300 + 0.5 * i
+        s = score(mo, _view(wd, (cx, cy)), np.array([cx - 300, cy - 300]) * F)
+        if i >= 11:
+            on, far = _patch_cells(s.shape, (320, 330, 50, 40), (cx, cy))
+            ratios.append(float(np.nanmedian(s[on])) / float(np.nanmax(s[far])))
+    return np.array(ratios)
+
+
 def test_what_appeared_and_stays_still_stays_new_for_tens_of_frames():
     """A patch of other texture (same statistics: camouflaged) appears at a fixed world place at
     frame 10. The background scores its cells well above the rest for the next 21 frames; a plain
@@ -90,19 +107,7 @@ def test_what_appeared_and_stays_still_stays_new_for_tens_of_frames():
     other = _world(seed=5)
 
     def run(**kw):
-        mo = BackgroundMosaic(**kw)
-        ratios = []
-        for i in range(32):
-            wd = world.copy()
-            if i >= 10:
-                wd[330:370, 320:370] = other[330:370, 320:370]
-            cx, cy = 300 + 1.5 * i, 300 + 0.5 * i
-            g = _view(wd, (cx, cy))
-            s = mo.update(g, np.array([cx - 300, cy - 300]) * F)
-            if i >= 11:
-                on, far = _patch_cells(s.shape, (320, 330, 50, 40), (cx, cy))
-                ratios.append(float(np.nanmedian(s[on])) / float(np.nanmax(s[far])))
-        return np.array(ratios)
+        return _patch_ratios(BackgroundMosaic(**kw), world, other, 32, lambda mo, g, o: mo.update(g, o))
 
     slow, plain = run(), run(outlier_rate=0.05, clip_deviation=False)
     assert (slow > 1.5).all() and slow.mean() > 2.5, slow  # 21 frames
@@ -125,21 +130,13 @@ def test_what_differs_in_hue_alone_is_new_to_the_colour_background():
     k = y(blue) / y(green)
     seabed, changed = _coloured(world, blue), _coloured(world, tuple(k * c for c in green))
 
+    def score(mo, view, origin):
+        bgr = np.clip(np.rint(view), 0, 255).astype(np.uint8)
+        grey = cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY).astype(np.float32)
+        return mo.update(grey, origin, chroma=chroma_planes(bgr, 1))
+
     def run(chroma: bool):
-        mo = BackgroundMosaic(chroma=chroma)
-        ratios = []
-        for i in range(31):
-            wd = seabed.copy()
-            if i >= 10:
-                wd[330:370, 320:370] = changed[330:370, 320:370]
-            cx, cy = 300 + 1.5 * i, 300 + 0.5 * i
-            bgr = np.clip(np.rint(_view(wd, (cx, cy))), 0, 255).astype(np.uint8)
-            grey = cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY).astype(np.float32)
-            s = mo.update(grey, np.array([cx - 300, cy - 300]) * F, chroma=chroma_planes(bgr, 1))
-            if i >= 11:
-                on, far = _patch_cells(s.shape, (320, 330, 50, 40), (cx, cy))
-                ratios.append(float(np.nanmedian(s[on])) / float(np.nanmax(s[far])))
-        return np.array(ratios)
+        return _patch_ratios(BackgroundMosaic(chroma=chroma), seabed, changed, 31, score)
 
     colour, grey_only = run(True), run(False)
     assert (colour > 5.0).all(), colour
