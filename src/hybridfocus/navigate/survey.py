@@ -142,7 +142,7 @@ class CuriousPolicy:
 
     def __init__(self, plan: np.ndarray, *, reached_m: float = 0.4, arrive_m: float = 0.4, dwell_s: float = 45.0,
                  budget_s: float = 75.0, lost_s: float = 8.0, track_radius_m: float = 1.2, visited_radius_m: float = 1.5,
-                 switch_ratio: float = 1.5, min_switch_s: float = 3.0, min_score: float = 5.0, confirm_n: int = 4,
+                 switch_ratio: float = 1.5, min_switch_s: float = 3.0, min_score: float = 5.0, confirm_n: int = 3,
                  confirm_radius_m: float = 0.5, confirm_window_s: float = 2.5, min_isolation: float = 5.0,
                  warmup_s: float = 10.0, max_off_plan_fraction: float | None = None,
                  area_m: tuple[float, float, float, float] | None = None) -> None:
