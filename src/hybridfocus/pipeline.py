@@ -27,7 +27,7 @@ frame 0 has no focus.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Protocol, runtime_checkable
 
 import numpy as np
@@ -469,8 +469,6 @@ class BottomUpPipeline:
             return None
         interp = got[0]
         if self._last_unregistered and interp.focus.has_focus:
-            from dataclasses import replace
-
             interp = replace(interp, focus=FocusPoint.none(interp.focus.stamp_ns), groups=[])
         return interp
 

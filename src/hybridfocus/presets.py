@@ -81,9 +81,10 @@ def _radius(v: int | str | None) -> int | None:
         return None
     try:
         r = int(v)
+        ok = r == float(v) and r >= 0
     except (TypeError, ValueError):
-        raise ValueError(f"focus_radius_cells must be a whole number of cells >= 0 or 'off', got {v!r}") from None
-    if r != float(v) or r < 0:
+        ok = False
+    if not ok:
         raise ValueError(f"focus_radius_cells must be a whole number of cells >= 0 or 'off', got {v!r}")
     return r
 

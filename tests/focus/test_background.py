@@ -164,12 +164,19 @@ def test_a_change_of_image_size_starts_over_and_bad_input_is_refused():
 @settings(max_examples=10, deadline=None)
 @given(dx=st.integers(-3000, 3000), dy=st.integers(-3000, 3000))
 def test_places_far_away_share_the_torus_without_error(dx, dy):
-    """Any origin works (the canvas wraps); the same view at the same origin twice matches."""
+    """Any origin works (the canvas wraps), the colour planes' too; the same view at the same
+    origin twice matches."""
     g = _view(_world(), (300, 300))
     mo = BackgroundMosaic(ecc_iterations=0)
     mo.update(g, np.array([dx, dy], float))
     s = mo.update(g, np.array([dx, dy], float))
     assert np.isfinite(s).all() and float(s.max()) < 1e-3
+    bgr = np.clip(np.rint(_view(_coloured(_world(), (1.0, 0.8, 0.6)), (300, 300))), 0, 255).astype(np.uint8)
+    grey, chroma = cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY).astype(np.float32), chroma_planes(bgr, 1)
+    mc = BackgroundMosaic(ecc_iterations=0)
+    mc.update(grey, np.array([dx, dy], float), chroma=chroma)
+    sc = mc.update(grey, np.array([dx, dy], float), chroma=chroma)
+    assert np.isfinite(sc).all() and float(sc.max()) < 1e-3
 
 
 def _interp(novelty: float, has_focus: bool, stamp: int = 7) -> Interpretation:

@@ -60,6 +60,8 @@ from .change import cell_means
 __all__ = ["BackgroundMosaic", "chroma_planes"]
 
 _N_TERMS = 6
+
+
 def _lighting_basis(h: int, w: int) -> np.ndarray:
     """Terms of the lighting polynomial over an (h, w) image, shape (6, h, w), float32: u, v,
     u^2, uv, v^2, r^4 with u, v the pixel centre's offset from the image centre over the half width."""
@@ -273,12 +275,16 @@ class BackgroundMosaic:
         else:
             canvas[win] = np.where(where, values, canvas[win]).astype(canvas.dtype, copy=False)
 
-    def _phibar_window(self, win) -> np.ndarray:
-        """The mean basis terms of the window's pixels, shape (K, h, w) (a copy when it wraps)."""
-        return self._phibar[:, win[0], win[1]]
+    @staticmethod
+    def _planes(canvas: np.ndarray, win) -> np.ndarray:
+        """The window of a canvas of planes (K, n, n), shape (K, h, w): a view, or a copy when it wraps."""
+        return canvas[:, win[0], win[1]]
 
-    def _phibar_store(self, win, values: np.ndarray) -> None:
-        self._phibar[:, win[0], win[1]] = values
+    @staticmethod
+    def _store_planes(canvas: np.ndarray, win, values: np.ndarray) -> None:
+        """Write back what :meth:`_planes` gave for a wrapped window (a view was written in place)."""
+        if not isinstance(win[0], slice):
+            canvas[:, win[0], win[1]] = values
 
     def _chroma_excess(self, chroma: np.ndarray, win, warp: np.ndarray, sub: np.ndarray, young: np.ndarray | None,
                        excess: np.ndarray):
@@ -293,7 +299,7 @@ class BackgroundMosaic:
         cal = np.stack([cv2.warpAffine(chroma[p], warp, (w, h), flags=flags, borderMode=cv2.BORDER_CONSTANT)
                         for p in range(2)])
         # views of the canvas when the window does not wrap (the kernels then learn in place)
-        cmean, cdev = self._cmean[:, win[0], win[1]], self._cdev[:, win[0], win[1]]
+        cmean, cdev = self._planes(self._cmean, win), self._planes(self._cdev, win)
         meds = np.array([median(cdev[p][::2, ::2][sub]) if sub.any() else self.floor_chroma for p in range(2)],
                         np.float32)
         floors = np.maximum(np.float32(self.floor_chroma), np.float32(0.5) * meds)
@@ -306,9 +312,8 @@ class BackgroundMosaic:
         cal, cmean, cdev, floors, y, meds = state
         clip_k = float(self.outlier_k) if self.clip_deviation else 0.0
         _chroma.learn(cal, cmean, cdev, floors, y, rate.astype(np.float32, copy=False), seen, covered, clip_k, meds)
-        if not isinstance(win[0], slice):  # a wrapped window's planes are copies
-            self._cmean[:, win[0], win[1]] = cmean
-            self._cdev[:, win[0], win[1]] = cdev
+        self._store_planes(self._cmean, win, cmean)
+        self._store_planes(self._cdev, win, cdev)
 
     def _register(self, grey: np.ndarray, mean: np.ndarray, seen: np.ndarray, frac: np.ndarray, last: np.ndarray,
                   flip_grey: float):
@@ -409,7 +414,7 @@ class BackgroundMosaic:
         if field is not None:
             # the mosaic holds raw grey levels; its places, lit as they were on average, are seen
             # through the current estimate: mean_raw / L(phibar)
-            phibar = self._phibar_window(win)
+            phibar = self._planes(self._phibar, win)
             k = phibar.shape[0]
             mean = mean_raw * np.exp(-(self.lighting_coef_.astype(np.float32) @ phibar.reshape(k, h * w))).reshape(h, w)
         else:
@@ -471,8 +476,7 @@ class BackgroundMosaic:
             # covered it stays
             w8 = np.where(seen, rate, np.float32(1.0)) * covered
             phibar += w8 * (self._phi - phibar)
-            if not isinstance(win[0], slice):  # a wrapped window's phibar is a copy
-                self._phibar_store(win, phibar)
+            self._store_planes(self._phibar, win, phibar)
         new_mean = np.where(seen, mean_raw + rate * (aligned_raw - mean_raw), aligned_raw)
         # an outlier's difference, clipped, teaches the deviation: else what appeared widens its own
         # pixels' range by a tenth of its contrast in twenty frames and stops looking new

@@ -143,12 +143,12 @@ class AlignedChange:
 
             # one pass over the frame for both (the background's colour planes)
             g, self.chroma_ = grey_and_chroma(image_bgr, self.downscale)
-            return cv2.GaussianBlur(g, (0, 0), self.blur_px) if self.blur_px > 0 else g
-        g = cv2.cvtColor(image_bgr, cv2.COLOR_BGR2GRAY)
-        f = self.downscale
-        if f > 1:
-            g = cv2.resize(g, (max(1, g.shape[1] // f), max(1, g.shape[0] // f)), interpolation=cv2.INTER_AREA)
-        g = g.astype(np.float32)
+        else:
+            g = cv2.cvtColor(image_bgr, cv2.COLOR_BGR2GRAY)
+            f = self.downscale
+            if f > 1:
+                g = cv2.resize(g, (max(1, g.shape[1] // f), max(1, g.shape[0] // f)), interpolation=cv2.INTER_AREA)
+            g = g.astype(np.float32)
         # smoother than the blur a sub-pixel shift's interpolation adds, so that a shift of a
         # fraction of a pixel does not make all texture "change"
         return cv2.GaussianBlur(g, (0, 0), self.blur_px) if self.blur_px > 0 else g

@@ -328,20 +328,24 @@ class HybridFocus:
         mx = np.concatenate(cells).max(axis=0) + 1
         return int(mx[0]), int(mx[1])
 
-    def _update_detections(self, detections: Detections | None, motion: ImageMotion) -> tuple[Detections, int]:
+    def _detections_now(self, detections: Detections | None, motion: ImageMotion) -> tuple[Detections | None, int]:
+        """The detections this frame uses and their age, without storing them: fresh ones above
+        ``min_confidence`` (age 0), else the stored ones a frame older and moved by the
+        ego-motion, until older than ``max_detection_age`` (None, -1: none at hand)."""
         if detections is not None:
             if not isinstance(detections, Detections):
                 raise TypeError(f"detections must be a hybridfocus.types.Detections or None, got {type(detections).__name__}")
-            keep = detections.confidence >= float(self.min_confidence)
-            self._dets = detections[np.flatnonzero(keep)]
-            self._dets_age = 0
-        elif self._dets is not None:
-            self._dets_age += 1
-            if self._dets_age > self.max_detection_age:
-                self._dets, self._dets_age = None, -1
-            elif len(self._dets) and not motion.is_identity:
-                moved = motion.apply_box(self._dets.xyxy.astype(np.float64))
-                self._dets = Detections(moved.astype(np.float32), self._dets.confidence, self._dets.class_id, self._dets.class_names)
+            return detections[np.flatnonzero(detections.confidence >= float(self.min_confidence))], 0
+        if self._dets is None or self._dets_age + 1 > self.max_detection_age:
+            return None, -1
+        dets = self._dets
+        if len(dets) and not motion.is_identity:
+            moved = motion.apply_box(dets.xyxy.astype(np.float64))
+            dets = Detections(moved.astype(np.float32), dets.confidence, dets.class_id, dets.class_names)
+        return dets, self._dets_age + 1
+
+    def _update_detections(self, detections: Detections | None, motion: ImageMotion) -> tuple[Detections, int]:
+        self._dets, self._dets_age = self._detections_now(detections, motion)
         if self._dets is None:
             return Detections.empty(), -1
         return self._dets, self._dets_age
@@ -351,18 +355,9 @@ class HybridFocus:
         """Per cell (``grid``), the fraction inside the known objects' boxes (grown by
         ``box_margin_px``) that :meth:`decide` with these arguments would use, without changing
         any state; None when no known object is at hand."""
-        motion = as_image_motion(ego_motion)
-        if detections is not None:
-            dets = detections[np.flatnonzero(detections.confidence >= float(self.min_confidence))]
-        elif self._dets is not None and self._dets_age + 1 <= self.max_detection_age:
-            dets = self._dets
-            if len(dets) and not motion.is_identity:
-                moved = motion.apply_box(dets.xyxy.astype(np.float64))
-                dets = Detections(moved.astype(np.float32), dets.confidence, dets.class_id, dets.class_names)
-        else:
-            return None
-        known = dets[np.flatnonzero(self._known_mask(dets))] if len(dets) else dets
-        if not len(known):
+        dets, _ = self._detections_now(detections, as_image_motion(ego_motion))
+        known = dets[np.flatnonzero(self._known_mask(dets))] if dets is not None and len(dets) else None
+        if known is None or not len(known):
             return None
         return known_coverage(known.xyxy, grid, int(cell_size_px), self.image_wh, self.box_margin_px)
 

@@ -36,8 +36,8 @@ import numpy as np
 
 from .._stats import median
 from .._validation import check_int, check_nonneg, check_positive
-from ..types import FocusPoint, PerplexityMap
 from ..geometry import cell_centres_xy_px
+from ..types import FocusPoint, PerplexityMap
 from .interpreter import Interpretation, group_cells, label_4connected
 
 __all__ = ["NoveltyInterpreter", "score_of_map", "peak_isolation"]
