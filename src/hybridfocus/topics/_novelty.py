@@ -44,10 +44,12 @@ import math
 import numpy as np
 from numba import njit
 
+from ._fastlog import log_fast
 
-@njit(cache=True)
+
+@njit(cache=True, error_model="numpy")
 def place_novelty(slot, past_slots, past_w, past_off, ring_weight, words_w, cell_start, excluded, hist, nwk, nk, alpha, beta,
-                  beta_v, prior_words, word_prior, scene_words, scene_prior, n_rows, n_cols, word_count, touched, out_pred,
+                  beta_v, prior_words, word_prior, scene_words, scene_prior, n_rows, n_cols, word_count, out_pred,
                   out_surprise, out_past, out_z):
     """Predictive perplexity and Bayesian surprise of every cell of ``slot``.
 
@@ -78,7 +80,7 @@ def place_novelty(slot, past_slots, past_w, past_off, ring_weight, words_w, cell
         Word frequencies g_w of the memory (summing to 1, or all 0 without a memory).
     scene_prior : float
         Their weight kappa, in words.
-    word_count : float64 (V,), zero on entry and on return; touched : int64 (>= words in the memory)
+    word_count : float64 (V,), zero on entry and on return
         Scratch for the place's word counts.
     out_pred, out_surprise, out_past, out_z : float64 (R*C,)
         Filled per cell; NaN for cells without words. ``out_past`` is the past word mass,
@@ -87,6 +89,8 @@ def place_novelty(slot, past_slots, past_w, past_off, ring_weight, words_w, cell
     K = nk.shape[0]
     V = nwk.shape[0]
     q_place = np.empty(V)
+    topic_term = np.empty(V)
+    log_q = np.empty(V)
     n_cells = cell_start.shape[1] - 1
     total = 0.0
     for k in range(K):
@@ -96,11 +100,11 @@ def place_novelty(slot, past_slots, past_w, past_off, ring_weight, words_w, cell
     for k in range(K):
         pg[k] = (nk[k] + alpha) / (total + K * alpha)
         inv_d[k] = 1.0 / (nk[k] + beta_v)
-    # phi_kw once for all cells (the same products, in the same order, as per cell)
-    phi = np.empty((V, K))
+    # phi_kw once for all cells, topic-major so that the sum over topics vectorises over words
+    phi = np.empty((K, V))
     for w in range(V):
         for k in range(K):
-            phi[w, k] = (nwk[w, k] + beta) * inv_d[k]
+            phi[k, w] = (nwk[w, k] + beta) * inv_d[k]
     past = np.empty(K)
     theta = np.empty(K)
     own = np.empty(K)
@@ -117,7 +121,6 @@ def place_novelty(slot, past_slots, past_w, past_off, ring_weight, words_w, cell
         y = c // n_cols
         x = c - y * n_cols
         past[:] = 0.0
-        n_touched = 0
         for j in range(D):
             s2 = past_slots[j]
             wd = past_w[j]
@@ -141,11 +144,7 @@ def place_novelty(slot, past_slots, past_w, past_off, ring_weight, words_w, cell
                     for k in range(K):
                         past[k] += g * hist[row, k]
                     for i2 in range(cell_start[s2, c2], cell_start[s2, c2 + 1]):
-                        w2 = words_w[s2, i2]
-                        if word_count[w2] == 0.0:
-                            touched[n_touched] = w2
-                            n_touched += 1
-                        word_count[w2] += g
+                        word_count[words_w[s2, i2]] += g
         mass = 0.0
         for k in range(K):
             mass += past[k]
@@ -156,26 +155,40 @@ def place_novelty(slot, past_slots, past_w, past_off, ring_weight, words_w, cell
         # p(w | place) over the whole vocabulary, once: its entropy and second moment (the null
         # distribution of the mean code length, the cell's words drawn from it), then the words' code length
         norm = 1.0 / (mass + scene_prior + word_prior)
-        h = 0.0
-        m2 = 0.0
+        topic_term[:] = 0.0
+        for k in range(K):
+            tk = theta[k]
+            for w in range(V):
+                topic_term[w] += phi[k, w] * tk
         for w in range(V):
-            p = 0.0
-            for k in range(K):
-                p += phi[w, k] * theta[k]
-            q = (word_count[w] + scene_prior * scene_words[w] + word_prior * p) * norm
+            q = (word_count[w] + scene_prior * scene_words[w] + word_prior * topic_term[w]) * norm
             q_place[w] = q
-            if q > 0.0:
-                lq = math.log(q)
-                h -= q * lq
-                m2 += q * lq * lq
+            log_q[w] = log_fast(q)
+            word_count[w] = 0.0
+        # q = 0 (no word prior) adds 0 * finite: as if skipped. Two sums each: a shorter chain of adds.
+        h0 = 0.0
+        h1 = 0.0
+        s0 = 0.0
+        s1 = 0.0
+        for w in range(0, V - 1, 2):
+            a0 = q_place[w] * log_q[w]
+            a1 = q_place[w + 1] * log_q[w + 1]
+            h0 -= a0
+            h1 -= a1
+            s0 += a0 * log_q[w]
+            s1 += a1 * log_q[w + 1]
+        if V % 2 == 1:
+            a0 = q_place[V - 1] * log_q[V - 1]
+            h0 -= a0
+            s0 += a0 * log_q[V - 1]
+        h = h0 + h1
+        m2 = s0 + s1
         ll = 0.0
         for i in range(start, end):
             ll += math.log(q_place[words_w[slot, i]])
         n = end - start
         var = max(m2 - h * h, 1e-6)
         out_z[c] = (-ll / n - h) * math.sqrt(n / var)
-        for j in range(n_touched):
-            word_count[touched[j]] = 0.0
         out_pred[c] = math.exp(-ll / n)
         row = slot * n_cells + c
         so = 0.0

@@ -480,7 +480,6 @@ class SpatioTemporalTopicModel:
         outs = tuple(np.empty(n_cells) for _ in range(4))
         past, w, off = self._place_memory(s)
         rows, cols = self.grid_shape_
-        n_mem = int(self._slot_n[past].sum()) if past.size else 0
         V = int(self.vocabulary_size)
         scene = np.zeros(V)
         for slot, wd in zip(past, w):
@@ -495,7 +494,7 @@ class SpatioTemporalTopicModel:
                       self._nwk, self.nk_, float(self.alpha), float(self.beta), self._beta_v,
                       float(self.place_prior_words), float(self.place_word_prior), scene,
                       float(self.place_scene_prior), rows, cols,
-                      np.zeros(int(self.vocabulary_size)), np.zeros(max(n_mem, 1), dtype=np.int64), *outs)
+                      np.zeros(int(self.vocabulary_size)), *outs)
         return outs
 
     def exclude_cells(self, mask: Any, frame: int = -1) -> None:
