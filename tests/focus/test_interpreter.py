@@ -57,6 +57,9 @@ def test_label_4connected_matches_scipy(m):
     # same partition: a bijection between labels
     pairs = set(zip(ours[m].tolist(), ref[m].tolist()))
     assert len(pairs) == n
+    # numbered 1..n in raster order of their first cell (as scipy numbers them)
+    first = [int(v) for v in dict.fromkeys(ours[m].tolist())]
+    assert first == list(range(1, n + 1))
 
 
 def test_cell_areas_clip_at_border():

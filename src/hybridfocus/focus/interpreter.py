@@ -29,7 +29,6 @@ Only cells that hold words (finite perplexity) take part; NaN cells are never ac
 from __future__ import annotations
 
 import math
-from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -71,25 +70,16 @@ def label_4connected(mask: np.ndarray) -> tuple[np.ndarray, int]:
     n : int
         Number of components.
     """
+    import cv2
+
     m = np.asarray(mask, dtype=bool)
     if m.ndim != 2:
         raise ValueError(f"mask must be 2-D (rows, cols), got shape {m.shape}")
-    rows, cols = m.shape
-    labels = np.zeros((rows, cols), dtype=np.int32)
-    n = 0
-    for r0, c0 in zip(*np.nonzero(m)):
-        if labels[r0, c0]:
-            continue
-        n += 1
-        labels[r0, c0] = n
-        queue = deque([(int(r0), int(c0))])
-        while queue:
-            r, c = queue.popleft()
-            for rr, cc in ((r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1)):
-                if 0 <= rr < rows and 0 <= cc < cols and m[rr, cc] and not labels[rr, cc]:
-                    labels[rr, cc] = n
-                    queue.append((rr, cc))
-    return labels, n
+    if m.size == 0:
+        return np.zeros(m.shape, dtype=np.int32), 0
+    # OpenCV's scan labelling numbers components in raster order of their first cell
+    n, labels = cv2.connectedComponents(np.ascontiguousarray(m, dtype=np.uint8), connectivity=4, ltype=cv2.CV_32S)
+    return labels, int(n) - 1
 
 
 # --------------------------------------------------------------------------- results

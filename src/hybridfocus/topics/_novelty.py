@@ -47,6 +47,25 @@ from numba import njit
 from ._fastlog import log_fast
 
 
+@njit(cache=True)
+def scene_words(past_slots, past_w, words_w, slot_n, counts, scene):
+    """Word frequencies of the place memory: ``scene = sum_d w_d bincount(words of slot d)``.
+
+    ``counts`` int64 (V,) scratch, zero on entry and on return; ``scene`` float64 (V,) is
+    overwritten (the sum in the order of ``past_slots``, as numpy's would be).
+    """
+    V = scene.shape[0]
+    scene[:] = 0.0
+    for j in range(past_slots.shape[0]):
+        s2 = past_slots[j]
+        for i in range(slot_n[s2]):
+            counts[words_w[s2, i]] += 1
+        wd = past_w[j]
+        for w in range(V):
+            scene[w] += wd * counts[w]
+            counts[w] = 0
+
+
 @njit(cache=True, error_model="numpy")
 def place_novelty(slot, past_slots, past_w, past_off, ring_weight, words_w, cell_start, excluded, hist, nwk, nk, alpha, beta,
                   beta_v, prior_words, word_prior, scene_words, scene_prior, n_rows, n_cols, word_count, out_pred,

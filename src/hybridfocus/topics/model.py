@@ -20,7 +20,7 @@ from .._validation import check_in, check_int, check_nonneg, check_positive
 from ..types import PerplexityMap, WordObservations
 from . import _gibbs
 from . import _kernels as K_
-from ._novelty import place_novelty
+from ._novelty import place_novelty, scene_words
 
 __all__ = ["SpatioTemporalTopicModel", "NotFittedError", "NEIGHBOURHOODS", "MAP_KINDS", "MEMORY_WEIGHTINGS"]
 
@@ -481,10 +481,8 @@ class SpatioTemporalTopicModel:
         past, w, off = self._place_memory(s)
         rows, cols = self.grid_shape_
         V = int(self.vocabulary_size)
-        scene = np.zeros(V)
-        for slot, wd in zip(past, w):
-            n = int(self._slot_n[slot])
-            scene += wd * np.bincount(self._words_w[slot, :n], minlength=V)
+        scene = np.empty(V)
+        scene_words(past, w, self._words_w, self._slot_n, np.zeros(V, dtype=np.int64), scene)
         if scene.sum() > 0:
             scene /= scene.sum()
         excl = getattr(self, "_slot_excluded", None)
