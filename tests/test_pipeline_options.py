@@ -56,6 +56,11 @@ def test_build_kwargs_build_the_pipeline_the_flags_describe():
         build_bottom_up_pipeline(focus_radius_cells=-2)
     with pytest.raises(ValueError, match="focus_radius_cells"):
         build_bottom_up_pipeline(preset="thesis", focus_radius_cells=1)
+    # marine snow is opened away at 5 px by default; --speck-px sets it, 0 is off
+    assert d._channel.change.speck_px == PRESETS["novelty"]["change_speck_px"] == 5
+    for flag, want in (("0", 0), ("9", 9)):
+        r = options_from_args(CuriosityOptions, _parse("--speck-px", flag))
+        assert build_bottom_up_pipeline(**r.build_kwargs())._channel.change.speck_px == want
     c2 = options_from_args(CuriosityOptions, _parse("--isolation-z", "2.5"))
     assert c2.isolation_z == 2.5
     assert build_bottom_up_pipeline(**c2.build_kwargs()).interpreter.isolation_z == 2.5
@@ -104,6 +109,8 @@ def test_the_detector_runs_beside_live_sources_and_inline_for_files_unless_told(
     (CuriosityOptions, ("--preset", "thesis", "--background"), "--background set the novelty gate"),
     (CuriosityOptions, ("--channels", "max", "--background"), "--background votes in the channels' sum"),
     (CuriosityOptions, ("--min-motion-confidence", "1.5"), r"--min-motion-confidence must be in \[0, 1\]"),
+    (CuriosityOptions, ("--speck-px", "-2"), "--speck-px must be a whole number of pixels >= 0"),
+    (CuriosityOptions, ("--preset", "thesis", "--speck-px", "5"), "--speck-px set the novelty gate"),
     (HybridOptions, ("--detect-every", "0"), "--detect-every must be >= 1"),
     (HybridOptions, ("--overlap", "0"), r"--overlap must be in \(0, 1\]"),
     (HybridOptions, ("--conf", "2"), r"--conf must be in \[0, 1\]"),

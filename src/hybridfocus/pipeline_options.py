@@ -108,6 +108,10 @@ class CuriosityOptions:
         "before (a registered background of the places seen, in units of each pixel's own variation), so that what appeared "
         "and stays still is new for tens of frames (novelty interpreter; --no-background: off)", preset="change_background",
         boolean_optional=True))
+    speck_px: int | None = field(default=None, metadata=_opt(
+        "--speck-px", "with --change: bright specks smaller than this many pixels (marine snow lit by the lamp, "
+        "backscatter, hot pixels) are opened away from each frame before the change and background channels compare it "
+        "with earlier ones (0: off; novelty interpreter)", preset="change_speck_px", metavar="PX"))
     hold_z: float | None = field(default=None, metadata=_opt(
         "--hold-z", "hysteresis of the novelty gate: once the gate gave a focus, keep it at its registered place while "
         "that place still scores this many sigmas and leads the rest of the frame (default off: on the development split it "
@@ -153,6 +157,8 @@ class CuriosityOptions:
                 raise ValueError(f"--focus-radius-cells must be a whole number of cells >= 0 or 'off', "
                                  f"got {self.focus_radius_cells!r}") from None
             object.__setattr__(self, "focus_radius_cells", "off" if r is None else r)
+        if self.speck_px is not None and not (isinstance(self.speck_px, int) and self.speck_px >= 0):
+            raise ValueError(f"--speck-px must be a whole number of pixels >= 0 (0: off), got {self.speck_px!r}")
         if self.budget_ms is not None and not (self.budget_ms >= 0 and _finite(self.budget_ms)):
             raise ValueError(f"--budget-ms must be >= 0, got {self.budget_ms}")
         if self.refine_samples is not None and self.refine_samples < 0:
@@ -188,7 +194,8 @@ class CuriosityOptions:
                                        ("--focus-group", self.focus_group), ("--change", self.change or None),
                                        ("--focus-radius-cells", self.focus_radius_cells),
                                        ("--hold-z", self.hold_z), ("--channels", self.channels),
-                                       ("--sum-gate-z", self.sum_gate_z), ("--background", self.background or None))
+                                       ("--sum-gate-z", self.sum_gate_z), ("--background", self.background or None),
+                                       ("--speck-px", self.speck_px))
                         if v is not None]
         if self.background and self.value("channels") == "max":
             raise ValueError("--background votes in the channels' sum: use --channels sum (or leave --channels out)")
@@ -224,6 +231,7 @@ class CuriosityOptions:
             "focus_radius_cells": self.focus_radius_cells,
             "change": self.change, "hold_z": self.hold_z, "change_combine": self.channels,
             "change_sum_gate_z": self.sum_gate_z, "change_background": self.background,
+            "change_speck_px": self.speck_px,
             "score": self.score, "scoring": self.scoring, "cell_size_px": self.cell_px,
             "random_state": self.seed, "words": self.words, "alpha": self.alpha, "beta": self.beta,
             **({} if self.min_motion_confidence is None else {"min_motion_confidence": float(self.min_motion_confidence)}),

@@ -46,6 +46,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "change_background": True,
         "change_background_offset_z": 3.0,
         "change_agree_cells": 1,
+        "change_speck_px": 5,
         "min_motion_confidence": 0.2,
         "refine_samples": 40000,
         "budget_ms": 4.0,
@@ -72,7 +73,7 @@ PRESETS: dict[str, dict[str, Any]] = {
 INTERPRETERS = ("novelty", "thesis")
 #: how the channels decide a frame: pipeline keywords taken from the preset when not given
 _CHANNEL_KEYS = ("change_combine", "change_sum_gate_z", "change_background", "change_background_offset_z",
-                 "change_agree_cells")
+                 "change_agree_cells", "change_speck_px")
 
 
 def _radius(v: int | str | None) -> int | None:

@@ -221,6 +221,27 @@ def test_min_size_leaves_out_specks_and_keeps_a_thing():
 
 
 
+def test_speck_opening_removes_drifting_snow_before_the_frames_are_compared():
+    ground = (_texture(5, 256, 256) // 3 + 40).astype(np.uint8)  # BGR
+    a, b = ground.copy(), ground.copy()
+    for y, x in ((40, 40), (150, 90), (200, 220)):  # lamp-lit flakes of 3 px, somewhere else in the next frame
+        a[y:y + 3, x:x + 3] = 250
+        b[y + 6:y + 9, x + 5:x + 8] = 250
+    b[160:208, 160:208] = (30, 200, 90)  # and a 48 px thing appeared over cells (5..6, 5..6)
+    got = {}
+    for size in (0, 5):
+        ch = AlignedChange(cell_size_px=32, downscale=4, speck_px=size)
+        ch.update(a, (0.0, 0.0))
+        got[size] = ch.update(b, (0.0, 0.0))
+    for cy, cx in ((1, 1), (4, 2)):  # the cells the flakes crossed
+        assert got[0][cy, cx] > 1.5 and got[5][cy, cx] < 0.2 * got[0][cy, cx]
+    assert got[5][5, 5] > 0.8 * got[0][5, 5] and got[0][5, 5] > 30  # the thing keeps its change
+    # the grey image the background channel reads is the opened one too
+    assert ch.grey_ is not None and ch.grey_.max() < 200
+    with pytest.raises(ValueError, match="speck_px"):
+        AlignedChange(speck_px=-1)
+
+
 def test_the_change_channel_can_have_its_own_gate():
     place, change = _interp(3.0, False), _interp(4.5, True)
     assert combine_channels(place, change, 4.0) == (change, "change")

@@ -101,6 +101,14 @@ class AlignedChange:
         misregistration leaves along high-contrast edges are no change; 0: off. Off by default:
         12 px on the development split's reef strata gave normal 0.46 -> 0.43, camouflaged 0.07 ->
         0.10, the control unchanged at 0.09.
+    speck_px : int
+        A grey opening of the full-resolution frame by a square of this many pixels, before it is
+        reduced (every channel of a colour frame): bright specks smaller than the square (marine
+        snow lit by the lamp, backscatter, hot pixels) are gone before anything compares the frame
+        with earlier ones, while what is larger keeps its shape but for its thinnest bright
+        details; 0 or 1: off. Off here; the novelty preset's pipeline uses 5 (on the development
+        split's reef strata, whose water carries drifting snow: normal 0.79 -> 0.91, camouflaged
+        0.35 -> 0.47; without the snow in the water they reach 0.94 / 0.46).
 
     Notes
     -----
@@ -109,8 +117,9 @@ class AlignedChange:
     """
 
     def __init__(self, cell_size_px: int = 32, downscale: int = 4, blur_px: float = 0.0, envelope_px: int = 0,
-                 gain: bool = False, min_size_px: int = 0) -> None:
+                 gain: bool = False, min_size_px: int = 0, speck_px: int = 0) -> None:
         self.cell_size_px = check_int("cell_size_px", cell_size_px, minimum=1)
+        self.speck_px = check_int("speck_px", speck_px, minimum=0)
         self.min_size_px = check_int("min_size_px", min_size_px, minimum=0)
         self.downscale = check_int("downscale", downscale, minimum=1)
         self.blur_px = float(blur_px)
@@ -138,6 +147,8 @@ class AlignedChange:
         import cv2
 
         self.chroma_ = None
+        if self.speck_px > 1:
+            image_bgr = cv2.morphologyEx(image_bgr, cv2.MORPH_OPEN, np.ones((self.speck_px, self.speck_px), np.uint8))
         if self.with_chroma and image_bgr.ndim == 3 and image_bgr.shape[2] == 3 and image_bgr.dtype == np.uint8:
             from ._chroma import grey_and_chroma
 
@@ -519,7 +530,7 @@ class ChangeChannel:
                  envelope_px: int = 0, blur_px: float = 0.0, gain: bool = False, min_size_px: int = 0,
                  image_habituation: bool = False, gate_z: float | None = None, combine: str = "max",
                  sum_gate_z: float = 6.0, background: bool = False, background_offset_z: float = 4.0,
-                 agree_cells: int = -1) -> None:
+                 agree_cells: int = -1, speck_px: int = 0) -> None:
         from copy import deepcopy
 
         if not callable(getattr(interpreter, "interpret_scores", None)):
@@ -550,7 +561,7 @@ class ChangeChannel:
             interpreter.gate_z = float(gate_z)
             interpreter._validate()
         self.change = AlignedChange(cell_size_px=cell_size_px, envelope_px=envelope_px, blur_px=blur_px, gain=gain,
-                                    min_size_px=min_size_px)
+                                    min_size_px=min_size_px, speck_px=speck_px)
         self.habituation = PlaceHabituation(rate=habituation, flagged_rate=flagged_rate) if habituation else None
         # what usually changes at an *image* position (the vehicle's own parts in view, a lamp's
         # edge, the border of a lens): a change is new only when it is unusual there too. Learnt
