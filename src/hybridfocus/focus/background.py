@@ -54,6 +54,7 @@ import numpy as np
 from .._stats import median
 from .._validation import check_int, check_nonneg, check_positive
 from . import _chroma
+from . import _mosaic
 from ._chroma import chroma_planes
 from .change import cell_means
 
@@ -426,19 +427,15 @@ class BackgroundMosaic:
         flip_grey = self.outlier_k * max(self.floor_grey, dev_med)
         aligned, covered, warp = self._register(grey, mean, seen0, frac, last, flip_grey)
         seen = seen0 & covered
-        diff = np.abs(aligned - mean)
-        if field is None:
-            scale = np.maximum(dev, max(self.floor_grey, 0.5 * dev_med))
-        else:  # the sensor's noise is in raw grey levels: a dark corner's, normalised, is larger
-            scale = np.maximum(dev, np.maximum(self.floor_grey / field, np.float32(0.5 * dev_med)))
+        f32 = np.float32
+        # the sensor's noise is in raw grey levels: a dark corner's, normalised, is larger
+        floor_px = np.full((h, w), f32(self.floor_grey)) if field is None else f32(self.floor_grey) / field
         count = self._count[win]
-        young = None
-        if self.young_views:  # the mean of a few views is itself uncertain
-            young = 1.0 + np.float32(self.young_views) / np.maximum(count, 1).astype(np.float32)
-            scale = scale * young
-        excess = diff / scale
+        diff, scale, young, excess = (np.empty((h, w), np.float32) for _ in range(4))
+        # the mean of a few views is itself uncertain: the scale grows by young_views / views
+        _mosaic.grey_excess(aligned, mean, dev, floor_px, f32(0.5 * dev_med), count, f32(self.young_views),
+                            bool(self.young_views), diff, scale, young, excess)
         if chroma is not None:
-            excess = np.ascontiguousarray(excess, dtype=np.float32)
             cstate = self._chroma_excess(chroma, win, warp, sub, young, excess)
         # a pixel that flips often between frames (a thing swinging or flickering at the place, a
         # fan, a plant in the current) is no evidence of anything new, however far from its mean
@@ -451,22 +448,23 @@ class BackgroundMosaic:
             # flip, while a fixed camera's frames are sampled alike and a thing moving slowly in
             # its view still flips
             moved = float(np.hypot(*(o - self._last_o))) if self._last_o is not None else 0.0
-            t = np.float32(min(self.flip_tolerance_px, moved))
+            t = f32(min(self.flip_tolerance_px, moved))
             k = np.ones((3, 3), np.uint8)
-            lo, hi = last + t * (cv2.erode(last, k) - last), last + t * (cv2.dilate(last, k) - last)
-            flip = seen & ((aligned < lo - flip_grey) | (aligned > hi + flip_grey))
+            low, high = cv2.erode(last, k), cv2.dilate(last, k)
         else:
-            flip = seen & (np.abs(aligned - last) > flip_grey)
+            t, low, high = None, last, last
         flicker = self._flicker[win]
-        flicker = np.where(covered, flicker + np.float32(self.rate) * (flip - flicker), flicker)
-        excess = np.where(flicker > self.flicker_max, np.float32(0.0), excess)
+        rate = np.empty((h, w), np.float32)
+        # flips, the flicker's running mean, flickering pixels' excess zeroed, each pixel's learning rate
+        _mosaic.flicker_rates(aligned, last, low, high, t is not None, f32(0.0 if t is None else t), seen, covered,
+                              flicker, excess, f32(flip_grey), f32(self.rate), f32(self.flicker_max),
+                              f32(self.outlier_k), f32(self.outlier_rate), rate)
         s = max(1, self.cell_size_px // self.downscale)
         if shape is None:
             shape = (-(-h * self.downscale // self.cell_size_px), -(-w * self.downscale // self.cell_size_px))
         score = cell_means(excess, seen, s, shape, min_fraction=0.5)
         if self.small_px:
             score = np.where(np.isfinite(score), np.maximum(score, self._small_peaks(excess, seen, s, shape)), score)
-        rate = np.where(excess > self.outlier_k, np.float32(self.outlier_rate), np.float32(self.rate))
         aligned_raw = aligned
         if field is not None:
             aligned_raw = aligned * field
@@ -477,11 +475,11 @@ class BackgroundMosaic:
             w8 = np.where(seen, rate, np.float32(1.0)) * covered
             phibar += w8 * (self._phi - phibar)
             self._store_planes(self._phibar, win, phibar)
-        new_mean = np.where(seen, mean_raw + rate * (aligned_raw - mean_raw), aligned_raw)
         # an outlier's difference, clipped, teaches the deviation: else what appeared widens its own
         # pixels' range by a tenth of its contrast in twenty frames and stops looking new
-        clip = np.float32(self.outlier_k) * scale if self.clip_deviation else diff
-        new_dev = np.where(seen, dev + rate * (np.minimum(diff, clip) - dev), np.float32(dev_med))
+        new_mean, new_dev = np.empty((h, w), np.float32), np.empty((h, w), np.float32)
+        _mosaic.learn_grey(aligned_raw, mean_raw, dev, diff, scale, rate, seen,
+                           f32(self.outlier_k) if self.clip_deviation else f32(0.0), f32(dev_med), new_mean, new_dev)
         if chroma is not None:
             self._chroma_learn(cstate, win, rate, seen, covered)
         self._put(self._mean, win, new_mean, covered)
