@@ -20,6 +20,26 @@ def obs(ids, xy, t=0, V=6, wh=(64, 64)):
     return WordObservations(np.asarray(ids), np.asarray(xy, dtype=np.float32).reshape(-1, 2), t, V, wh)
 
 
+def relayout(model: SpatioTemporalTopicModel, layout: str) -> SpatioTemporalTopicModel:
+    """Re-pad the model's topic columns so that its refinement runs the chosen kernel: ``blocks``
+    the general kernel (whole blocks of 8 topics, never 32 columns), ``lanes32`` the 32-lane one
+    (any K <= 32: the lanes past K stay empty). In place; returns the model."""
+    K = model.n_topics
+    width = {"blocks": -(-K // 8) * 8, "lanes32": 32}[layout]
+    if width == 32 and layout == "blocks":
+        width = 40
+    for name in ("_nwk", "_hist"):
+        old = getattr(model, name)
+        new = np.zeros((old.shape[0], width), dtype=old.dtype)
+        new[:, :K] = old[:, :K]
+        setattr(model, name, new)
+    model._scratch = _gibbs.new_scratch(K, len(model._offsets), model._n_slots, width)
+    return model
+
+
+LAYOUTS = pytest.mark.parametrize("layout", ["blocks", "lanes32"])
+
+
 def reference_conditional(model: SpatioTemporalTopicModel, slot: int, index: int) -> np.ndarray:
     """p(k) ∝ (n_kw + β)/(n_k + βV) · (n_ck + g·Σ_neigh n_c'k + α), the word removed, from scratch;
     with topic growth only the live topics, and the next unused one with weight αγ/V."""
@@ -70,10 +90,11 @@ CONFIGS = pytest.mark.parametrize("neighbourhood,g_sigma,K,gamma", [
     ("box", 1.0, 4, 0.0),
     ("cross", 0.5, 20, 0.0),  # three blocks of topics, the last padded
     ("cross", 0.5, 24, 3.0),  # topic growth: live topics and the new-topic slot
+    ("cross", 0.5, 32, 3.0),  # every lane of the 32-lane kernel, with growth
 ])
 
 
-def model_with_newest_cell(neighbourhood, g_sigma, K, gamma, words):
+def model_with_newest_cell(neighbourhood, g_sigma, K, gamma, words, layout="blocks"):
     """A refined model whose newest frame holds only ``words``, all in cell (0, 1); and its slot."""
     rng = np.random.default_rng(3)
     V = 6
@@ -82,6 +103,8 @@ def model_with_newest_cell(neighbourhood, g_sigma, K, gamma, words):
     for t in range(3):
         n = 40
         model.partial_fit(obs(rng.integers(0, V, n), rng.uniform(0, 63.9, (n, 2)), t=t, V=V))
+        if t == 0:
+            relayout(model, layout)
     model.refine(n_sweeps=5)  # a non-trivial state
     model.partial_fit(obs(words, [[40.0 + i, 10.0] for i in range(len(words))], t=3, V=V))
     if gamma > 0:
@@ -101,10 +124,11 @@ def draw_newest_cell(model, slot, schedule, n_trials, n_words):
     return out
 
 
+@LAYOUTS
 @SCHEDULES
 @CONFIGS
-def test_sampled_topic_follows_reference_conditional(neighbourhood, g_sigma, K, gamma, schedule):
-    model, slot = model_with_newest_cell(neighbourhood, g_sigma, K, gamma, [2])
+def test_sampled_topic_follows_reference_conditional(neighbourhood, g_sigma, K, gamma, schedule, layout):
+    model, slot = model_with_newest_cell(neighbourhood, g_sigma, K, gamma, [2], layout)
     expected = reference_conditional(model, slot, 0)
     support = expected > 0
     assert expected.max() > 1.5 * expected[support].min()  # the test can tell a wrong conditional from uniform
@@ -115,12 +139,13 @@ def test_sampled_topic_follows_reference_conditional(neighbourhood, g_sigma, K, 
     assert pvalue > 1e-3, (observed / n_trials, expected)
 
 
+@LAYOUTS
 @SCHEDULES
 @CONFIGS
-def test_second_word_follows_reference_conditional_after_the_first(neighbourhood, g_sigma, K, gamma, schedule):
+def test_second_word_follows_reference_conditional_after_the_first(neighbourhood, g_sigma, K, gamma, schedule, layout):
     """Two words in one cell: the second word's conditional is computed before the first word's draw
     and patched after its move; the joint of both new labels must be the sequential Gibbs one."""
-    model, slot = model_with_newest_cell(neighbourhood, g_sigma, K, gamma, [2, 2])
+    model, slot = model_with_newest_cell(neighbourhood, g_sigma, K, gamma, [2, 2], layout)
     p1 = reference_conditional(model, slot, 0)
     joint = np.zeros((K, K))
     for k1 in np.flatnonzero(p1):
@@ -164,9 +189,9 @@ def assert_consistent(model: SpatioTemporalTopicModel) -> None:
         assert np.all(model._words_z[s, : model._slot_n[s]] < model.n_active_topics_)
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=40, deadline=None)
 @given(
-    K=st.integers(1, 20),
+    K=st.integers(1, 32),
     V=st.integers(1, 30),
     g_sigma=st.sampled_from([0.0, 0.3, 0.5, 1.0]),
     neighbourhood=st.sampled_from(["cross", "box"]),
@@ -174,8 +199,9 @@ def assert_consistent(model: SpatioTemporalTopicModel) -> None:
     gamma=st.sampled_from([0.0, 0.0, 5.0]),
     seed=st.integers(0, 10_000),
     n_frames=st.integers(1, 6),
+    layout=st.sampled_from(["blocks", "lanes32"]),
 )
-def test_invariants_hold_after_refinement(K, V, g_sigma, neighbourhood, cell_time, gamma, seed, n_frames):
+def test_invariants_hold_after_refinement(K, V, g_sigma, neighbourhood, cell_time, gamma, seed, n_frames, layout):
     rng = np.random.default_rng(seed)
     model = SpatioTemporalTopicModel(V, K, alpha=0.2, beta=0.7, g_sigma=g_sigma, neighbourhood=neighbourhood,
                                      cell_time=cell_time, gamma=gamma, refine_window=n_frames * cell_time,
@@ -183,16 +209,19 @@ def test_invariants_hold_after_refinement(K, V, g_sigma, neighbourhood, cell_tim
     for t in range(n_frames):
         n = int(rng.integers(0, 30))
         model.partial_fit(obs(rng.integers(0, V, n), rng.uniform(0, [95.9, 69.9], (n, 2)), t=t, V=V, wh=(96, 70)))
+        if t == 0:
+            relayout(model, layout)
         model.refine(n_samples=int(rng.integers(0, 200)))
     model.refine(n_sweeps=2)
     assert_consistent(model)
     assert 1 <= model.n_active_topics_ <= K
 
 
-def test_fixed_seed_gives_identical_runs():
+@pytest.mark.parametrize("K", [8, 32])  # the general kernel and the 32-lane one
+def test_fixed_seed_gives_identical_runs(K):
     def run():
         rng = np.random.default_rng(0)
-        m = SpatioTemporalTopicModel(50, 8, random_state=42)
+        m = SpatioTemporalTopicModel(50, K, random_state=42)
         for t in range(5):
             m.partial_fit(obs(rng.integers(0, 50, 200), rng.uniform(0, 127, (200, 2)), t=t, V=50, wh=(128, 128)))
             m.refine(n_samples=3000)
@@ -202,7 +231,7 @@ def test_fixed_seed_gives_identical_runs():
     a, b = run(), run()
     np.testing.assert_array_equal(a._words_z, b._words_z)
     np.testing.assert_array_equal(a.nwk_, b.nwk_)
-    c = SpatioTemporalTopicModel(50, 8, random_state=43)
+    c = SpatioTemporalTopicModel(50, K, random_state=43)
     rng = np.random.default_rng(0)
     for t in range(5):
         c.partial_fit(obs(rng.integers(0, 50, 200), rng.uniform(0, 127, (200, 2)), t=t, V=50, wh=(128, 128)))
@@ -231,8 +260,9 @@ def lda_posterior(words_by_cell, V, K, alpha, beta):
     return {z: float(np.exp(v - top) / total) for z, v in logp.items()}
 
 
+@LAYOUTS
 @pytest.mark.parametrize("step", [{"n_sweeps": 1}, {"n_samples": 5}], ids=["sweeps", "realtime"])
-def test_chain_samples_the_exact_lda_posterior_without_neighbours(step):
+def test_chain_samples_the_exact_lda_posterior_without_neighbours(step, layout):
     """With g_sigma = 0 the conditional is plain collapsed LDA, whose stationary distribution is
     known exactly: the chain over multi-word cells (deferred removals, the pipelined next-word
     conditional and its patches), by sweeps or by ROST's random cell picks, must visit labelings
@@ -242,6 +272,7 @@ def test_chain_samples_the_exact_lda_posterior_without_neighbours(step):
     m = SpatioTemporalTopicModel(V, K, alpha=alpha, beta=beta, g_sigma=0.0, random_state=5)
     xy = [[5.0, 5.0]] * 3 + [[40.0, 5.0]] * 2
     m.partial_fit(obs([0, 0, 1, 2, 1], xy, V=V))
+    relayout(m, layout)
     slot = int(m._window_slots()[0])
     exact = lda_posterior(cells, V, K, alpha, beta)
     counts: dict[tuple, int] = {}
@@ -256,3 +287,11 @@ def test_chain_samples_the_exact_lda_posterior_without_neighbours(step):
     expected = np.array([exact[s] for s in states])
     assert 0.5 * np.abs(observed - expected).sum() < 0.03, (observed, expected)
     assert_consistent(m)
+
+
+def test_layouts_select_their_kernels():
+    """The kernel is chosen by the topic columns: 32 (any K from 25 to 32 by default) the 32-lane one."""
+    assert SpatioTemporalTopicModel(10, 32).partial_fit(obs([1], [[3.0, 3.0]], V=10))._nwk.shape[1] == 32
+    assert SpatioTemporalTopicModel(10, 20).partial_fit(obs([1], [[3.0, 3.0]], V=10))._nwk.shape[1] == 24
+    m = relayout(SpatioTemporalTopicModel(10, 32).partial_fit(obs([1], [[3.0, 3.0]], V=10)), "blocks")
+    assert m._nwk.shape[1] == 40 and m._scratch[0].shape[0] == 40

@@ -1,8 +1,9 @@
 """Collapsed Gibbs samplers of the spatiotemporal topic model (numba), one kernel per schedule.
 
 :func:`refine_sweeps` (systematic sweeps) and :func:`refine_realtime` (ROST's realtime
-schedule) choose cells; both refine a cell with the shared :func:`_resample_cell` (inlined),
-over one state record, :class:`GibbsState`. The conditional (DESIGN.md) for word w in cell c,
+schedule) choose cells; both refine a cell with :func:`_resample_cell` (inlined), or with
+:func:`_resample_cell32` where the model's topic columns are exactly 32 (K from 25 to 32, the
+default K = 32), over one state record, :class:`GibbsState`. The conditional (DESIGN.md) for word w in cell c,
 the word removed, is
 
     p(k) ∝ (n_kw + β) / (n_k + βV) · (m_ck + α),   m_c = own counts + g_sigma · neighbours',
@@ -41,20 +42,43 @@ instead of loading them, the conditional two words ahead (-5-10%), block-wide ve
 writes of p, ma and idf against failed store-to-load forwarding (-5-15%), preparing the next
 cell's pool and first conditional during a cell's last word (-7-10%), a float32 uniform (+-2%),
 prefetching 6 words ahead (-3%), row views to cut live registers (-3%).
+
+The 32-lane kernel (issue 17, second pass): ablations of the previous kernel at K = 32 on
+uniform words (converged state, ns per resample; the machine shared with another job, load
+about 2 on 2 cores) put 60 ns at 20 ns when every word keeps its topic, of which 13.5 ns is
+neither the pool nor the conditional but the cell's overhead: with 4, 8, 16, 32 words a cell a
+kept word costs 31.5, 20.8, 14.8, 10.8 ns, about 85 ns per visited cell, of which computing the
+neighbour rows was a quarter (now a per-slot table, ``nslot``, filled at each call, and
+branch-free bounds). Of the move's 40 ns, neither the updates, nor the patch, nor the divisions,
+nor breaking the chain through the next word's total (its patch computed, not used) saved more
+than 5-10% each; the draw did: computing it and discarding the result cost 2/3 of using it
+(56 -> 49.5 ns; 36.8 without it), so it is the depth of each word's dependency chain, which the
+out-of-order window (a word is roughly 150 instructions) does not hide, not a loop-carried chain.
+Hence :func:`_resample_cell32`: constant 32 lanes in one flat scratch, the conditional and its
+four block sums as 8-lane vectors, a draw that counts comparisons against the running block
+sums and then the running sums inside the block (no branches, no loop), a float32 uniform
+(shorter conversions on the chain). A/B in the bench's protocol (fresh state, 20 sweeps or as
+many realtime resamples, 3 seeds x 5 interleaved rounds, ratio of the fastest rounds; ns per
+resample in docs/topics.md): K = 32 sweeps 1.06-1.16x, realtime 1.05-1.18x, K = 100 (the general
+kernel, with the new neighbour rows) 0.99-1.07x. Tried on top and reverted (converged state,
+uniform / planted50 / planted): full running sums of all 32 lanes per word, the draw two
+comparison counts (the scan costs every word, keeps included: 1.02 / 0.92 / 0.87), the four
+in-block running sums computed before the block is known (0.94-0.97), block-wide vector stores
+for the patch (0.88 / 0.93 / 0.90), 1/(n_k + 1 + βV) kept off the division (1.02 / 0.96 /
+0.92), no zero-division checks (``error_model="numpy"``, 0.94-0.97), unsigned scratch indices
+(0.94), flat 32-stride views of the counts with n_k as float32 (+-4%), three unrolled prefetch
+hints per 32-wide row (+-3%).
 """
 
 from __future__ import annotations
 
 from typing import NamedTuple
 
-import llvmlite.binding as llb
 import numpy as np
-from llvmlite import ir
-from numba import njit, types
-from numba.core import cgutils
-from numba.extending import intrinsic
+from numba import njit
 
-from ._kernels import BLOCK, padded_topics, xorshift
+from ._kernels import (BLOCK, LANES, SC_IDF, SC_IMF, SC_MA, SC_P, SC_SIZE, lanes_dense, lanes_draw, lanes_patch,
+                       padded_topics, prefetch as _prefetch, prefetch_row as _prefetch_row, xorshift, xorshift24)
 
 #: neighbour rows are summed this many at a time (one pass over the pool each)
 GROUP = 6
@@ -63,7 +87,6 @@ PICK_BATCH = 64
 _NO_LIMIT = 1 << 62
 #: words ahead whose topic-word rows are prefetched
 AHEAD = 3
-_PREFETCH = "llvm.prefetch.p0" if llb.llvm_version_info[0] >= 15 else "llvm.prefetch.p0i8"
 
 
 class GibbsState(NamedTuple):
@@ -73,7 +96,10 @@ class GibbsState(NamedTuple):
     topics), ``imf`` (1/(D_k - 1)) float32 (Kp,); ``p`` float32 (2, Kp) the conditionals of this
     and the next word; ``rows`` int64 (2, n) the neighbour rows of this and the next cell (missing
     ones the zero row), n the offsets rounded up to whole ``GROUP``; ``perm`` int64 (S,) the
-    sweeps' slot order; ``picks`` int64 (2, ``PICK_BATCH``) a batch of picked (slot, cell).
+    sweeps' slot order; ``picks`` int64 (2, ``PICK_BATCH``) a batch of picked (slot, cell);
+    ``sc`` float32 (``SC_SIZE``,) the 32-lane kernel's flat scratch (:mod:`._kernels`);
+    ``nslot`` int64 (S, n) per slot and neighbour offset the first histogram row of the
+    neighbour's slot, -1 where that slot is outside the window.
     """
 
     words_w: np.ndarray
@@ -95,6 +121,8 @@ class GibbsState(NamedTuple):
     rows: np.ndarray
     perm: np.ndarray
     picks: np.ndarray
+    sc: np.ndarray
+    nslot: np.ndarray
     alpha: float
     beta: float
     beta_v: float
@@ -104,80 +132,63 @@ class GibbsState(NamedTuple):
     n_cols: int
 
 
-def new_scratch(n_topics: int, n_offsets: int, n_slots: int) -> tuple[np.ndarray, ...]:
-    """Scratch arrays of :class:`GibbsState`: ``ma``, ``p``, ``idf``, ``imf``, ``rows``, ``perm``, ``picks``."""
-    kp = padded_topics(n_topics)
+def new_scratch(n_topics: int, n_offsets: int, n_slots: int, width: int | None = None) -> tuple[np.ndarray, ...]:
+    """Scratch arrays of :class:`GibbsState`, from ``ma`` to ``nslot``; ``width`` the padded topic
+    count Kp of the model's arrays (default :func:`padded_topics`)."""
+    kp = padded_topics(n_topics) if width is None else int(width)
     n_rows = max(-(-n_offsets // GROUP), 1) * GROUP
     ma, idf, imf = (np.zeros(kp, np.float32) for _ in range(3))
     return (ma, np.zeros((2, kp), np.float32), idf, imf, np.zeros((2, n_rows), np.int64), np.zeros(n_slots, np.int64),
-            np.zeros((2, PICK_BATCH), np.int64))
-
-
-@intrinsic
-def _prefetch(typingctx, arr, i, j):
-    """Hint the cache line of ``arr[i, j]`` (2-D array) into the caches; no effect on results."""
-
-    def codegen(context, builder, sig, args):
-        aryty = sig.args[0]
-        ary = context.make_array(aryty)(context, builder, args[0])
-        idx = [context.cast(builder, v, t, types.intp) for v, t in zip(args[1:], sig.args[1:])]
-        ptr = cgutils.get_item_pointer(context, builder, aryty, ary, idx, wraparound=False)
-        i8p = ir.IntType(8).as_pointer()
-        i32 = ir.IntType(32)
-        fn = cgutils.get_or_insert_function(builder.module, ir.FunctionType(ir.VoidType(), [i8p, i32, i32, i32]),
-                                            _PREFETCH)
-        builder.call(fn, [builder.bitcast(ptr, i8p), i32(0), i32(3), i32(1)])
-        return context.get_dummy_value()
-
-    return types.void(arr, i, j), codegen
-
-
-@njit(cache=True, inline="always")
-def _prefetch_row(arr, row):
-    """Prefetch every cache line of ``arr[row]`` (2-D, 4-byte items)."""
-    for j in range(0, arr.shape[1], 16):  # 16 float32 / int32 per 64-byte line
-        _prefetch(arr, row, j)
-    _prefetch(arr, row, arr.shape[1] - 1)  # rows need not start on a line
+            np.zeros((2, PICK_BATCH), np.int64), np.zeros(SC_SIZE, np.float32), np.zeros((n_slots, n_rows), np.int64))
 
 
 @njit(cache=True, inline="always")
 def reciprocals(st):
-    """Fill ``idf`` and ``imf`` from ``nk`` (zero for the topics not yet live)."""
+    """Fill ``idf`` and ``imf`` from ``nk`` (zero for the topics not yet live), their copies in
+    ``sc`` (32 lanes), and the neighbour slot table ``nslot``."""
     ka = st.active_k[0]
     st.idf[:] = 0.0
     st.imf[:] = 0.0
     for k in range(ka):
         st.idf[k] = 1.0 / (st.nk[k] + st.beta_v)
         st.imf[k] = 1.0 / (max(st.nk[k] - 1.0, 0.0) + st.beta_v)
+    if st.idf.shape[0] == LANES:
+        for k in range(LANES):
+            st.sc[SC_IDF + k] = st.idf[k]
+            st.sc[SC_IMF + k] = st.imf[k]
+    n_slots = st.slot_time.shape[0]
+    n_cells = st.cell_start.shape[1] - 1
+    for s in range(n_slots):
+        t = st.slot_time[s]
+        for j in range(st.nslot.shape[1]):
+            base = -1
+            if j < st.offsets.shape[0] and t >= 0:
+                dt = st.offsets[j, 0]
+                s2 = (s + dt) % n_slots
+                if t + dt >= 0 and st.slot_time[s2] == t + dt:
+                    base = s2 * n_cells
+            st.nslot[s, j] = base
 
 
 @njit(cache=True, inline="always")
 def _pool_rows(st, slot, cell, b):
     """Histogram rows of the neighbours of ``(slot, cell)`` into ``rows[b]`` and prefetch them."""
     rows = st.rows
-    n_slots = st.slot_time.shape[0]
     n_cells = st.cell_start.shape[1] - 1
     zero_row = st.hist.shape[0] - 1
-    t = st.slot_time[slot]
     y = cell // st.n_cols
     xc = cell - y * st.n_cols
     n_off = st.offsets.shape[0]
     for j in range(rows.shape[1]):
         row = zero_row
-        if j < n_off:
-            dt = st.offsets[j, 0]
+        if j < n_off:  # branch-free: edge cells are common
+            base = st.nslot[slot, j]
             xx = xc + st.offsets[j, 1]
             yy = y + st.offsets[j, 2]
-            if xx >= 0 and yy >= 0 and xx < st.n_cols and yy < st.n_rows and t + dt >= 0:
-                s2 = slot + dt  # the slot of time t + dt, without a modulo
-                while s2 < 0:
-                    s2 += n_slots
-                while s2 >= n_slots:
-                    s2 -= n_slots
-                if st.slot_time[s2] == t + dt:
-                    row = s2 * n_cells + yy * st.n_cols + xx
-                    _prefetch_row(st.hist, row)
+            inside = (np.uint64(xx) < np.uint64(st.n_cols)) & (np.uint64(yy) < np.uint64(st.n_rows)) & (base >= 0)
+            row = base + yy * st.n_cols + xx if inside else zero_row
         rows[b, j] = row
+        _prefetch_row(st.hist, row)
     _prefetch_row(st.hist, slot * n_cells + cell)
 
 
@@ -346,6 +357,110 @@ def _resample_cell(st, slot, cell, b, x):
 
 
 @njit(cache=True, inline="always")
+def _resample_cell32(st, slot, cell, b, x):
+    """:func:`_resample_cell` for 32 topic lanes (Kp = ``LANES``): the pool, 1/D and 1/(D - 1) in
+    the flat scratch ``sc``, the conditional as four 8-lane vectors (:func:`._kernels.lanes_dense`),
+    a branch-free draw (:func:`._kernels.lanes_draw`) and a float32 uniform. Same chain."""
+    hist = st.hist
+    nwk = st.nwk
+    nk = st.nk
+    sc = st.sc
+    K = nk.shape[0]
+    a32 = np.float32(st.alpha)
+    b32 = np.float32(st.beta)
+    g32 = np.float32(st.g_sigma)
+    zero = np.float32(0.0)
+    one = np.float32(1.0)
+    beta_v = st.beta_v
+    nw32 = np.float32(st.new_topic_weight)
+    n_cells = st.cell_start.shape[1] - 1
+    own = slot * n_cells + cell
+    for g in range(0, st.rows.shape[1], GROUP):
+        r0 = st.rows[b, g]
+        r1 = st.rows[b, g + 1]
+        r2 = st.rows[b, g + 2]
+        r3 = st.rows[b, g + 3]
+        r4 = st.rows[b, g + 4]
+        r5 = st.rows[b, g + 5]
+        if g == 0:
+            for k in range(LANES):
+                sc[SC_MA + k] = hist[own, k] + a32 + g32 * (
+                    (hist[r0, k] + hist[r1, k]) + (hist[r2, k] + hist[r3, k]) + (hist[r4, k] + hist[r5, k]))
+        else:
+            for k in range(LANES):
+                sc[SC_MA + k] += g32 * (
+                    (hist[r0, k] + hist[r1, k]) + (hist[r2, k] + hist[r3, k]) + (hist[r4, k] + hist[r5, k]))
+    ka = st.active_k[0]
+    grow = nw32 > zero and ka < K
+    cap = st.words_w.shape[1]
+    su = np.uint64(slot)
+    own_u = np.uint64(own)
+    start = st.cell_start[slot, cell]
+    end = st.cell_start[slot, cell + 1]
+    cur = np.uint64(0)
+    tot_c = lanes_dense(nwk, np.uint32(st.words_w[su, np.uint64(start)]), sc, cur, b32)
+    for i_ in range(start, end):
+        i = np.uint64(i_)
+        nxt = np.uint64(1) - cur
+        _prefetch_row(nwk, st.words_w[su, np.uint64(min(i_ + AHEAD, cap - 1))])
+        w = np.uint32(st.words_w[su, i])
+        z = np.uint32(st.words_z[su, i])
+        w1 = np.uint32(st.words_w[su, np.uint64(min(i_ + 1, cap - 1))])
+        tot_n = lanes_dense(nwk, w1, sc, nxt, b32) if i_ + 1 < end else zero
+        c_rm = np.float32(nwk[w, z] - 1)
+        m_rm = sc[SC_MA + z] - one
+        inv_rm = sc[SC_IMF + z]
+        pz = (c_rm + b32) * m_rm * inv_rm
+        pz_old = sc[SC_P + LANES * cur + z]
+        tot = tot_c + (pz - pz_old)
+        tot_c = tot_n
+        row = cur
+        cur = nxt
+        x, u = xorshift24(x)
+        u *= tot + (nw32 if grow else zero)
+        if u < pz:
+            continue  # the state is exactly as before
+        u -= pz
+        if grow and u >= tot - pz:
+            znew = ka
+            ka += 1
+            st.active_k[0] = ka
+            grow = ka < K
+            sc[SC_MA + znew] = a32  # an unused topic is in no cell
+            sc[SC_IDF + znew] = 1.0 / (nk[znew] + beta_v)
+            sc[SC_IMF + znew] = 1.0 / (max(nk[znew] - 1.0, 0.0) + beta_v)
+        else:
+            k = lanes_draw(sc, row, z, pz_old, u)
+            p0 = SC_P + LANES * row
+            while k > 0 and (sc[p0 + k] == zero or k == z):  # rounding: back to a topic with mass
+                k -= 1
+            if sc[p0 + k] == zero or k == z:  # only topic z has mass
+                continue
+            znew = k
+        st.words_z[su, i] = znew
+        zn = np.uint64(znew)
+        hist[own_u, z] -= one
+        hist[own_u, zn] += one
+        nwk[w, z] -= 1
+        nwk[w, zn] += 1
+        nk[z] -= 1.0
+        nk[zn] += 1.0
+        sc[SC_MA + z] = m_rm
+        m_zn = sc[SC_MA + zn] + one
+        sc[SC_MA + zn] = m_zn
+        sc[SC_IDF + z] = inv_rm
+        sc[SC_IMF + z] = 1.0 / (max(nk[z] - 1.0, 0.0) + beta_v)
+        i_zn = np.float32(1.0 / (nk[zn] + beta_v))
+        sc[SC_IMF + zn] = sc[SC_IDF + zn]
+        sc[SC_IDF + zn] = i_zn
+        if i_ + 1 < end:  # the next word's conditional at the two changed topics
+            vz = (np.float32(nwk[w1, z]) + b32) * m_rm * inv_rm
+            vzn = (np.float32(nwk[w1, zn]) + b32) * m_zn * i_zn
+            tot_c += lanes_patch(sc, cur, z, vz, zn, vzn)
+    return x
+
+
+@njit(cache=True, inline="always")
 def _refine_picks(st, n_p, x, done, n_words):
     """Refine the cells ``picks[:, :n_p]`` in order until ``done`` reaches ``n_words``.
 
@@ -373,7 +488,10 @@ def _refine_picks(st, n_p, x, done, n_words):
                 _prefetch_row(st.nwk, st.words_w[s1, i])
         slot = picks[0, j]
         cell = picks[1, j]
-        x = _resample_cell(st, slot, cell, b, x)
+        if st.nwk.shape[1] == LANES:
+            x = _resample_cell32(st, slot, cell, b, x)
+        else:
+            x = _resample_cell(st, slot, cell, b, x)
         done += st.cell_start[slot, cell + 1] - st.cell_start[slot, cell]
         b = 1 - b
         if done >= n_words:
