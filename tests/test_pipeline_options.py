@@ -57,7 +57,7 @@ def test_build_kwargs_build_the_pipeline_the_flags_describe():
     with pytest.raises(ValueError, match="focus_radius_cells"):
         build_bottom_up_pipeline(preset="thesis", focus_radius_cells=1)
     # marine snow is opened away at 5 px by default; --speck-px sets it, 0 is off
-    assert d._channel.change.speck_px == PRESETS["novelty"]["change_speck_px"] == 5
+    assert d._channel.change.speck_px == PRESETS["novelty"]["change_speck_px"] == 3
     for flag, want in (("0", 0), ("9", 9)):
         r = options_from_args(CuriosityOptions, _parse("--speck-px", flag))
         assert build_bottom_up_pipeline(**r.build_kwargs())._channel.change.speck_px == want

@@ -28,7 +28,6 @@ import numpy as np
 
 from ._validation import check_image_bgr, check_int
 from .egomotion import EgoMotionSource, ImageMotion, PhaseCorrelationMotion
-from .focus._hybrid_geometry import group_coverage
 from .focus.hybrid import HybridDecision, HybridFocus
 from .focus.interpreter import Interpretation
 from .pipeline import BottomUpPipeline, StepResult, build_bottom_up_pipeline
@@ -251,7 +250,7 @@ class HybridPipeline:
             return interp
         grid = interp.accepted.shape
         cov = self.hybrid.known_coverage_preview(dets, motion, grid, interp.cell_size_px or self.hybrid.cell_size_px)
-        if cov is None or group_coverage(f.region_cells, cov, interp.volume) < float(self.hybrid.overlap):
+        if cov is None or self.hybrid.known_cover(f.region_cells, cov, interp.volume) < float(self.hybrid.overlap):
             return interp
         other = self.bottom_up.revote(cov > 0) if callable(getattr(self.bottom_up, "revote", None)) else None
         if other is None or not other.focus.has_focus or not other.groups:

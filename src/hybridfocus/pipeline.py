@@ -176,7 +176,7 @@ class BottomUpPipeline:
         ``background_offset_z`` and ``agree_cells`` (the other channels vote with what they see
         within that many cells of the leading channel's peak; -1: wherever it is), and
         AlignedChange's ``speck_px`` (bright specks smaller than this, full-resolution pixels,
-        are opened away before the frame is compared: marine snow; the novelty preset's 5).
+        are opened away before the frame is compared: marine snow; the novelty preset's 3).
     hold_z : float or None
         Hysteresis for the gate (:class:`~hybridfocus.focus.hold.FocusHold`): once the gate gave
         a focus, keep it at its registered place while that place still scores ``hold_z``

@@ -46,7 +46,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "change_background": True,
         "change_background_offset_z": 3.0,
         "change_agree_cells": 1,
-        "change_speck_px": 5,
+        "change_speck_px": 3,
         "min_motion_confidence": 0.2,
         "refine_samples": 40000,
         "budget_ms": 4.0,

@@ -64,6 +64,40 @@ def test_group_coverage_weights_cells_by_volume():
     assert group_coverage(np.zeros((0, 2)), cov) == 0.0
 
 
+def test_core_cells_are_those_near_the_peak():
+    from hybridfocus.focus._hybrid_geometry import core_cells
+
+    cells = np.array(block(2, 2, 3, 5))  # rows 2..4, cols 2..6
+    w = np.zeros((8, 10))
+    w[3, 6] = 9.0  # the peak at the right end
+    core = core_cells(cells, w, 1)
+    assert {tuple(c) for c in core} == {(r, c) for r in (2, 3, 4) for c in (5, 6)}
+    assert len(core_cells(cells, w, 0)) == 1 and tuple(core_cells(cells, w, 0)[0]) == (3, 6)
+    assert len(core_cells(cells, w, None)) == len(cells) == len(core_cells(cells, None, 1))
+    assert len(core_cells(cells, np.full((8, 10), np.nan), 1)) == len(cells)  # no peak: all of it
+
+
+def test_a_known_object_whose_novelty_spills_around_its_box_is_still_known():
+    from hybridfocus.focus.interpreter import Interpretation
+
+    # the person's box covers cells (2..4, 2..4); its group also holds a ring of ground cells
+    # to the right and below, of lower z
+    cells = [(r, c) for r in range(2, 7) for c in range(2, 7)]
+    z = np.zeros((15, 20))
+    for r, c in cells:
+        z[r, c] = 5.0
+    z[2:5, 2:5] = 8.0
+    z[3, 3] = 12.0
+    g = group(cells, score=500.0)
+    interp = Interpretation(g.to_focus(1), [g], z > 2.0, z, (2.0, 4.0), cell_size_px=S, novelty=12.0)
+    d = dets([[64, 64, 160, 160]], ["person"])
+    assert hf(core_cells=None, box_margin_px=0).decide(interp, d, stamp_ns=1).decision == "tracking"  # 0.49 covered
+    out = hf(box_margin_px=0).decide(interp, d, stamp_ns=1)  # the default: the cells within 1 of its peak
+    assert out.decision == "known_object" and out.suppressed[0]
+    with pytest.raises(ValueError, match="core_cells"):
+        hf(core_cells=-1)
+
+
 # --------------------------------------------------------------------------- suppression
 
 

@@ -106,9 +106,10 @@ class AlignedChange:
         reduced (every channel of a colour frame): bright specks smaller than the square (marine
         snow lit by the lamp, backscatter, hot pixels) are gone before anything compares the frame
         with earlier ones, while what is larger keeps its shape but for its thinnest bright
-        details; 0 or 1: off. Off here; the novelty preset's pipeline uses 5 (on the development
-        split's reef strata, whose water carries drifting snow: normal 0.79 -> 0.91, camouflaged
-        0.35 -> 0.47; without the snow in the water they reach 0.94 / 0.46).
+        details; 0 or 1: off. Off here; the novelty preset's pipeline uses 3 (development split
+        of ``bench/novelty.py``, reef strata, whose water carries drifting snow: normal 0.79 ->
+        0.90, camouflaged 0.35 -> 0.41; 5: 0.91 / 0.47, but with it the hybrid focus of
+        ``bench/hybrid.py`` lay on a known object in 0.056 of its mixed frames, 0.025 with 3).
 
     Notes
     -----

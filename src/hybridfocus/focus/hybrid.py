@@ -50,6 +50,7 @@ from ..types import Detections, FocusPoint, PerplexityMap
 from ._hybrid_geometry import (
     best_detection,
     boxes_meet,
+    core_cells,
     group_coverage,
     inside_image,
     known_coverage,
@@ -155,6 +156,11 @@ class HybridFocus:
     box_margin_px : float
         Known boxes are grown by this much on each side before measuring overlap (default 16:
         the topic model's spatial pooling spreads an object's perplexity over neighbouring cells).
+    core_cells : int or None
+        The overlap is also measured over the candidate's cells within this many cells of its
+        peak, where it stands out (default 1, as the novelty preset's focus point; None: all its
+        cells only), and the larger of the two counts: a known object whose novelty spills over
+        the ground around its box is still the known object.
     match_px : float
         A candidate region agrees with the predicted target when its box meets the predicted box
         grown by this much on each side (default 48).
@@ -216,6 +222,7 @@ class HybridFocus:
         min_confidence: float = 0.0,
         overlap: float = 0.5,
         box_margin_px: float = 16.0,
+        core_cells: int | None = 1,
         match_px: float = 48.0,
         merge_px: float | None = 0.0,
         switch_ratio: float = 1.5,
@@ -233,6 +240,7 @@ class HybridFocus:
         self.min_confidence = min_confidence
         self.overlap = overlap
         self.box_margin_px = box_margin_px
+        self.core_cells = core_cells
         self.match_px = match_px
         self.merge_px = merge_px
         self.switch_ratio = switch_ratio
@@ -255,6 +263,9 @@ class HybridFocus:
         if ov == 0:
             raise ValueError("overlap must be > 0 (0 would suppress every candidate); 0.5 suppresses mostly covered ones")
         check_nonneg("box_margin_px", self.box_margin_px)
+        if self.core_cells is not None and (isinstance(self.core_cells, bool) or not isinstance(self.core_cells, (int, np.integer))
+                                            or self.core_cells < 0):
+            raise ValueError(f"core_cells must be an int >= 0 or None (all of a candidate's cells), got {self.core_cells!r}")
         check_nonneg("match_px", self.match_px)
         if self.merge_px is not None:
             check_nonneg("merge_px", self.merge_px)
@@ -361,6 +372,17 @@ class HybridFocus:
             return None
         return known_coverage(known.xyxy, grid, int(cell_size_px), self.image_wh, self.box_margin_px)
 
+    def known_cover(self, cells: np.ndarray, coverage: np.ndarray, weights: np.ndarray | None = None) -> float:
+        """How much of a candidate the known boxes cover: the larger :func:`group_coverage` of
+        all its cells and of its :func:`core_cells` (within ``core_cells`` of its peak; weights:
+        the interpreter's volume), so that a known object is known both when its novelty spills
+        over the ground around its box and when its peak lies on the box's rim."""
+        w = weights if weights is not None and weights.shape == coverage.shape else None
+        whole = group_coverage(cells, coverage, w)
+        if self.core_cells is None:
+            return whole
+        return max(whole, group_coverage(core_cells(cells, w, self.core_cells), coverage, w))
+
     def _known_mask(self, dets: Detections) -> np.ndarray:
         if self._known is None or not len(dets):
             return np.ones(len(dets), bool)
@@ -435,7 +457,7 @@ class HybridFocus:
         if len(known) and n:
             cov_map = known_coverage(known.xyxy, grid, s, self.image_wh, self.box_margin_px)
             for i, g in enumerate(groups):
-                cover[i] = group_coverage(g.cells, cov_map, weights)
+                cover[i] = self.known_cover(g.cells, cov_map, weights)
                 if cover[i] > 0:
                     by[i] = known.labels[best_detection(known, g.box_xyxy_px)]
         suppressed = cover >= float(self.overlap)
@@ -567,7 +589,8 @@ class HybridFocus:
             boxes = motion.apply_box(known.xyxy.astype(np.float64))
             grid = self._grid_shape(groups, shape if shape and all(shape) else None, s)
             cov = known_coverage(boxes, grid, s, self.image_wh, self.box_margin_px)
-            free = [g for g in groups if group_coverage(g.cells, cov, weights if weights is not None and weights.shape == cov.shape else None) < float(self.overlap)]
+            w = weights if weights is not None and weights.shape == cov.shape else None
+            free = [g for g in groups if self.known_cover(g.cells, cov, w) < float(self.overlap)]
         regions = merge_regions(free, self.merge_px)
         if not regions:
             return False
