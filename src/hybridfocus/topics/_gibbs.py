@@ -193,6 +193,43 @@ def _pool_rows(st, slot, cell, b):
 
 
 @njit(cache=True, inline="always")
+def _pool_into(st, own, b, out, off, n, a32, g32):
+    """The pool with its prior, ``out[off:off + n] = hist[own] + alpha + g_sigma * sum of the
+    neighbours' rows`` (``rows[b]``), ``GROUP`` rows a pass."""
+    hist = st.hist
+    for g in range(0, st.rows.shape[1], GROUP):
+        r0 = st.rows[b, g]
+        r1 = st.rows[b, g + 1]
+        r2 = st.rows[b, g + 2]
+        r3 = st.rows[b, g + 3]
+        r4 = st.rows[b, g + 4]
+        r5 = st.rows[b, g + 5]
+        if g == 0:
+            for k in range(n):
+                out[off + k] = hist[own, k] + a32 + g32 * (
+                    (hist[r0, k] + hist[r1, k]) + (hist[r2, k] + hist[r3, k]) + (hist[r4, k] + hist[r5, k]))
+        else:
+            for k in range(n):
+                out[off + k] += g32 * (
+                    (hist[r0, k] + hist[r1, k]) + (hist[r2, k] + hist[r3, k]) + (hist[r4, k] + hist[r5, k]))
+
+
+@njit(cache=True, inline="always")
+def _move(st, su, i, own_u, w, z, znew):
+    """Word ``i`` of slot ``su`` (word type ``w``) moves from topic ``z`` to ``znew``: its label and
+    the counts (the cell's histogram row ``own_u``, n_kw, n_k). Returns ``znew`` as uint64."""
+    st.words_z[su, i] = znew
+    zn = np.uint64(znew)
+    st.hist[own_u, z] -= np.float32(1.0)
+    st.hist[own_u, zn] += np.float32(1.0)
+    st.nwk[w, z] -= 1
+    st.nwk[w, zn] += 1
+    st.nk[z] -= 1.0
+    st.nk[zn] += 1.0
+    return zn
+
+
+@njit(cache=True, inline="always")
 def _dense(nwk, ma, idf, w, p, row, n_live, b32):
     """Conditional of word ``w`` (its removal not applied) into ``p[row, :n_live]``; returns its sum."""
     tot = np.float32(0.0)
@@ -229,7 +266,6 @@ def _resample_cell(st, slot, cell, b, x):
 
     ``x`` is the xorshift64* state; returns it advanced.
     """
-    hist = st.hist
     nwk = st.nwk
     nk = st.nk
     ma = st.ma
@@ -247,21 +283,8 @@ def _resample_cell(st, slot, cell, b, x):
     new_w = st.new_topic_weight
     n_cells = st.cell_start.shape[1] - 1
     own = slot * n_cells + cell
-    # ---- the pool with its prior: own histogram + g_sigma * neighbours' + alpha, GROUP rows a pass
-    for g in range(0, st.rows.shape[1], GROUP):
-        r0 = st.rows[b, g]
-        r1 = st.rows[b, g + 1]
-        r2 = st.rows[b, g + 2]
-        r3 = st.rows[b, g + 3]
-        r4 = st.rows[b, g + 4]
-        r5 = st.rows[b, g + 5]
-        if g == 0:
-            for k in range(KP):
-                ma[k] = hist[own, k] + a32 + g32 * (
-                    (hist[r0, k] + hist[r1, k]) + (hist[r2, k] + hist[r3, k]) + (hist[r4, k] + hist[r5, k]))
-        else:
-            for k in range(KP):
-                ma[k] += g32 * ((hist[r0, k] + hist[r1, k]) + (hist[r2, k] + hist[r3, k]) + (hist[r4, k] + hist[r5, k]))
+    # ---- the pool with its prior: own histogram + g_sigma * neighbours' + alpha
+    _pool_into(st, own, b, ma, 0, KP, a32, g32)
     # ---- resample each word of the cell, software-pipelined: the conditional of the next word
     # is computed before this word's draw (so a mispredicted keep/move branch does not discard
     # it), then patched at the two topics this word's move changed -- still exact sequential Gibbs
@@ -328,14 +351,7 @@ def _resample_cell(st, slot, cell, b, x):
             if pc[k] == zero:  # only topic z has mass
                 continue
             znew = k
-        st.words_z[su, i] = znew
-        zn = np.uint64(znew)
-        hist[own_u, z] -= one
-        hist[own_u, zn] += one
-        nwk[w, z] -= 1
-        nwk[w, zn] += 1
-        nk[z] -= 1.0
-        nk[zn] += 1.0
+        zn = _move(st, su, i, own_u, w, z, znew)
         ma[z] = m_rm
         ma[zn] += one
         idf[z] = inv_rm
@@ -361,7 +377,6 @@ def _resample_cell32(st, slot, cell, b, x):
     """:func:`_resample_cell` for 32 topic lanes (Kp = ``LANES``): the pool, 1/D and 1/(D - 1) in
     the flat scratch ``sc``, the conditional as four 8-lane vectors (:func:`._kernels.lanes_dense`),
     a branch-free draw (:func:`._kernels.lanes_draw`) and a float32 uniform. Same chain."""
-    hist = st.hist
     nwk = st.nwk
     nk = st.nk
     sc = st.sc
@@ -375,21 +390,7 @@ def _resample_cell32(st, slot, cell, b, x):
     nw32 = np.float32(st.new_topic_weight)
     n_cells = st.cell_start.shape[1] - 1
     own = slot * n_cells + cell
-    for g in range(0, st.rows.shape[1], GROUP):
-        r0 = st.rows[b, g]
-        r1 = st.rows[b, g + 1]
-        r2 = st.rows[b, g + 2]
-        r3 = st.rows[b, g + 3]
-        r4 = st.rows[b, g + 4]
-        r5 = st.rows[b, g + 5]
-        if g == 0:
-            for k in range(LANES):
-                sc[SC_MA + k] = hist[own, k] + a32 + g32 * (
-                    (hist[r0, k] + hist[r1, k]) + (hist[r2, k] + hist[r3, k]) + (hist[r4, k] + hist[r5, k]))
-        else:
-            for k in range(LANES):
-                sc[SC_MA + k] += g32 * (
-                    (hist[r0, k] + hist[r1, k]) + (hist[r2, k] + hist[r3, k]) + (hist[r4, k] + hist[r5, k]))
+    _pool_into(st, own, b, sc, SC_MA, LANES, a32, g32)
     ka = st.active_k[0]
     grow = nw32 > zero and ka < K
     cap = st.words_w.shape[1]
@@ -437,14 +438,7 @@ def _resample_cell32(st, slot, cell, b, x):
             if sc[p0 + k] == zero or k == z:  # only topic z has mass
                 continue
             znew = k
-        st.words_z[su, i] = znew
-        zn = np.uint64(znew)
-        hist[own_u, z] -= one
-        hist[own_u, zn] += one
-        nwk[w, z] -= 1
-        nwk[w, zn] += 1
-        nk[z] -= 1.0
-        nk[zn] += 1.0
+        zn = _move(st, su, i, own_u, w, z, znew)
         sc[SC_MA + z] = m_rm
         m_zn = sc[SC_MA + zn] + one
         sc[SC_MA + zn] = m_zn
