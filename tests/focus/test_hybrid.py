@@ -65,7 +65,7 @@ def test_group_coverage_weights_cells_by_volume():
 
 
 def test_core_cells_are_those_near_the_peak():
-    from hybridfocus.focus._hybrid_geometry import core_cells
+    from hybridfocus.focus.interpreter import core_cells
 
     cells = np.array(block(2, 2, 3, 5))  # rows 2..4, cols 2..6
     w = np.zeros((8, 10))

@@ -12,7 +12,7 @@ from ..types import Detections
 from ..geometry import cell_areas_px
 from .interpreter import FocusGroup
 
-__all__ = ["known_coverage", "group_coverage", "core_cells", "Region", "merge_regions", "boxes_meet", "points_in_boxes", "best_detection", "inside_image"]
+__all__ = ["known_coverage", "group_coverage", "Region", "merge_regions", "boxes_meet", "points_in_boxes", "best_detection", "inside_image"]
 
 
 def known_coverage(
@@ -96,39 +96,6 @@ def group_coverage(cells: np.ndarray, coverage: np.ndarray, weights: np.ndarray 
         if np.all(np.isfinite(ww)) and np.all(ww > 0):
             w = ww
     return float(np.dot(cov, w) / w.sum())
-
-
-def core_cells(cells: np.ndarray, weights: np.ndarray | None, radius: int | None) -> np.ndarray:
-    """The cells of a group within ``radius`` cells (Chebyshev) of its peak, the cell of the largest weight.
-
-    Parameters
-    ----------
-    cells : ndarray, shape (m, 2), int
-        (row, col) of the group.
-    weights : ndarray, shape (rows, cols), optional
-        Per-cell weights (the interpreter's volumes); None or no finite weight in the group: all cells.
-    radius : int or None
-        None: all cells.
-
-    Returns
-    -------
-    ndarray, shape (k, 2), int64
-        A subset of ``cells`` (all of them when the peak is not defined).
-    """
-    c = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
-    if radius is None or weights is None or c.shape[0] < 2:
-        return c
-    rows, cols = weights.shape
-    inside = (c[:, 0] >= 0) & (c[:, 0] < rows) & (c[:, 1] >= 0) & (c[:, 1] < cols)
-    w = np.full(c.shape[0], -np.inf)
-    w[inside] = weights[c[inside, 0], c[inside, 1]]
-    w[~np.isfinite(w)] = -np.inf
-    if not np.isfinite(w).any():
-        return c
-    peak = c[int(np.argmax(w))]
-    return c[np.abs(c - peak).max(axis=1) <= int(radius)]
-
-
 
 
 def points_in_boxes(points: np.ndarray, boxes: np.ndarray, margin: float) -> np.ndarray:

@@ -49,7 +49,6 @@ from ..types import Detections, FocusPoint, PerplexityMap
 from ._hybrid_geometry import (
     best_detection,
     boxes_meet,
-    core_cells,
     group_coverage,
     inside_image,
     known_coverage,
@@ -57,7 +56,7 @@ from ._hybrid_geometry import (
     points_in_boxes,
 )
 from ._hybrid_results import DECISIONS, HybridDecision, _Track
-from .interpreter import FocusGroup, Interpretation, PerplexityInterpreter
+from .interpreter import FocusGroup, Interpretation, PerplexityInterpreter, core_cells
 from .top_down import ClassSpec, match_class_ids, parse_class_list, top_down_focus_points
 
 __all__ = ["DECISIONS", "HybridDecision", "HybridFocus", "known_coverage", "group_coverage"]
@@ -190,9 +189,8 @@ class HybridFocus:
         if ov == 0:
             raise ValueError("overlap must be > 0 (0 would suppress every candidate); 0.5 suppresses mostly covered ones")
         check_nonneg("box_margin_px", self.box_margin_px)
-        if self.core_cells is not None and (isinstance(self.core_cells, bool) or not isinstance(self.core_cells, (int, np.integer))
-                                            or self.core_cells < 0):
-            raise ValueError(f"core_cells must be an int >= 0 or None (all of a candidate's cells), got {self.core_cells!r}")
+        if self.core_cells is not None:
+            check_int("core_cells", self.core_cells, minimum=0)
         check_nonneg("match_px", self.match_px)
         if self.merge_px is not None:
             check_nonneg("merge_px", self.merge_px)
@@ -516,8 +514,7 @@ class HybridFocus:
             boxes = motion.apply_box(known.xyxy.astype(np.float64))
             grid = self._grid_shape(groups, shape if shape and all(shape) else None, s)
             cov = known_coverage(boxes, grid, s, self.image_wh, self.box_margin_px)
-            w = weights if weights is not None and weights.shape == cov.shape else None
-            free = [g for g in groups if self.known_cover(g.cells, cov, w) < float(self.overlap)]
+            free = [g for g in groups if self.known_cover(g.cells, cov, weights) < float(self.overlap)]
         regions = merge_regions(free, self.merge_px)
         if not regions:
             return False

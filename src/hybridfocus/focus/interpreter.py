@@ -44,6 +44,7 @@ __all__ = [
     "ArgmaxSelector",
     "argmax_focus",
     "label_4connected",
+    "core_cells",
     "group_cells",
     "cell_areas_px",
     "GROUP_SCORINGS",
@@ -80,6 +81,37 @@ def label_4connected(mask: np.ndarray) -> tuple[np.ndarray, int]:
     # OpenCV's scan labelling numbers components in raster order of their first cell
     n, labels = cv2.connectedComponents(np.ascontiguousarray(m, dtype=np.uint8), connectivity=4, ltype=cv2.CV_32S)
     return labels, int(n) - 1
+
+
+def core_cells(cells: np.ndarray, weights: np.ndarray | None, radius: int | None) -> np.ndarray:
+    """The cells of a group within ``radius`` cells (Chebyshev) of its peak, the cell of the largest weight.
+
+    Parameters
+    ----------
+    cells : ndarray, shape (m, 2), int
+        (row, col) of the group.
+    weights : ndarray, shape (rows, cols), optional
+        Per-cell weights (the interpreter's volumes); None or no finite weight in the group: all cells.
+    radius : int or None
+        None: all cells.
+
+    Returns
+    -------
+    ndarray, shape (k, 2), int64
+        A subset of ``cells`` (all of them when the peak is not defined).
+    """
+    c = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
+    if radius is None or weights is None or c.shape[0] < 2:
+        return c
+    rows, cols = weights.shape
+    inside = (c[:, 0] >= 0) & (c[:, 0] < rows) & (c[:, 1] >= 0) & (c[:, 1] < cols)
+    w = np.full(c.shape[0], -np.inf)
+    w[inside] = weights[c[inside, 0], c[inside, 1]]
+    w[~np.isfinite(w)] = -np.inf
+    if not np.isfinite(w).any():
+        return c
+    peak = c[int(np.argmax(w))]
+    return c[np.abs(c - peak).max(axis=1) <= int(radius)]
 
 
 # --------------------------------------------------------------------------- results

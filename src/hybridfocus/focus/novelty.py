@@ -38,7 +38,7 @@ from .._stats import median
 from .._validation import check_int, check_nonneg, check_positive
 from ..geometry import cell_centres_xy_px
 from ..types import FocusPoint, PerplexityMap
-from .interpreter import Interpretation, group_cells, label_4connected
+from .interpreter import Interpretation, core_cells, group_cells, label_4connected
 
 __all__ = ["NoveltyInterpreter", "score_of_map", "peak_isolation"]
 
@@ -113,12 +113,9 @@ def max_outside(z: np.ndarray, region: np.ndarray) -> float:
 def _peak_centroid(cells: np.ndarray, z: np.ndarray, radius: int, cell_size_px: int,
                    image_wh: tuple[int, int] | None) -> np.ndarray:
     """The z-weighted centroid (x, y px) of the group ``cells`` (n, 2) within ``radius`` cells of its peak."""
-    v = z[cells[:, 0], cells[:, 1]]
-    v = np.where(np.isfinite(v), v, -np.inf)
-    pr, pc = cells[int(np.argmax(v))]
-    near = (np.abs(cells[:, 0] - pr) <= radius) & (np.abs(cells[:, 1] - pc) <= radius)
-    rr, cc = cells[near, 0], cells[near, 1]
-    w = v[near]
+    near = core_cells(cells, z, radius)
+    rr, cc = near[:, 0], near[:, 1]
+    w = z[rr, cc]
     w = w if np.all(np.isfinite(w)) and w.sum() > 0 else np.ones(rr.size)
     centres = cell_centres_xy_px(rr, cc, cell_size_px, image_wh)
     return (centres * w[:, None]).sum(axis=0) / w.sum()
