@@ -287,7 +287,7 @@ class BackgroundMosaic:
         if not isinstance(win[0], slice):
             canvas[:, win[0], win[1]] = values
 
-    def _chroma_excess(self, chroma: np.ndarray, win, warp: np.ndarray, sub: np.ndarray, young: np.ndarray | None,
+    def _chroma_excess(self, chroma: np.ndarray, win, warp: np.ndarray, sub: np.ndarray, young: np.ndarray,
                        excess: np.ndarray):
         """Raise ``excess`` (h, w) to the chroma planes' excess; what :meth:`_chroma_learn` needs."""
         import cv2
@@ -304,15 +304,14 @@ class BackgroundMosaic:
         meds = np.array([median(cdev[p][::2, ::2][sub]) if sub.any() else self.floor_chroma for p in range(2)],
                         np.float32)
         floors = np.maximum(np.float32(self.floor_chroma), np.float32(0.5) * meds)
-        y = young if young is not None else np.ones((h, w), np.float32)
-        _chroma.excess_into(cal, cmean, cdev, floors, y, excess)
-        return cal, cmean, cdev, floors, y, meds
+        _chroma.excess_into(cal, cmean, cdev, floors, young, excess)
+        return cal, cmean, cdev, floors, young, meds
 
     def _chroma_learn(self, state, win, rate: np.ndarray, seen: np.ndarray, covered: np.ndarray) -> None:
         """Learn the chroma planes' means and deviations as the grey one's (same rates, same clip)."""
         cal, cmean, cdev, floors, y, meds = state
         clip_k = float(self.outlier_k) if self.clip_deviation else 0.0
-        _chroma.learn(cal, cmean, cdev, floors, y, rate.astype(np.float32, copy=False), seen, covered, clip_k, meds)
+        _chroma.learn(cal, cmean, cdev, floors, y, rate, seen, covered, clip_k, meds)
         self._store_planes(self._cmean, win, cmean)
         self._store_planes(self._cdev, win, cdev)
 
@@ -452,11 +451,11 @@ class BackgroundMosaic:
             k = np.ones((3, 3), np.uint8)
             low, high = cv2.erode(last, k), cv2.dilate(last, k)
         else:
-            t, low, high = None, last, last
+            t, low, high = f32(0.0), last, last
         flicker = self._flicker[win]
         rate = np.empty((h, w), np.float32)
         # flips, the flicker's running mean, flickering pixels' excess zeroed, each pixel's learning rate
-        _mosaic.flicker_rates(aligned, last, low, high, t is not None, f32(0.0 if t is None else t), seen, covered,
+        _mosaic.flicker_rates(aligned, last, low, high, bool(self.flip_tolerance_px), t, seen, covered,
                               flicker, excess, f32(flip_grey), f32(self.rate), f32(self.flicker_max),
                               f32(self.outlier_k), f32(self.outlier_rate), rate)
         s = max(1, self.cell_size_px // self.downscale)
