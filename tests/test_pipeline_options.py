@@ -56,8 +56,11 @@ def test_build_kwargs_build_the_pipeline_the_flags_describe():
         build_bottom_up_pipeline(focus_radius_cells=-2)
     with pytest.raises(ValueError, match="focus_radius_cells"):
         build_bottom_up_pipeline(preset="thesis", focus_radius_cells=1)
-    # marine snow is opened away at 5 px by default; --speck-px sets it, 0 is off
+    # marine snow is opened away at 3 px by default; --speck-px sets it, 0 is off
     assert d._channel.change.speck_px == PRESETS["novelty"]["change_speck_px"] == 3
+    # the channels' offsets in the sum come from the preset (twelfth round), or as the pipeline is told
+    assert (d._channel.place_offset_z, d._channel.background_offset_z) == (1.5, 1.0)
+    assert build_bottom_up_pipeline(change_place_offset_z=0.0)._channel.place_offset_z == 0.0
     for flag, want in (("0", 0), ("9", 9)):
         r = options_from_args(CuriosityOptions, _parse("--speck-px", flag))
         assert build_bottom_up_pipeline(**r.build_kwargs())._channel.change.speck_px == want

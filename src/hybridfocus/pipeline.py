@@ -164,7 +164,7 @@ class BottomUpPipeline:
         per frame the channel that stands out most (:func:`~hybridfocus.focus.change.combine_channels`):
         what the words miss (an object coloured like the ground, one moving through) can still
         change the pixels of its place. Default False here; the novelty preset's is True.
-    change_habituation, change_flagged_rate, change_envelope_px, change_blur_px, change_gain, change_min_size_px, change_image_habituation, change_gate_z, change_combine, change_sum_gate_z, change_background, change_background_offset_z, change_agree_cells, change_speck_px
+    change_habituation, change_flagged_rate, change_envelope_px, change_blur_px, change_gain, change_min_size_px, change_image_habituation, change_gate_z, change_combine, change_sum_gate_z, change_background, change_background_offset_z, change_agree_cells, change_speck_px, change_place_offset_z
         The change channel's :class:`~hybridfocus.focus.change.PlaceHabituation` ``rate`` (0: off)
         and ``flagged_rate`` (the focus region's cells are learned at it), and
         :class:`~hybridfocus.focus.change.AlignedChange`'s ``envelope_px``, ``blur_px``, ``gain`` and
@@ -176,7 +176,8 @@ class BottomUpPipeline:
         ``background_offset_z`` and ``agree_cells`` (the other channels vote with what they see
         within that many cells of the leading channel's peak; -1: wherever it is), and
         AlignedChange's ``speck_px`` (bright specks smaller than this, full-resolution pixels,
-        are opened away before the frame is compared: marine snow; the novelty preset's 3).
+        are opened away before the frame is compared: marine snow; the novelty preset's 3), and
+        ChangeChannel's ``place_offset_z`` (the place channel's offset in the sum).
     hold_z : float or None
         Hysteresis for the gate (:class:`~hybridfocus.focus.hold.FocusHold`): once the gate gave
         a focus, keep it at its registered place while that place still scores ``hold_z``
@@ -237,6 +238,7 @@ class BottomUpPipeline:
         change_background_offset_z: float = 4.0,
         change_agree_cells: int = -1,
         change_speck_px: int = 0,
+        change_place_offset_z: float = 0.0,
         hold_z: float | None = None,
         hold_lead_z: float | None = 0.0,
         hold_max_s: float | None = None,
@@ -290,7 +292,8 @@ class BottomUpPipeline:
                                           image_habituation=change_image_habituation, gate_z=change_gate_z,
                                           combine=change_combine, sum_gate_z=change_sum_gate_z,
                                           background=change_background, background_offset_z=change_background_offset_z,
-                                          agree_cells=change_agree_cells, speck_px=change_speck_px)
+                                          agree_cells=change_agree_cells, speck_px=change_speck_px,
+                                          place_offset_z=change_place_offset_z)
         self._hold: Any = None
         if hold_z is not None:
             if not callable(getattr(self.interpreter, "interpret_scores", None)):

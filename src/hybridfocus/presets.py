@@ -44,7 +44,8 @@ PRESETS: dict[str, dict[str, Any]] = {
         "change_combine": "sum",
         "change_sum_gate_z": 6.0,
         "change_background": True,
-        "change_background_offset_z": 3.0,
+        "change_background_offset_z": 1.0,
+        "change_place_offset_z": 1.5,
         "change_agree_cells": 1,
         "change_speck_px": 3,
         "min_motion_confidence": 0.2,
@@ -73,7 +74,7 @@ PRESETS: dict[str, dict[str, Any]] = {
 INTERPRETERS = ("novelty", "thesis")
 #: how the channels decide a frame: pipeline keywords taken from the preset when not given
 _CHANNEL_KEYS = ("change_combine", "change_sum_gate_z", "change_background", "change_background_offset_z",
-                 "change_agree_cells", "change_speck_px")
+                 "change_agree_cells", "change_speck_px", "change_place_offset_z")
 
 
 def _radius(v: int | str | None) -> int | None:

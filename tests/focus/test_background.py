@@ -205,6 +205,30 @@ def test_the_background_votes_with_its_excess_over_its_offset():
     assert name is None and out.novelty == pytest.approx(6.0)
 
 
+def test_the_place_channel_votes_with_its_excess_over_its_own_offset():
+    from hybridfocus.focus.change import ChangeChannel
+    from hybridfocus.focus.novelty import NoveltyInterpreter
+
+    def focus_of(z, acc, nov, cell, stamp):
+        return [], FocusPoint(np.array([1.0, 2.0]), nov, "bottom_up", stamp)
+
+    place, change = _interp(5.0, True), _interp(1.5, False)
+    out, name = sum_channels(place, change, 6.0, focus_of)
+    assert name == "place" and out.novelty == pytest.approx(6.5)
+    # the same frame with the place's offset 2.5: the place's 5 votes 2.5, the gate stays shut
+    out, name = sum_channels(place, change, 6.0, focus_of, place_offset_z=2.5)
+    assert name is None and not out.focus.has_focus and out.novelty == pytest.approx(4.0)
+    # below its offset the place votes nothing; the background's excess over its own offset leads
+    out, name = sum_channels(_interp(2.0, False), change, 6.0, focus_of, [(_interp(7.0, True), "background", 0.5)],
+                             place_offset_z=2.5)
+    assert name == "background" and out.novelty == pytest.approx(0.0 + 1.5 + 6.5)
+    # the channel passes its offset on to the sum; a non-finite one is refused
+    ch = ChangeChannel(NoveltyInterpreter(), 32, combine="sum", place_offset_z=2.5)
+    assert ch.place_offset_z == 2.5
+    with pytest.raises(ValueError, match="place_offset_z"):
+        ChangeChannel(NoveltyInterpreter(), 32, combine="sum", place_offset_z=float("nan"))
+
+
 def _lamp(wh=(160, 120)) -> np.ndarray:
     """A camera-fixed light: bright off-centre, dark corners (about 2.5x from spot to corner), float32 (h, w)."""
     w, h = wh

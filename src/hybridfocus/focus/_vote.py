@@ -79,12 +79,13 @@ def mask_interpretation(interp: Interpretation | None, mask: np.ndarray) -> Inte
 
 
 def sum_channels(place: Interpretation, change: Interpretation | None, gate_z: float,
-                 focus_of, extra=(), agree_cells: int = -1) -> tuple[Interpretation, str | None]:
+                 focus_of, extra=(), agree_cells: int = -1,
+                 place_offset_z: float = 0.0) -> tuple[Interpretation, str | None]:
     """The frame's interpretation when the channels vote: their novelties add.
 
     The frame's novelty is the sum of the channels' votes: a channel's novelty (capped by its
-    isolation) less its offset, clipped at 0 (the place and change channels' offsets are 0); the
-    gate ``gate_z`` is on that sum. When it is open, the channel with the largest vote gives the
+    isolation) less its offset, clipped at 0 (the place channel's offset is ``place_offset_z``,
+    the change channel's 0); the gate ``gate_z`` is on that sum. When it is open, the channel with the largest vote gives the
     focus -- its interpreter's focus, or, where that channel alone stayed under its own gate,
     the focus ``focus_of(z, accepted, novelty, cell_px, stamp_ns)`` gives its accepted cells
     (:meth:`~hybridfocus.focus.novelty.NoveltyInterpreter.focus_of`). Something two channels see
@@ -108,6 +109,8 @@ def sum_channels(place: Interpretation, change: Interpretation | None, gate_z: f
     agree_cells : int
         -1 (default): the channels' novelties add wherever they are; r >= 0: only what the other
         channels see within r cells of the leading channel's peak adds.
+    place_offset_z : float
+        The place channel's offset (default 0).
 
     Returns
     -------
@@ -121,7 +124,7 @@ def sum_channels(place: Interpretation, change: Interpretation | None, gate_z: f
 
     if place.warming_up:
         return place, None
-    parts = [(place, "place", 0.0), (change, "change", 0.0), *extra]
+    parts = [(place, "place", float(place_offset_z)), (change, "change", 0.0), *extra]
     votes = []
     for interp, name, offset in parts:
         if interp is None or interp.warming_up:

@@ -374,11 +374,16 @@ class ChangeChannel:
         before, so that what appeared and stays still is new for tens of frames, not one. Needs
         ``combine="sum"``; it votes with its novelty's excess over ``background_offset_z``.
     background_offset_z : float
-        The background channel's vote is ``max(novelty - background_offset_z, 0)``: its
-        deviations are in units of a pixel's own noise, and below the place gate (4) they are
-        that noise (development split of ``bench/novelty.py``).
+        The background channel's vote is ``max(novelty - background_offset_z, 0)`` (its
+        deviations are in units of a pixel's own noise). The novelty preset's 1 with the place
+        channel's 1.5 (``place_offset_z``) were chosen on the development split of
+        ``bench/novelty.py`` and ``bench/hybrid.py``: most frames with nothing new that opened the
+        gate were the place channel's, most frames it missed an object in stood out in the
+        background channel alone (docs/running.md, twelfth round).
     agree_cells : int
         :func:`sum_channels`' ``agree_cells`` (-1: the channels' novelties add wherever they are).
+    place_offset_z : float
+        The place channel's vote in the sum is ``max(novelty - place_offset_z, 0)`` (default 0).
     image_habituation : bool
         Also habituate per image cell (a second :class:`PlaceHabituation` with no origin, at
         the full rate) and take the smaller of the two excesses. Off by default: on the
@@ -390,7 +395,7 @@ class ChangeChannel:
                  envelope_px: int = 0, blur_px: float = 0.0, gain: bool = False, min_size_px: int = 0,
                  image_habituation: bool = False, gate_z: float | None = None, combine: str = "max",
                  sum_gate_z: float = 6.0, background: bool = False, background_offset_z: float = 4.0,
-                 agree_cells: int = -1, speck_px: int = 0) -> None:
+                 agree_cells: int = -1, speck_px: int = 0, place_offset_z: float = 0.0) -> None:
         from copy import deepcopy
 
         if not callable(getattr(interpreter, "interpret_scores", None)):
@@ -404,6 +409,9 @@ class ChangeChannel:
         self.agree_cells = int(agree_cells)
         if not np.isfinite(self.background_offset_z):
             raise ValueError(f"background_offset_z must be finite, got {background_offset_z}")
+        self.place_offset_z = float(place_offset_z)
+        if not np.isfinite(self.place_offset_z):
+            raise ValueError(f"place_offset_z must be finite, got {place_offset_z}")
         if background and combine != "sum":
             raise ValueError("the background channel votes in the sum of the channels: use combine='sum'")
         if combine == "sum":  # sum_channels groups the cells of the channel that gives the focus only
@@ -489,7 +497,7 @@ class ChangeChannel:
             raise ValueError(f"mask must have the grid's shape {place.accepted.shape}, got {m.shape}")
         return sum_channels(mask_interpretation(place, m), mask_interpretation(change, m), self.sum_gate_z,
                             self.interpreter.focus_of, [(mask_interpretation(i, m), n, o) for i, n, o in extra],
-                            self.agree_cells)
+                            self.agree_cells, self.place_offset_z)
 
     def combine(self, place: Interpretation, frame: int | None, cell_px: int, stamp_ns: int) -> tuple[Interpretation, str | None]:
         """:func:`combine_channels` of the place channel's interpretation of ``frame`` and the
@@ -507,7 +515,8 @@ class ChangeChannel:
         def decide(change: Interpretation | None) -> tuple[Interpretation, str | None]:
             if self.combine_mode == "sum":
                 self._last_vote = (place, change, extra)
-                return sum_channels(place, change, self.sum_gate_z, self.interpreter.focus_of, extra, self.agree_cells)
+                return sum_channels(place, change, self.sum_gate_z, self.interpreter.focus_of, extra, self.agree_cells,
+                                    self.place_offset_z)
             return combine_channels(place, change, gate, cgate)
 
         if got is None or got["change"] is None or got["change"].shape != place.accepted.shape:
