@@ -233,3 +233,61 @@ def test_groups_are_accepted_cells_and_within_band(values, k_lo, width):
         assert res.focus.score == res.groups[0].score
         x0, y0, x1, y1 = res.focus.box_xyxy_px
         assert x0 <= res.focus.xy_px[0] <= x1 and y0 <= res.focus.xy_px[1] <= y1
+
+
+def _group_cells_reference(accepted, volume, cell_size_px, image_wh=None, scoring="mass", min_cells=1):
+    """group_cells one component at a time (``labels == lab``): the slow oracle."""
+    from hybridfocus.focus.interpreter import FocusGroup, label_4connected
+    from hybridfocus.geometry import cell_areas_px, cell_centres_xy_px, cells_box_xyxy_px
+
+    vol = np.asarray(volume, dtype=np.float64)
+    acc = np.asarray(accepted, dtype=bool) & np.isfinite(vol)
+    labels, n = label_4connected(acc)
+    area = cell_areas_px(acc.shape, cell_size_px, image_wh)
+    groups = []
+    for lab in range(1, n + 1):
+        rr, cc = np.nonzero(labels == lab)
+        if rr.size < min_cells:
+            continue
+        v = vol[rr, cc]
+        mass = float(v.sum())
+        w = v if mass > 0 else np.ones_like(v)
+        centroid = (cell_centres_xy_px(rr, cc, cell_size_px, image_wh) * w[:, None]).sum(axis=0) / w.sum()
+        cells = np.stack([rr, cc], axis=1).astype(np.int32)
+        g_area = float(area[rr, cc].sum())
+        peak = float(v.max())
+        score = {"mass": mass, "area": g_area, "peak": peak}[scoring]
+        groups.append(FocusGroup(cells, mass, g_area, peak, score, centroid,
+                                 cells_box_xyxy_px(cells, cell_size_px, image_wh)))
+    groups.sort(key=lambda g: (-g.score, -g.mass))
+    return groups
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 10_000), density=st.floats(0.05, 0.9), scoring=st.sampled_from(["mass", "area", "peak"]),
+       min_cells=st.integers(1, 3), clip=st.booleans())
+def test_group_cells_matches_the_one_component_at_a_time_oracle(seed, density, scoring, min_cells, clip):
+    from hybridfocus.focus.interpreter import group_cells
+
+    rng = np.random.default_rng(seed)
+    shape = (int(rng.integers(1, 12)), int(rng.integers(1, 14)))
+    acc = rng.random(shape) < density
+    vol = rng.normal(1.0, 2.0, shape)
+    vol[rng.random(shape) < 0.1] = np.nan
+    wh = (shape[1] * 32 - 7, shape[0] * 32 - 20) if clip else None
+    got = group_cells(acc, vol, 32, wh, scoring, min_cells)
+    want = _group_cells_reference(acc, vol, 32, wh, scoring, min_cells)
+    assert len(got) == len(want)
+    for g, w in zip(got, want):
+        np.testing.assert_array_equal(g.cells, w.cells)
+        assert g.cells.dtype == np.int32
+        assert (g.mass, g.area_px, g.peak, g.score) == (w.mass, w.area_px, w.peak, w.score)  # bit for bit
+        np.testing.assert_array_equal(g.centroid_xy_px, w.centroid_xy_px)
+        np.testing.assert_array_equal(g.box_xyxy_px, w.box_xyxy_px)
+
+
+def test_group_cells_refuses_an_unknown_scoring():
+    from hybridfocus.focus.interpreter import group_cells
+
+    with pytest.raises(ValueError, match="scoring"):
+        group_cells(np.ones((2, 2), bool), np.ones((2, 2)), 32, scoring="size")

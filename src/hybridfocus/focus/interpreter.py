@@ -224,6 +224,8 @@ def group_cells(
     -------
     list of FocusGroup
     """
+    if scoring not in ("mass", "area", "peak"):
+        raise ValueError(f"scoring must be 'mass', 'area' or 'peak', got {scoring!r}")
     vol = np.asarray(volume, dtype=np.float64)
     acc = np.asarray(accepted, dtype=bool) & np.isfinite(vol)
     labels, n = label_4connected(acc)
@@ -231,20 +233,31 @@ def group_cells(
         return []
     area = cell_areas_px(acc.shape, cell_size_px, image_wh)
     s = cell_size_px
+    # every labelled cell once, sorted by label and (stable) in raster order within it: each
+    # group is a slice, its cells in the order np.nonzero(labels == lab) gives them
+    flat = labels.ravel()
+    idx = np.flatnonzero(flat)
+    idx = idx[np.argsort(flat[idx], kind="stable")]
+    ends = np.cumsum(np.bincount(flat[idx], minlength=n + 1)[1:])
+    rr_all, cc_all = np.divmod(idx, acc.shape[1])
+    v_all, a_all = vol.ravel()[idx], area.ravel()[idx]
+    centres_all = cell_centres_xy_px(rr_all, cc_all, s, image_wh)
+    cells_all = np.stack([rr_all, cc_all], axis=1).astype(np.int32)
     groups = []
-    for lab in range(1, n + 1):
-        rr, cc = np.nonzero(labels == lab)
-        if rr.size < min_cells:
+    start = 0
+    for end in ends.tolist():
+        sl = slice(start, end)
+        start = end
+        if end - sl.start < min_cells:
             continue
-        v = vol[rr, cc]
+        v = v_all[sl]
         mass = float(v.sum())
-        centres = cell_centres_xy_px(rr, cc, s, image_wh)
         w = v if mass > 0 else np.ones_like(v)
-        centroid = (centres * w[:, None]).sum(axis=0) / w.sum()
-        cells = np.stack([rr, cc], axis=1).astype(np.int32)
-        g_area = float(area[rr, cc].sum())
+        centroid = (centres_all[sl] * w[:, None]).sum(axis=0) / w.sum()
+        cells = cells_all[sl].copy()
+        g_area = float(a_all[sl].sum())
         peak = float(v.max())
-        score = {"mass": mass, "area": g_area, "peak": peak}[scoring]
+        score = mass if scoring == "mass" else g_area if scoring == "area" else peak
         groups.append(FocusGroup(cells, mass, g_area, peak, score, centroid, cells_box_xyxy_px(cells, s, image_wh)))
     groups.sort(key=lambda g: (-g.score, -g.mass))
     return groups
