@@ -9,6 +9,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 
 import numpy as np
@@ -83,15 +84,19 @@ def test_a_frames_records_are_not_split_by_a_signal():
     try:
         guard = _RecordGuard().install()
         written = []
+        # to the main thread itself: a signal sent to the process may be taken by another thread
+        # (numba's, onnxruntime's, a decoder's), and the main thread then sees it only when its
+        # sleep ends, so "at once" would not be tested
+        main = threading.main_thread().ident
         with pytest.raises(Terminated):
             with guard:
-                os.kill(os.getpid(), signal.SIGTERM)
+                signal.pthread_kill(main, signal.SIGTERM)
                 time.sleep(0.05)  # a handler not deferred would have raised by now
                 written.append("csv")
                 written.append("npz")
         assert written == ["csv", "npz"]
         with pytest.raises(KeyboardInterrupt):  # outside the block a signal is raised at once
-            os.kill(os.getpid(), signal.SIGINT)
+            signal.pthread_kill(main, signal.SIGINT)
             time.sleep(0.05)
         guard.uninstall()
         assert signal.getsignal(signal.SIGTERM) is _on_sigterm
