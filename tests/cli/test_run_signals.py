@@ -81,6 +81,8 @@ def test_a_frames_records_are_not_split_by_a_signal():
     from hybridfocus.cli._runner import _RecordGuard
 
     previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    # the handlers the guard falls back to, whatever earlier tests of the session left
+    previous_int = signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         guard = _RecordGuard().install()
         written = []
@@ -103,3 +105,4 @@ def test_a_frames_records_are_not_split_by_a_signal():
         assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
     finally:
         signal.signal(signal.SIGTERM, previous)
+        signal.signal(signal.SIGINT, previous_int)
