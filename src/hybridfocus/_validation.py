@@ -50,6 +50,11 @@ def _check_real(name: str, value: Any) -> float:
     return v
 
 
+def check_real(name: str, value: Any) -> float:
+    """Return ``value`` as float after checking it is a finite real number."""
+    return _check_real(name, value)
+
+
 def check_positive(name: str, value: Any) -> float:
     """Return ``value`` as float after checking it is finite and > 0."""
     v = _check_real(name, value)

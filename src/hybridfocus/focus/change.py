@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._stats import median
-from .._validation import check_int
+from .._validation import check_int, check_real
 from ._vote import combine_channels, mask_interpretation, sum_channels
 from .interpreter import Interpretation
 
@@ -403,15 +403,11 @@ class ChangeChannel:
         self.interpreter = interpreter
         # the background channel judges with the place channel's gate (a copy made before gate_z applies)
         self.background_interpreter = deepcopy(interpreter) if background else None
-        self.background_offset_z = float(background_offset_z)
+        self.background_offset_z = check_real("background_offset_z", background_offset_z)
+        self.place_offset_z = check_real("place_offset_z", place_offset_z)
         if isinstance(agree_cells, bool) or not isinstance(agree_cells, (int, np.integer)) or agree_cells < -1:
             raise ValueError(f"agree_cells must be an int >= -1 (-1: off), got {agree_cells!r}")
         self.agree_cells = int(agree_cells)
-        if not np.isfinite(self.background_offset_z):
-            raise ValueError(f"background_offset_z must be finite, got {background_offset_z}")
-        self.place_offset_z = float(place_offset_z)
-        if not np.isfinite(self.place_offset_z):
-            raise ValueError(f"place_offset_z must be finite, got {place_offset_z}")
         if background and combine != "sum":
             raise ValueError("the background channel votes in the sum of the channels: use combine='sum'")
         if combine == "sum":  # sum_channels groups the cells of the channel that gives the focus only

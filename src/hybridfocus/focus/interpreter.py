@@ -244,12 +244,10 @@ def group_cells(
     centres_all = cell_centres_xy_px(rr_all, cc_all, s, image_wh)
     cells_all = np.stack([rr_all, cc_all], axis=1).astype(np.int32)
     groups = []
-    start = 0
-    for end in ends.tolist():
-        sl = slice(start, end)
-        start = end
-        if end - sl.start < min_cells:
+    for start, end in zip([0, *ends[:-1].tolist()], ends.tolist()):
+        if end - start < min_cells:
             continue
+        sl = slice(start, end)
         v = v_all[sl]
         mass = float(v.sum())
         w = v if mass > 0 else np.ones_like(v)
