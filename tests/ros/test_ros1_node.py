@@ -218,10 +218,17 @@ def test_node_under_load_drops_frames_keeps_latency_bounded_and_picks_up_a_retur
     assert len(arrivals) > 20
     period_ms = float(np.median(np.diff(arrivals))) * 1e-6
     assert period_ms > 1.5 * 1000 / first["rate_hz_sent"], "the loop was not slower than the camera: nothing was tested"
-    # latency from the described image's stamp to the map's arrival, after the first second: below
-    # 3 loop periods for nearly every frame, and bounded for all (a queue would grow without end)
-    lat_ms = np.array([(r - s) * 1e-6 for s, r in first["perplexity"]])[len(arrivals) // 5:]
-    assert np.percentile(lat_ms, 90) < 3 * period_ms, (np.percentile(lat_ms, 90), period_ms)
+    # latency from the described image's stamp to the map's arrival, after the first second. A map
+    # describes the frame taken at the start of the loop's previous iteration, so it arrives two
+    # iterations after that frame was grabbed: what is left over (`wait`) is how long the frame
+    # waited before the loop took it -- under a loop period when the newest frame wins, a period
+    # or more per frame queued. Measured against the iterations' own durations, not their median,
+    # so that a loaded machine's jitter is not taken for a queue.
+    skip = len(arrivals) // 5
+    lat_ms = np.array([(r - s) * 1e-6 for s, r in first["perplexity"]])[skip:]
+    arr_ms = arrivals[skip:] * 1e-6
+    wait_ms = lat_ms[2:] - (arr_ms[2:] - arr_ms[:-2])
+    assert np.percentile(wait_ms, 90) < period_ms, (np.percentile(wait_ms, 90), period_ms)
     assert lat_ms.max() < 6 * period_ms, (lat_ms.max(), period_ms)
     # drops are counted and published; a WARN when most frames are dropped
     diag = first["diagnostics"]
