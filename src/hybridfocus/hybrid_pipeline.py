@@ -164,6 +164,9 @@ class HybridPipeline:
         self._pool: Any = None
         # a request on the worker: (future, frame it describes, that frame's stamp, motion since then, frame it is used at)
         self._pending: tuple[Any, int, int, ImageMotion, int] | None = None
+        # a request sent a step early, with the frame as it came in, before it is described:
+        # (future, input frame, its stamp); taken over when that frame is described and due
+        self._ahead: tuple[Any, int, int] | None = None
         self._latest_detected = -1  # described frame of the newest detections handed to the hybrid focus
         if not callable(clock):
             raise TypeError("clock must be a callable returning seconds")
@@ -219,6 +222,7 @@ class HybridPipeline:
         candidates = r.interpretation if r.interpretation is not None else r.perplexity
         if self.detector is not None and self.detect_beside:
             dets, detected = self._detect_beside(described, int(r.perplexity_frame), stamp, motion, candidates)
+            self._request_ahead(int(r.frame_index), image_bgr, int(stamp_ns))
         elif self.detector is not None:
             due = self._since_detection is None or self._since_detection + 1 >= self.detect_every
             if due or (self.detect_new_targets and self.hybrid.wants_detection(candidates, motion)):
@@ -278,27 +282,50 @@ class HybridPipeline:
                     self._latest_detected = asked_at
             else:
                 self._pending = (fut, asked_at, asked_stamp, since, use_at)
+        ahead = self._ahead
+        if ahead is not None and ahead[1] <= frame:
+            self._ahead = None
+        ahead = ahead if ahead is not None and ahead[1] == frame else None
         # the collected detections are older than this frame: a new target is checked on this one
+        # (with the request sent for it a step early, when there is one: the same image)
         if self.detect_new_targets and self.hybrid.wants_detection(candidates, motion):
-            dets = self.detector.detect(image)
+            dets = ahead[0].result() if ahead is not None else self.detector.detect(image)
             self.n_detections_ += 1
             self._latest_detected = frame
             self._since_detection = 0
             return dets, (dets, stamp_ns)
         due = self._since_detection is None or self._since_detection + 1 >= self.detect_every
         if self._pending is None and due:
-            if self._pool is None:
-                from concurrent.futures import ThreadPoolExecutor
-
-                self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="hybridfocus-detector")
-            # the image is the caller's: the worker gets its own copy
-            self._pending = (self._pool.submit(self.detector.detect, image.copy()), frame, stamp_ns,
-                             ImageMotion.identity(motion.source, 1.0), frame + self.detect_every)
+            fut = ahead[0] if ahead is not None else self._submit(image)
+            self._pending = (fut, frame, stamp_ns, ImageMotion.identity(motion.source, 1.0), frame + self.detect_every)
             self.n_detections_ += 1
             self._since_detection = 0
         else:
             self._since_detection = 0 if self._since_detection is None else self._since_detection + 1
         return dets, detected
+
+    def _submit(self, image: np.ndarray) -> Any:
+        """A detection of ``image`` on the worker thread (started on first use); the image is the
+        caller's, so the worker gets its own copy."""
+        if self._pool is None:
+            from concurrent.futures import ThreadPoolExecutor
+
+            self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="hybridfocus-detector")
+        return self._pool.submit(self.detector.detect, image.copy())
+
+    def _request_ahead(self, frame: int, image: np.ndarray, stamp_ns: int) -> None:
+        """Send the request the next step will make for the input ``frame`` now, a loop iteration
+        early: the frame is described (and its request decided) one step after it came in, and by
+        then the worker has had that step's time on it. Sent only when the next step's rule will
+        ask for it (no request in flight by then, and due); a new-target check that comes first
+        takes its result too, so the results stay those of requests at the described frames."""
+        if self._ahead is not None or self.detector is None:
+            return
+        p = self._pending
+        free = p is None or frame >= p[4]
+        due = self._since_detection is None or self._since_detection + 1 >= self.detect_every
+        if free and due:
+            self._ahead = (self._submit(image), frame, stamp_ns)
 
     def close(self) -> None:
         """Stop the detector worker (waiting for a request in flight); the pipeline can still step."""
@@ -306,6 +333,7 @@ class HybridPipeline:
             self._pool.shutdown(wait=True)
             self._pool = None
         self._pending = None
+        self._ahead = None
 
     def __getstate__(self) -> dict:
         # for a checkpoint: no worker thread; a request in flight is waited for and kept as done
@@ -314,6 +342,9 @@ class HybridPipeline:
         if self._pending is not None:
             fut, *rest = self._pending
             state["_pending"] = (_Done(fut.result()), *rest)
+        if self._ahead is not None:
+            fut, *rest = self._ahead
+            state["_ahead"] = (_Done(fut.result()), *rest)
         return state
 
     def __del__(self) -> None:

@@ -265,6 +265,43 @@ def test_detector_beside_the_loop_consumes_fixed_frames_and_moves_the_boxes():
         assert s.hybrid.suppressed.any() and s.focus.has_focus and abs(s.focus.xy_px[1] - 176) < 1
 
 
+def test_detector_beside_the_loop_starts_on_a_frame_as_it_comes_in():
+    """The request for a due frame goes to the worker in the step the frame comes in, a step
+    before the frame is described: the worker has that step's time on it, and what the loop uses
+    (which frames, when, the boxes) is as before."""
+    import threading
+    import time
+
+    class HeldDetector(RedDetector):
+        """Holds its run on frame 3 until released, and records which frames it started."""
+
+        def __init__(self):
+            super().__init__()
+            self.started, self.go = [], threading.Event()
+
+        def detect(self, image_bgr):
+            t = next((t for t in range(14) if np.array_equal(image_bgr, frame(t, shift_px=8))), None)
+            self.started.append(t)
+            if t == 3:
+                assert self.go.wait(10)
+            return super().detect(image_bgr)
+
+    det = HeldDetector()
+    pipe = make(det, ScriptedMotion({t * SEC // 10: (-8.0, 0.0) for t in range(4, 14)}))
+    pipe.detect_every, pipe.detect_new_targets, pipe.detect_beside = 3, False, True
+    steps = [pipe.step(frame(t, shift_px=8), t * SEC // 10) for t in range(4)]  # frame 3 comes in
+    deadline = time.monotonic() + 5
+    while 3 not in det.started and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert det.started == [0, 3]  # frame 0 was requested when described (no step before it had a map)
+    det.go.set()
+    steps += [pipe.step(frame(t, shift_px=8), t * SEC // 10) for t in range(4, 14)]
+    pipe.close()
+    assert [i for i, s in enumerate(steps) if s.detections is not None] == [4, 7, 10, 13]
+    assert det.started == [0, 3, 6, 9, 12] and pipe.n_detections_ == 5
+    np.testing.assert_allclose(steps[10].detections.xyxy[0], [192 - 48, 64, 256 - 48, 96], atol=0.5)
+
+
 def test_detector_beside_the_loop_is_deterministic_with_the_real_detector():
     from hybridfocus.detect import NanoDetDetector
     from hybridfocus.sim.mixed import MixedScene
