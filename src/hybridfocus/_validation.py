@@ -41,7 +41,8 @@ def check_int(name: str, value: Any, *, minimum: int | None = None, maximum: int
     return v
 
 
-def _check_real(name: str, value: Any) -> float:
+def check_real(name: str, value: Any) -> float:
+    """Return ``value`` as float after checking it is a finite real number."""
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
         raise TypeError(f"{name} must be a real number, got {_describe(value)}")
     v = float(value)
@@ -50,14 +51,9 @@ def _check_real(name: str, value: Any) -> float:
     return v
 
 
-def check_real(name: str, value: Any) -> float:
-    """Return ``value`` as float after checking it is a finite real number."""
-    return _check_real(name, value)
-
-
 def check_positive(name: str, value: Any) -> float:
     """Return ``value`` as float after checking it is finite and > 0."""
-    v = _check_real(name, value)
+    v = check_real(name, value)
     if v <= 0:
         raise ValueError(f"{name} must be > 0, got {v}")
     return v
@@ -65,7 +61,7 @@ def check_positive(name: str, value: Any) -> float:
 
 def check_nonneg(name: str, value: Any) -> float:
     """Return ``value`` as float after checking it is finite and >= 0."""
-    v = _check_real(name, value)
+    v = check_real(name, value)
     if v < 0:
         raise ValueError(f"{name} must be >= 0, got {v}")
     return v
@@ -73,7 +69,7 @@ def check_nonneg(name: str, value: Any) -> float:
 
 def check_probability(name: str, value: Any) -> float:
     """Return ``value`` as float after checking 0 <= value <= 1."""
-    v = _check_real(name, value)
+    v = check_real(name, value)
     if not 0.0 <= v <= 1.0:
         raise ValueError(f"{name} must be in [0, 1], got {v}")
     return v

@@ -165,8 +165,8 @@ class HybridPipeline:
         # a request on the worker: (future, frame it describes, that frame's stamp, motion since then, frame it is used at)
         self._pending: tuple[Any, int, int, ImageMotion, int] | None = None
         # a request sent a step early, with the frame as it came in, before it is described:
-        # (future, input frame, its stamp); taken over when that frame is described and due
-        self._ahead: tuple[Any, int, int] | None = None
+        # (future, input frame); taken over when that frame is described
+        self._ahead: tuple[Any, int] | None = None
         self._latest_detected = -1  # described frame of the newest detections handed to the hybrid focus
         if not callable(clock):
             raise TypeError("clock must be a callable returning seconds")
@@ -222,10 +222,9 @@ class HybridPipeline:
         candidates = r.interpretation if r.interpretation is not None else r.perplexity
         if self.detector is not None and self.detect_beside:
             dets, detected = self._detect_beside(described, int(r.perplexity_frame), stamp, motion, candidates)
-            self._request_ahead(int(r.frame_index), image_bgr, int(stamp_ns))
+            self._request_ahead(int(r.frame_index), image_bgr)
         elif self.detector is not None:
-            due = self._since_detection is None or self._since_detection + 1 >= self.detect_every
-            if due or (self.detect_new_targets and self.hybrid.wants_detection(candidates, motion)):
+            if self._due() or (self.detect_new_targets and self.hybrid.wants_detection(candidates, motion)):
                 dets = self.detector.detect(described)
                 detected = (dets, stamp)
                 self.n_detections_ += 1
@@ -282,10 +281,9 @@ class HybridPipeline:
                     self._latest_detected = asked_at
             else:
                 self._pending = (fut, asked_at, asked_stamp, since, use_at)
-        ahead = self._ahead
-        if ahead is not None and ahead[1] <= frame:
-            self._ahead = None
-        ahead = ahead if ahead is not None and ahead[1] == frame else None
+        ahead = self._ahead if self._ahead is not None and self._ahead[1] == frame else None
+        if self._ahead is not None and self._ahead[1] <= frame:
+            self._ahead = None  # taken now, or sent for a frame that was never described
         # the collected detections are older than this frame: a new target is checked on this one
         # (with the request sent for it a step early, when there is one: the same image)
         if self.detect_new_targets and self.hybrid.wants_detection(candidates, motion):
@@ -294,8 +292,7 @@ class HybridPipeline:
             self._latest_detected = frame
             self._since_detection = 0
             return dets, (dets, stamp_ns)
-        due = self._since_detection is None or self._since_detection + 1 >= self.detect_every
-        if self._pending is None and due:
+        if self._pending is None and self._due():
             fut = ahead[0] if ahead is not None else self._submit(image)
             self._pending = (fut, frame, stamp_ns, ImageMotion.identity(motion.source, 1.0), frame + self.detect_every)
             self.n_detections_ += 1
@@ -313,19 +310,21 @@ class HybridPipeline:
             self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="hybridfocus-detector")
         return self._pool.submit(self.detector.detect, image.copy())
 
-    def _request_ahead(self, frame: int, image: np.ndarray, stamp_ns: int) -> None:
+    def _due(self) -> bool:
+        """Whether the next described frame is due for a periodic detection."""
+        return self._since_detection is None or self._since_detection + 1 >= self.detect_every
+
+    def _request_ahead(self, frame: int, image: np.ndarray) -> None:
         """Send the request the next step will make for the input ``frame`` now, a loop iteration
         early: the frame is described (and its request decided) one step after it came in, and by
         then the worker has had that step's time on it. Sent only when the next step's rule will
         ask for it (no request in flight by then, and due); a new-target check that comes first
         takes its result too, so the results stay those of requests at the described frames."""
-        if self._ahead is not None or self.detector is None:
+        if self._ahead is not None:
             return
-        p = self._pending
-        free = p is None or frame >= p[4]
-        due = self._since_detection is None or self._since_detection + 1 >= self.detect_every
-        if free and due:
-            self._ahead = (self._submit(image), frame, stamp_ns)
+        free = self._pending is None or frame >= self._pending[4]  # collected before the next step decides
+        if free and self._due():
+            self._ahead = (self._submit(image), frame)
 
     def close(self) -> None:
         """Stop the detector worker (waiting for a request in flight); the pipeline can still step."""
