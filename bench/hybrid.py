@@ -84,6 +84,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--k-lo", type=float, default=1.0, help="thesis band (--preset thesis only)")
     p.add_argument("--k-hi", type=float, default=math.inf, help="thesis band (--preset thesis only)")
     p.add_argument("--detect-every", type=int, default=3)
+    p.add_argument("--model", default=None, help="detector model file (default: the shipped NanoDet)")
     p.add_argument("--detect-beside", action="store_true", help="score the hybrid focus with the detector beside the loop")
     p.add_argument("--speed-frames", type=int, default=150, help="frames per method of the 640x480 speed run (0: skip it)")
     p.add_argument("--motion", choices=("visual", "truth"), default="visual", help="ego-motion source for the hybrid focus")
@@ -183,7 +184,7 @@ def main(argv: list[str] | None = None) -> dict:
         cv2.setNumThreads(1)
     except ImportError:  # pragma: no cover
         pass
-    detector = load_detector()
+    detector = load_detector(args.model)
     n_frames = args.onset + args.n_post + 1  # +1: the focus lags by one frame
     post = range(args.onset, args.onset + args.n_post)
     scenes = DEFAULT_SCENES[: args.scenes]
