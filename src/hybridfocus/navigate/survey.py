@@ -13,7 +13,8 @@ projects the focus pixel to the seabed with the camera's altitude and focal leng
   no longer novel, so the dwell does not wait for sightings), gives up after ``budget_s`` or when
   the target is not seen again within ``lost_s`` on the way, marks the place visited and returns to where it left the
   plan. A new target must score at least ``min_score``, come after the first ``warmup_s`` (the
-  score's statistics settle), stand alone in its frame (``isolation`` at least ``min_isolation``:
+  score's statistics settle: at a survey's 2 frames/s the channels' running statistics, started
+  from a few alike views, accept most of the view for about the first 25 s), stand alone in its frame (``isolation`` at least ``min_isolation``:
   an object is a peak of a cell or two, a new terrain patch lifts a broad part of the view) and
   be confirmed: ``confirm_n`` sightings
   within ``confirm_radius_m`` of each other within ``confirm_window_s`` (a curious focus that
@@ -144,7 +145,7 @@ class CuriousPolicy:
                  budget_s: float = 75.0, lost_s: float = 8.0, track_radius_m: float = 1.2, visited_radius_m: float = 1.5,
                  switch_ratio: float = 1.5, min_switch_s: float = 3.0, min_score: float = 5.0, confirm_n: int = 3,
                  confirm_radius_m: float = 0.5, confirm_window_s: float = 2.5, min_isolation: float = 5.0,
-                 warmup_s: float = 10.0, max_off_plan_fraction: float | None = None,
+                 warmup_s: float = 30.0, max_off_plan_fraction: float | None = None,
                  area_m: tuple[float, float, float, float] | None = None) -> None:
         self._plan = _PlanFollower(plan, reached_m)
         self.arrive_m = check_positive("arrive_m", arrive_m)
