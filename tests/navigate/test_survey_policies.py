@@ -70,7 +70,6 @@ def test_a_target_needs_confirmation_score_and_isolation():
     assert r.mode == "survey"
 
 
-
 def test_the_default_warm_up_outlasts_the_statistics_first_25_s():
     """With the defaults a target seen (and confirmed) at 25 s is not taken; the same at 31 s is."""
     pose = Pose2D(5, 0, 0)
@@ -79,6 +78,7 @@ def test_the_default_warm_up_outlasts_the_statistics_first_25_s():
         for k in range(p.confirm_n):
             p.waypoint(t0 + 0.5 * k, pose, T(6, 1, t0 + 0.5 * k))
         assert (p.mode == "approach") is taken, (t0, p.mode)
+
 
 def test_dwell_then_return_to_where_the_plan_was_left():
     p = _policy(confirm_n=1, dwell_s=5.0, arrive_m=0.3)

@@ -14,8 +14,9 @@ projects the focus pixel to the seabed with the camera's altitude and focal leng
   the target is not seen again within ``lost_s`` on the way, marks the place visited and returns to where it left the
   plan. A new target must score at least ``min_score``, come after the first ``warmup_s`` (the
   score's statistics settle: at a survey's 2 frames/s the channels' running statistics, started
-  from a few alike views, accept most of the view for about the first 25 s), stand alone in its frame (``isolation`` at least ``min_isolation``:
-  an object is a peak of a cell or two, a new terrain patch lifts a broad part of the view) and
+  from a few alike views, accept most of the view for about the first 25 s), stand alone in its
+  frame (``isolation`` at least ``min_isolation``: an object is a peak of a cell or two, a new
+  terrain patch lifts a broad part of the view) and
   be confirmed: ``confirm_n`` sightings
   within ``confirm_radius_m`` of each other within ``confirm_window_s`` (a curious focus that
   jumps about, as on the edge of a new terrain patch, is not worth a trip; an object is seen at
