@@ -107,11 +107,12 @@ class HybridPipeline:
         recognised before it is tracked (default True).
     detect_beside : bool
         Run the detector on a worker thread beside the loop (default False: inline). A request
-        made at described frame *i* is consumed at frame *i* + ``detect_every`` (waiting for it
-        there if it is not done), its boxes moved by the ego-motion from frame *i* to that frame;
-        the next request goes out at once. A new target on a region no detection has checked is
-        still checked at once, inline (``detect_new_targets``). Fixed frames in, fixed frames
-        out: file inputs stay deterministic.
+        for described frame *i* is sent to the worker in the step frame *i* comes in (one step
+        before it is described) and consumed at frame *i* + ``detect_every`` (waiting for it
+        there if it is not done), its boxes moved by the ego-motion from frame *i* to that frame.
+        A new target on a region no detection has checked is still checked at once
+        (``detect_new_targets``): with that early request's result when there is one for the
+        frame, else inline. Fixed frames in, fixed frames out: file inputs stay deterministic.
     revote_known : bool
         When the bottom-up focus lies on a known object (its region at least the hybrid focus's
         ``overlap`` inside the known boxes it will use), the channels vote again without those
