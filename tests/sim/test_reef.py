@@ -136,6 +136,21 @@ def test_static_object_is_reached_by_the_camera():
         np.testing.assert_allclose(cb - ca, s.image_shift(i), atol=1.0)  # thresholded masks: +-1 px
 
 
+def test_a_static_camouflaged_object_is_placed_and_matches_the_seabed():
+    # the static placement renders the object while searching for its place: the camouflage's
+    # statistics must exist by then (this combination raised AttributeError)
+    s = make_reef_survey(entry="static", obj="knife", seed=2, n_frames=60, onset=30, clutter=0.0, camouflage=True)
+    plain = make_reef_survey(entry="static", obj="knife", seed=2, n_frames=60, onset=30, clutter=0.0)
+    assert 30 <= s.first_visible <= 33 and s.visible_frames[30:].mean() >= 0.8
+    np.testing.assert_array_equal(s.visible_frames, plain.visible_frames)  # camouflage changes colour, not place
+    i = next(i for i in range(30, 60) if s.frame(i).mask.sum() > 500)
+    f, g = s.frame(i), plain.frame(i)
+    np.testing.assert_array_equal(f.mask, g.mask)
+    ring = cv2.dilate(f.mask.astype(np.uint8), np.ones((15, 15), np.uint8)).astype(bool) & ~f.mask
+    gap = lambda img: np.abs(_lab(img)[f.mask].mean(axis=0) - _lab(img)[ring].mean(axis=0))[1:].max()
+    assert gap(f.image) < gap(g.image)
+
+
 def test_entering_object_comes_from_outside():
     s = make_reef_survey(entry="enter", obj="fish", object_speed_px=4.0, seed=1, n_frames=50, onset=30)
     areas = [s.frame(i).mask.sum() for i in range(30, 50)]

@@ -586,13 +586,13 @@ class ReefSurvey:
             self._colour, self._alpha = colour, alpha
             self._sc = np.array([(alpha.shape[1] - 1) / 2, (alpha.shape[0] - 1) / 2])
             self._pts = _mask_points(alpha)
-            self._pose, self._present = self._place(rng)
-            if cfg.camouflage:
+            if cfg.camouflage:  # before the placement: a static object's search renders layers
                 cv2 = _cv2()
                 lab = cv2.cvtColor(np.clip(colour, 0, 255) / 255, cv2.COLOR_BGR2Lab)
                 wgt = alpha / alpha.sum()
                 self._dev_l = lab[..., 0] - float((lab[..., 0] * wgt).sum())
                 self._sd_l = float(np.sqrt((self._dev_l ** 2 * wgt).sum())) + 1e-6
+            self._pose, self._present = self._place(rng)
         logger.debug("reef survey %s: world %dx%d px", cfg, ww, wh)
 
     # ------------------------------------------------------------------ placement
