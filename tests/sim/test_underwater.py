@@ -85,6 +85,12 @@ def test_all_assets_render(texture, obj):
         ({"haze": 1.0}, "haze"),
         ({"object_size_px": 1000}, "object_size_px"),
         ({"fps": 0.0}, "fps"),
+        ({"onset": 80, "n_frames": 80}, "onset must be < n_frames"),
+        ({"attenuation": (0.8, 0.7)}, "attenuation must be 3 finite numbers"),
+        ({"water_bgr": (120, 105)}, "water_bgr must be 3"),
+        ({"drift_px": (3.0,)}, "drift_px must be 2"),
+        ({"drift_px": (float("nan"), 1.0)}, "drift_px must be 2 finite"),
+        ({"entry": "drift", "drift_px": (0.0, 0.0)}, "entry='drift' needs a camera drift"),
     ],
 )
 def test_bad_config(kwargs, match):
@@ -96,3 +102,16 @@ def test_frame_index_checked():
     s = UnderwaterSurvey(SurveyConfig(**SMALL))
     with pytest.raises(ValueError, match="frame index"):
         s.frame(12)
+    with pytest.raises(ValueError, match="frame index"):
+        s.frame_mask(12)
+
+
+def test_a_control_may_have_any_onset_and_an_object_larger_than_half_the_view_appears():
+    assert SurveyConfig(onset=80, n_frames=80, with_object=False).onset == 80
+    # the placement drew its centre from an empty range once the object was over half the view
+    for size in (72, 100, 120):
+        s = make_survey(**dict(SMALL, object_size_px=size), seed=1)
+        m = s.frame_mask(11)
+        assert m.any() and not s.frame_mask(5).any()
+        ys, xs = np.nonzero(m)
+        assert abs(xs.mean() - 80) < 80 - 0.3 * size and abs(ys.mean() - 64) < 64 - 0.3 * size

@@ -119,6 +119,20 @@ class SurveyConfig:
         check_int("image_wh[1]", self.image_wh[1], minimum=64)
         check_int("n_frames", self.n_frames, minimum=1)
         check_int("onset", self.onset, minimum=0)
+        if self.with_object and self.onset >= self.n_frames:
+            raise ValueError(f"onset must be < n_frames={self.n_frames} (the object would never be in the sequence), "
+                             f"got {self.onset}; use with_object=False for a control")
+        for name, n in (("drift_px", 2), ("attenuation", 3), ("water_bgr", 3)):
+            v = getattr(self, name)
+            try:
+                vals = [float(x) for x in v]
+            except (TypeError, ValueError):
+                raise ValueError(f"{name} must be {n} numbers, got {v!r}") from None
+            if len(vals) != n or not all(math.isfinite(x) for x in vals):
+                raise ValueError(f"{name} must be {n} finite numbers, got {v!r}")
+        if self.with_object and self.entry == "drift" and not any(float(x) for x in self.drift_px):
+            raise ValueError("entry='drift' needs a camera drift to bring the object into view; drift_px is (0, 0): "
+                             "give a non-zero drift_px or use entry='appear'")
         check_positive("fps", self.fps)
         check_in("texture", self.texture, tuple(SEABED_TEXTURES))
         check_in("obj", self.obj, SURVEY_OBJECTS)
@@ -386,7 +400,8 @@ class UnderwaterSurvey:
             # somewhere in view at the onset, staying in view for the rest of the sequence
             last = cfg.n_frames - 1
             for _ in range(200):
-                u = rng.uniform([s, s], [w - s, h - s])
+                # an object larger than half the view: its centre between w - s and s, about the middle
+                u = rng.uniform([min(s, w - s), min(s, h - s)], [max(s, w - s), max(s, h - s)])
                 world = self.camera_to_world(onset)[:, :2] @ u + self.camera_to_world(onset)[:, 2]
                 uv_last = self.world_to_camera_xy(last, world)
                 if s * 0.6 <= uv_last[0] <= w - s * 0.6 and s * 0.6 <= uv_last[1] <= h - s * 0.6:
@@ -514,6 +529,7 @@ class UnderwaterSurvey:
         """Ground-truth object mask of frame ``i``, shape (H, W), bool (cheaper than :meth:`frame`)."""
         import cv2
 
+        i = check_int("frame index", i, minimum=0, maximum=self.config.n_frames - 1)
         w, h = self.config.image_wh
         if not self.object_visible(i):
             return np.zeros((h, w), bool)
