@@ -87,7 +87,12 @@ def run_room(args: argparse.Namespace) -> int:
         pipeline: Any = build_hybrid_pipeline(load_detector(), detect_every=3, random_state=args.seed, **PIPELINE_KWARGS)
     else:
         pipeline = build_bottom_up_pipeline(random_state=args.seed, **PIPELINE_KWARGS)
-    run = RoomRun(args.policy, pipeline, seed=args.seed, new_xy_m=spot, duration_s=args.duration_s)
+    try:
+        run = RoomRun(args.policy, pipeline, seed=args.seed, new_xy_m=spot, duration_s=args.duration_s)
+    except ValueError as e:
+        raise CLIError(f"--new-object {args.new_object}: {e}" if args.new_object and "new_xy_m" in str(e) else str(e)) from None
+    if int(round(args.duration_s / run.dt_s)) < 1:
+        raise CLIError(f"--duration-s {args.duration_s} is shorter than one frame ({run.dt_s} s): give at least {run.dt_s}")
     viewers = open_viewers(args.mcap, args.rerun)
     video = None if args.no_video else H264Writer(out / "overlay.mp4", fps=1.0 / run.dt_s)
     path = []
@@ -125,12 +130,18 @@ def run_room(args: argparse.Namespace) -> int:
                   "settings": {"duration_s": args.duration_s, "dt_s": run.dt_s, "standoff_m": run.standoff_m,
                                "approach_budget_s": run.approach_budget_s, "robot_radius_m": run.robot_radius_m}})
         write_json_atomic(out / "metrics.json", m)
-        grid = run.loop.grid.cropped(0.5)
         lms = [lm.to_dict() for lm in run.loop.landmarks]
-        truth = [{"class": t["class"], "x_m": t["x_m"], "y_m": t["y_m"], "n": 1, "name": t["name"]} for t in run.world.truth()]
-        write_map_pgm_yaml(grid, out / "map.yaml")
-        write_map_png(grid, out / "map.png", run.loop.landmarks, scale=4, path_xy_m=path, truth=truth)
         write_landmarks_json(lms, out / "landmarks.json")
+        try:
+            grid = run.loop.grid.cropped(0.5)
+        except ValueError:  # stopped before the first scan reached the map (the error that stopped it goes on)
+            grid = None
+        if grid is not None:
+            truth = [{"class": t["class"], "x_m": t["x_m"], "y_m": t["y_m"], "n": 1, "name": t["name"]} for t in run.world.truth()]
+            write_map_pgm_yaml(grid, out / "map.yaml")
+            write_map_png(grid, out / "map.png", run.loop.landmarks, scale=4, path_xy_m=path, truth=truth)
+        else:
+            log.warning("no LiDAR scan reached the map; map.yaml and map.png not written")
     log.info("%s, seed %d: %.0f s simulated in %.1f s; new object at (%.2f, %.2f) %s (closest %.2f m), %d goals "
              "(%d at it), %d visits, %d given up -> %s", args.policy, args.seed, args.duration_s, elapsed, *m["new_object_xy_m"],
              f"reached at {m['reached_t_s']:.1f} s" if m["reached_new_object"] else "not reached", m["closest_to_new_object_m"],

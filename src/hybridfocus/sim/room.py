@@ -61,6 +61,8 @@ PATROL_CORNERS = np.array([[1.75, -1.75], [1.75, 1.75], [-1.75, 1.75], [-1.75, -
 #: reach of it by chance), in view from it, clear of the other objects; the last among the pillars
 NEW_OBJECT_SPOTS = ((2.7, -2.3), (-2.7, 2.3), (2.7, 2.2), (-2.8, -1.8), (0.55, -0.55), (2.8, -1.0))
 NEW_OBJECT_NAME = "new_0"
+#: where the robot starts (x, y) m, facing +x
+ROBOT_START_XY_M = (0.55, -1.75)
 
 
 def room_world(new_xy_m: tuple[float, float] | None) -> TurtleBotWorld:
@@ -167,8 +169,23 @@ class RoomRun:
                                clearance_m=robot_radius_m + 0.05) if policy == "curious" else False
         self.loop = RobotLoop(pipeline, camera=self.sim.camera, mount=self.sim.mount, goals=goals)
         x0, y0, x1, y1 = self._room_bounds()
-        self.robot = Unicycle(Pose2D(0.55, -1.75, 0.0), max_speed_m_s=0.2, max_turn_rad_s=0.6, bounds_m=(x0, y0, x1, y1))
+        self.robot = Unicycle(Pose2D(*ROBOT_START_XY_M, 0.0), max_speed_m_s=0.2, max_turn_rad_s=0.6, bounds_m=(x0, y0, x1, y1))
+        self._check_spot(spot)
         self.metrics = RoomMetrics(self.dt_s, (self.new.x_m, self.new.y_m), self.new.radius_m)
+
+    def _check_spot(self, spot: tuple[float, float]) -> None:
+        """The new object must stand clear of the robot's start and of the room's other objects."""
+        c = self.world.circles
+        new_r = float(c[-1, 2])
+        start_gap = math.hypot(spot[0] - ROBOT_START_XY_M[0], spot[1] - ROBOT_START_XY_M[1]) - new_r
+        if not start_gap >= self.robot_radius_m + 0.05:
+            raise ValueError(f"new_xy_m {spot} puts the new object (radius {new_r} m) on the robot's start at "
+                             f"{ROBOT_START_XY_M}: keep its centre at least {new_r + self.robot_radius_m + 0.05:.2f} m from there")
+        gap = np.hypot(c[:-1, 0] - spot[0], c[:-1, 1] - spot[1]) - c[:-1, 2] - new_r
+        if (gap < 0).any():
+            k = int(np.argmin(gap))
+            raise ValueError(f"new_xy_m {spot} puts the new object inside {self.world.objects[k].name!r} at "
+                             f"({c[k, 0]:.2f}, {c[k, 1]:.2f}), radius {c[k, 2]:.2f} m: choose a free spot")
 
     def _room_bounds(self) -> tuple[float, float, float, float]:
         w = self.world.walls_m
