@@ -31,6 +31,13 @@ def test_lawnmower_plan_covers_the_area_in_lanes():
     assert np.allclose(pol.waypoint(0, Pose2D(1, 1, 0)), [9, 1])  # the first waypoint is reached at the start
 
 
+def test_a_strip_narrower_than_the_margins_gets_one_lane_along_its_middle():
+    np.testing.assert_allclose(lawnmower_plan((0, 0, 40, 2), 2.0, margin_m=1.2), [[1.2, 1.0], [38.8, 1.0]])
+    np.testing.assert_allclose(lawnmower_plan((0, 0, 2, 5), 2.0, margin_m=1.2), [[1.0, 1.2], [1.0, 1.2], [1.0, 3.2], [1.0, 3.2]])
+    with pytest.raises(ValueError, match="area_m"):
+        lawnmower_plan((0, 0, 0, 5), 1.0)
+
+
 def test_random_policy_is_seeded_and_stays_in_the_area():
     a = RandomPolicy((0, 0, 10, 5), random_state=3)
     b = RandomPolicy((0, 0, 10, 5), random_state=3)

@@ -29,6 +29,29 @@ def test_world_terrain_and_objects(world):
     assert crab.position(crab.end_s + 1.0) is None
 
 
+@pytest.mark.parametrize("kw, err, match", [
+    (dict(area_m=(3.0, 2.0), world_res_m=5.0), ValueError, "too coarse"),
+    (dict(area_m=(1000.0, 1000.0)), ValueError, "more than"),
+    (dict(area_m=(math.inf, 2.0)), ValueError, "area_m"),
+    (dict(n_static=2.5), TypeError, "n_static must be an integer"),
+    (dict(n_static=-1), ValueError, "n_static must be >= 0"),
+    (dict(n_crabs=-2), ValueError, "n_crabs must be >= 0"),
+])
+def test_bad_world_config_is_named(kw, err, match):
+    with pytest.raises(err, match=match):
+        SeabedConfig(**kw)
+
+
+def test_a_transect_narrower_than_the_footprint_is_surveyed_along_its_middle():
+    from hybridfocus.pipeline import build_bottom_up_pipeline
+
+    for policy in ("lawnmower", "curious", "random"):  # the plan was empty: IndexError / "no waypoints"
+        run = SurveyRun(policy, build_bottom_up_pipeline(), duration_s=3.0, world=SeabedConfig(area_m=(40.0, 2.0)), map_mi=False)
+        for _ in run.run():
+            pass
+        assert run.metrics.path_length_m > 0.5 and run.metrics.area_covered_m2 > 2.0
+
+
 def test_camera_pixels_and_seabed_round_trip(world):
     v = DownwardView((160, 120), 60.0, 2.0)
     assert v.footprint_m[0] == pytest.approx(2 * 2.0 * math.tan(math.radians(30)))

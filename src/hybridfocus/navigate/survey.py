@@ -54,11 +54,18 @@ def seabed_point(xy_px: np.ndarray, pose: Pose2D, focal_px: float, altitude_m: f
 
 def lawnmower_plan(area_m: tuple[float, float, float, float], spacing_m: float, *, margin_m: float = 0.5) -> np.ndarray:
     """Waypoints (n, 2) of a boustrophedon over ``area_m`` = (x0, y0, x1, y1): lanes along x,
-    ``spacing_m`` apart in y, starting at the south-west corner."""
+    ``spacing_m`` apart in y, starting at the south-west corner, ``margin_m`` inside the area's
+    edges; an area narrower than two margins gets one lane (or lane end) along its middle."""
     check_positive("spacing_m", spacing_m)
     x0, y0, x1, y1 = (float(v) for v in area_m)
+    if not (math.isfinite(x0 + y0 + x1 + y1) and x1 > x0 and y1 > y0):
+        raise ValueError(f"area_m must be (x0, y0, x1, y1) with x1 > x0 and y1 > y0, got {tuple(area_m)!r}")
     xa, xb = x0 + margin_m, x1 - margin_m
+    if xa > xb:
+        xa = xb = 0.5 * (x0 + x1)
     ys = np.arange(y0 + margin_m, y1 - margin_m + 1e-9, spacing_m)
+    if not ys.size:
+        ys = np.array([0.5 * (y0 + y1)])
     pts = []
     for i, y in enumerate(ys):
         a, b = (xa, xb) if i % 2 == 0 else (xb, xa)

@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._rng import check_random_state
-from .._validation import check_nonneg, check_positive
+from .._validation import check_int, check_nonneg, check_positive
 from ..geometry import PinholeCamera
 from ..navigate.survey import seabed_point
 from ..types import Pose2D
@@ -37,6 +37,7 @@ from ..types import Pose2D
 __all__ = ["TERRAIN_CLASSES", "SeabedConfig", "SeabedWorld", "DownwardView", "Unicycle", "NovelObject"]
 
 TERRAIN_CLASSES = ("sand", "rock", "weed", "gravel")
+_MAX_WORLD_PX = 60_000_000  # the world image is float32 BGR plus per-class weights: about 1 GB at this size
 # BGR base colours before the water, and texture (grain scale m, contrast, streaks)
 _TERRAIN_LOOK = {
     "sand": ((150, 190, 210), 0.03, 0.10, 0.0),
@@ -85,8 +86,19 @@ class SeabedConfig:
             check_positive(name, getattr(self, name))
         check_nonneg("crab_speed_m_s", self.crab_speed_m_s)
         check_nonneg("crab_start_s", self.crab_start_s)
-        if len(self.area_m) != 2 or min(self.area_m) <= 0:
+        if len(self.area_m) != 2 or not all(math.isfinite(float(v)) and float(v) > 0 for v in self.area_m):
             raise ValueError(f"area_m must be two positive numbers, got {self.area_m!r}")
+        check_int("n_static", self.n_static, minimum=0)
+        check_int("n_crabs", self.n_crabs, minimum=0)
+        W, H = (float(v) for v in self.area_m)
+        rows, cols = round(H / self.world_res_m), round(W / self.world_res_m)
+        if min(rows, cols) < 2 or self.class_res_m > min(W, H):
+            raise ValueError(f"world_res_m={self.world_res_m} / class_res_m={self.class_res_m} are too coarse for "
+                             f"area_m={self.area_m!r} ({cols}x{rows} world pixels): use finer resolutions "
+                             "(defaults 0.01 and 0.1 m)")
+        if rows * cols > _MAX_WORLD_PX:
+            raise ValueError(f"area_m={self.area_m!r} at world_res_m={self.world_res_m} is a {cols}x{rows} px world image, "
+                             f"more than {_MAX_WORLD_PX} px: use a smaller area or a coarser world_res_m")
 
 
 @dataclass(frozen=True)
