@@ -297,3 +297,15 @@ def test_an_mcap_cut_off_while_recording_is_read_up_to_the_cut(tmp_path):
         assert stamp == st[i] - st[0]
     what = [x["what"] for x in src.losses["items"]]
     assert "the MCAP summary and index" in what and "the end of the MCAP file" in what
+
+
+def test_the_bag_writer_makes_its_folder_and_its_images_read_back(tmp_path):
+    from hybridfocus.io.ros1_bag_writer import Ros1BagWriter
+
+    img = np.random.default_rng(0).integers(0, 255, (24, 32, 3), dtype=np.uint8)
+    w = Ros1BagWriter(tmp_path / "not" / "yet" / "run.bag")  # "No such file or directory: 'run.bag.part'" before
+    w.image("/camera/image_raw", 1_000_000_000, "camera", img)
+    path = w.close()
+    assert path == tmp_path / "not" / "yet" / "run.bag" and not (path.parent / "run.bag.part").exists()
+    frames = list(open_source(path, topic="/camera/image_raw"))
+    assert len(frames) == 1 and np.array_equal(frames[0].image, img)

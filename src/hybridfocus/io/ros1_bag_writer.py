@@ -42,6 +42,7 @@ class Ros1BagWriter:
         if self.path.suffix.lower() != ".bag":
             raise ValueError(f"a ROS 1 bag file name ends in .bag, got {str(path)!r}")
         self._tmp = self.path.with_name(self.path.name + ".part")
+        self.path.parent.mkdir(parents=True, exist_ok=True)  # as every other writer does
         self._tmp.unlink(missing_ok=True)
         self.ts = get_typestore(Stores.ROS1_NOETIC)
         if "tf2_msgs/msg/TFMessage" not in self.ts.types:
