@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from hybridfocus.focus import PerplexityInterpreter
-from hybridfocus.pipeline import STAGES, BottomUpPipeline, StepResult
+from hybridfocus.pipeline import STAGES, BottomUpPipeline, StepResult, build_bottom_up_pipeline
 from hybridfocus.types import PerplexityMap, WordObservations
 
 W, H, S = 160, 128, 32
@@ -135,6 +135,10 @@ def test_bad_inputs():
         pipe.step(np.zeros((H, 80, 3), np.uint8), 20)
     with pytest.raises(TypeError, match="uint8"):
         pipe.step(np.zeros((H, W, 3), np.float32), 30)
+    for h, w in ((3, 3), (15, 640), (640, 15)):  # named, not "smaller than downscale=4" from the registration
+        with pytest.raises(ValueError, match=f"image_bgr is {w}x{h} px; the pipeline needs at least 16x16"):
+            build_bottom_up_pipeline().step(np.zeros((h, w, 3), np.uint8), 0)
+    build_bottom_up_pipeline().step(np.zeros((16, 16, 3), np.uint8), 0)
     with pytest.raises(TypeError, match="extract"):
         BottomUpPipeline(object(), CountingModel())
     with pytest.raises(TypeError, match="partial_fit"):

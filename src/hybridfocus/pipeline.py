@@ -57,6 +57,8 @@ STAGES = ("words", "register", "fit", "refine", "perplexity", "focus")
 #: focus modes of ``hybridfocus run``: this module's loop alone, or with the detector and the
 #: ego-motion in :class:`hybridfocus.hybrid_pipeline.HybridPipeline`
 FOCUS_MODES = ("bottom-up", "hybrid")
+#: the smallest frame side the loop takes, pixels
+MIN_IMAGE_PX = 16
 
 
 @runtime_checkable
@@ -362,7 +364,8 @@ class BottomUpPipeline:
         Parameters
         ----------
         image_bgr : ndarray, shape (H, W, 3), uint8
-            The frame, BGR; every frame must have the first frame's size.
+            The frame, BGR, at least ``MIN_IMAGE_PX`` (16) pixels each way; every frame must have
+            the first frame's size.
         stamp_ns : int
             Its timestamp, increasing from frame to frame.
 
@@ -373,6 +376,9 @@ class BottomUpPipeline:
         check_image_bgr("image_bgr", image_bgr)
         stamp_ns = check_int("stamp_ns", stamp_ns)
         h, w = image_bgr.shape[:2]
+        if min(w, h) < MIN_IMAGE_PX:
+            raise ValueError(f"image_bgr is {w}x{h} px; the pipeline needs at least {MIN_IMAGE_PX}x{MIN_IMAGE_PX} "
+                             "(the registration's thumbnail, a cell of words): upscale the frames or crop less")
         if self.image_wh_ is None:
             self.image_wh_ = (w, h)
             for interp_ in (self.interpreter, getattr(self._channel, "interpreter", None)):

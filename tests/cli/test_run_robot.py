@@ -107,6 +107,18 @@ def test_bad_robot_options_are_named(tmp_path, caplog, argv, message):
     assert message in caplog.text
 
 
+def test_scan_and_odom_on_a_video_say_they_need_a_robot_log(tmp_path, caplog):
+    import cv2
+
+    video = tmp_path / "v.avi"
+    w = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"MJPG"), 5.0, (64, 48))
+    for _ in range(3):
+        w.write(np.zeros((48, 64, 3), np.uint8))
+    w.release()
+    assert run_cli("run", video, "--scan", "/scan", "--odom", "/odom", "--out", tmp_path / "o") == 2
+    assert "--scan/--odom read a robot log" in caplog.text and "Unrecognized storage format" not in caplog.text
+
+
 def test_sim_bag_holds_camera_laser_odometry_and_tf(turtlebot_bag):
     src = RobotLogSource(turtlebot_bag / "tb.bag", scan_topic="/scan", odom_topic="/odom")
     assert src.topic == "/camera/rgb/image_raw/compressed" and src.frame_count == 200

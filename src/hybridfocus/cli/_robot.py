@@ -140,6 +140,11 @@ def _check(args: argparse.Namespace) -> None:
         raise CLIError("--checkpoint-every and --resume are not available with --scan/--odom yet")
     if args.fps is not None:
         raise CLIError("--fps cannot be used with --scan/--odom: frames, scans and poses are matched by the log's own times")
+    from ..io.bag import is_bag
+
+    if Path(args.input).exists() and not is_bag(args.input):
+        raise CLIError(f"--scan/--odom read a robot log (a ROS 1 .bag, a ROS 2 bag folder or an .mcap file); "
+                       f"{args.input!r} is not one: drop --scan/--odom to run on it as a video or image folder")
 
 
 def run_robot_log(args: argparse.Namespace, build_pipeline: Any, run: Any) -> dict[str, Any]:
