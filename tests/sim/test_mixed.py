@@ -56,3 +56,7 @@ def test_bad_configurations():
         MixedSceneConfig(n_frames=10, onset=10)
     with pytest.raises(ValueError, match="do not stay in view"):
         MixedScene(image_wh=(160, 120), known_size_px=100, unknown_size_px=100, n_frames=30, onset=5)
+    with pytest.raises(ValueError, match="48 px apart in the 64x64 view.*larger image_wh"):
+        MixedScene(image_wh=(64, 64), known_size_px=8, unknown_size_px=8, n_frames=5, onset=2)
+    with pytest.raises(ValueError, match="at least two frames; this scene has n_frames=1"):
+        MixedScene(n_frames=1, onset=0).shift_trajectory()

@@ -36,6 +36,8 @@ KNOWN_OBJECTS = {"person": "person", "cat": "cat"}
 UNKNOWN_OBJECTS = ("crate", "starfish")
 #: floor texture -> tint (BGR)
 FLOOR_TEXTURES = {"gravel": (150, 185, 205), "grass": (95, 160, 120), "brick": (135, 150, 175)}
+#: the least gap between the two objects (along x or y), pixels
+_MIN_GAP_PX = 48
 
 
 @dataclass(frozen=True)
@@ -287,10 +289,12 @@ class MixedScene:
             if kxy is None or uxy is None:
                 break
             gap = np.abs(kxy - uxy) - (ext_k + ext_u) / 2
-            if gap.max() >= 48:
+            if gap.max() >= _MIN_GAP_PX:
                 break
         else:
-            raise ValueError("cannot place both objects apart in the view: lower the object sizes or the drift")
+            raise ValueError(f"cannot place both objects {_MIN_GAP_PX} px apart in the {w}x{h} view for the whole "
+                             "sequence: use a larger image_wh, smaller known_size_px / unknown_size_px, a lower "
+                             "drift_px or fewer frames after the onset, or show one object (with_known / with_unknown)")
         return kxy, uxy
 
     # -- geometry -----------------------------------------------------------------------
@@ -318,6 +322,8 @@ class MixedScene:
         from ..egomotion import ShiftTrajectory
 
         n = self.config.n_frames
+        if n < 2:
+            raise ValueError(f"a shift trajectory needs at least two frames; this scene has n_frames={n}")
         shifts = np.array([self.image_shift(i) for i in range(n)]).reshape(n, 2)
         t = np.array([self.stamp_ns(i) * 1e-9 for i in range(n)])
         return ShiftTrajectory(t, shifts[:, 0], shifts[:, 1], name="mixed scene ground truth")
