@@ -56,8 +56,11 @@ def test_report_command_and_an_interrupted_run(tmp_path, run_dir, caplog):
     shutil.copytree(run_dir, copy)
     (copy / "report.html").unlink()
     assert main(["report", str(copy)]) == 0 and (copy / "report.html").exists()
+    (tmp_path / "empty").mkdir()
     assert main(["report", str(tmp_path / "empty")]) == 2
     assert "no summary.json" in caplog.text
+    assert main(["report", str(tmp_path / "missing")]) == 2
+    assert "'" + str(tmp_path / "missing") + "' is not a folder" in caplog.text
     # a hybrid run stopped by Ctrl-C: `run` writes the report of what it did
     scene = MixedScene(n_frames=20, onset=6, seed=0)
     clip = tmp_path / "mixed.mp4"

@@ -36,6 +36,11 @@ def test_names_frames_and_stamps():
         s.frame(16)
     with pytest.raises(IndexError):
         s.frame(-1)
+    for bad in (-1, 16):  # -1 gave the last frame's shift
+        with pytest.raises(IndexError, match="frame index"):
+            s.image_shift(bad)
+        with pytest.raises(IndexError, match="frame index"):
+            s.world_to_image_xy(bad, [0.0, 0.0])
 
 
 @pytest.mark.parametrize("seabed", REEF_SEABEDS)

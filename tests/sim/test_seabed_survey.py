@@ -207,6 +207,14 @@ def test_peak_over_far_cells():
     assert peak_over_far_cells(np.full((2, 2), np.nan)) == -math.inf
 
 
+def test_sim_survey_refuses_less_than_a_frame_and_a_negative_seed(tmp_path, caplog, capsys):
+    assert main(["sim", "survey", "--out", str(tmp_path / "a"), "--fps", "0.1", "--duration-s", "5", "--no-video"]) == 2
+    assert "less than one frame: give at least 10 s" in caplog.text  # it ran 0 frames and exited 0
+    with pytest.raises(SystemExit) as e:
+        main(["sim", "survey", "--out", str(tmp_path / "b"), "--seed", "-1"])
+    assert e.value.code == 2 and "argument --seed: must be an integer >= 0, got '-1'" in capsys.readouterr().err
+
+
 def test_short_closed_loop_run_writes_its_outputs(tmp_path):
     out = tmp_path / "survey"
     assert main(["sim", "survey", "--policy", "curious", "--out", str(out), "--duration-s", "40", "--seed", "1"]) == 0

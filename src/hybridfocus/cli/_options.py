@@ -9,7 +9,18 @@ from typing import Any, Mapping
 
 from . import CLIError
 
-__all__ = ["add_options", "options_from_args"]
+__all__ = ["add_options", "nonneg_int", "options_from_args"]
+
+
+def nonneg_int(text: str) -> int:
+    """argparse ``type`` of a count or seed: an integer >= 0 (argparse names the flag in its error)."""
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text!r}")
+    return v
 
 
 def _shown(v: Any) -> str:

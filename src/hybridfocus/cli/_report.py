@@ -37,6 +37,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def _main(args: argparse.Namespace) -> int:
     d = Path(args.dir)
+    if not d.is_dir():
+        raise CLIError(f"{str(d)!r} is not a folder: give a folder written by `hybridfocus run`")
     if not (d / "summary.json").is_file() and not (d / "focus.csv").is_file():
         raise CLIError(f"{str(d)!r} holds no summary.json or focus.csv: give a folder written by `hybridfocus run`")
     path = write_report(d, Path(args.out) if args.out else None)

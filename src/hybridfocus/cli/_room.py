@@ -25,6 +25,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from ._options import nonneg_int
 from . import CLIError, make_output_dir
 
 __all__ = ["register_room", "run_room"]
@@ -40,7 +41,7 @@ def register_room(scenes: Any) -> None:
     r.add_argument("--policy", choices=("curious", "patrol"), default="curious",
                    help="curious: leave the patrol for the goals the focus gives; patrol: the pre-planned loop only")
     r.add_argument("--out", required=True, metavar="DIR", help="output folder (created if missing)")
-    r.add_argument("--seed", type=int, default=0, help="LiDAR noise and the new object's spot (default 0)")
+    r.add_argument("--seed", type=nonneg_int, default=0, help="LiDAR noise and the new object's spot (default 0)")
     r.add_argument("--new-object", default=None, metavar="X,Y", help="where the new object stands, metres (default: by --seed)")
     r.add_argument("--duration-s", type=float, default=300.0, help="simulated seconds (default 300)")
     r.add_argument("--focus", choices=("hybrid", "bottom-up"), default="hybrid",

@@ -10,7 +10,6 @@ as for every ROS 1 node; ROS remapping arguments (``name:=value``) are passed th
 from __future__ import annotations
 
 import argparse
-import math
 import logging
 import sys
 import time

@@ -25,6 +25,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from ._options import nonneg_int
 from . import CLIError
 
 __all__ = ["register", "run_turtlebot"]
@@ -55,7 +56,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     from ..detect.base import DEFAULT_CONF
 
     t.add_argument("--conf", type=float, default=DEFAULT_CONF, help=f"detector score threshold (default {DEFAULT_CONF:g})")
-    t.add_argument("--seed", type=int, default=0, help="random seed for LiDAR and box noise (default 0)")
+    t.add_argument("--seed", type=nonneg_int, default=0, help="random seed for LiDAR and box noise (default 0)")
     t.add_argument("--noise", type=float, default=1.0, metavar="SCALE",
                    help="LiDAR noise as a multiple of the LDS-01 spec (10 mm below 0.5 m, 3.5%% above); 0: none")
     t.add_argument("--box-noise-px", type=float, default=2.0,

@@ -24,6 +24,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from ._options import nonneg_int
 from . import CLIError, make_output_dir
 
 __all__ = ["register_survey", "run_survey"]
@@ -39,7 +40,7 @@ def register_survey(scenes: Any) -> None:
     s.add_argument("--policy", choices=("curious", "lawnmower", "random"), default="curious",
                    help="curious: leave the survey plan for what the focus finds; lawnmower: the plan; random: random waypoints")
     s.add_argument("--out", required=True, metavar="DIR", help="output folder (created if missing)")
-    s.add_argument("--seed", type=int, default=0, help="world, noise and random-policy seed (default 0)")
+    s.add_argument("--seed", type=nonneg_int, default=0, help="world, noise and random-policy seed (default 0)")
     s.add_argument("--duration-s", type=float, default=600.0, help="simulated seconds (default 600)")
     s.add_argument("--fps", type=float, default=2.0, help="camera frames per second (default 2)")
     s.add_argument("--no-video", action="store_true", help="do not write overlay.mp4")
@@ -65,6 +66,9 @@ def run_survey(args: argparse.Namespace) -> int:
         v = getattr(args, name)
         if not (v > 0 and math.isfinite(v)):
             raise CLIError(f"--{name.replace('_', '-')} must be > 0, got {v}")
+    if int(round(args.duration_s * args.fps)) < 1:
+        raise CLIError(f"--duration-s {args.duration_s} at --fps {args.fps} is less than one frame: "
+                       f"give at least {1.0 / args.fps:g} s")
     out = Path(args.out).expanduser()
     make_output_dir(out)
     run = SurveyRun(args.policy, build_bottom_up_pipeline(random_state=args.seed), seed=args.seed,

@@ -443,11 +443,14 @@ class ReefSurvey:
         for (x, y), r, b in zip(p, rad, bright):
             cv2.circle(img, (int(x * 4), int(y * 4)), int(r * 4), (215 * b, 225 * b, 205 * b), -1, cv2.LINE_AA, 2)
 
-    def frame(self, i: int) -> ReefFrame:
-        """Render frame ``i`` (0 <= i < len(self)) as a `ReefFrame`."""
+    def _index(self, i) -> int:
         if not _is_int(i) or not 0 <= i < len(self):
             raise IndexError(f"frame index must be an int in 0..{len(self) - 1}, got {i!r}")
-        i = int(i)
+        return int(i)
+
+    def frame(self, i: int) -> ReefFrame:
+        """Render frame ``i`` (0 <= i < len(self)) as a `ReefFrame`."""
+        i = self._index(i)
         cv2 = _cv2()
         W, H = self.config.image_wh
         img = cv2.warpAffine(self._world, self._M[i], (W, H), flags=cv2.INTER_LINEAR,
@@ -499,11 +502,12 @@ class ReefSurvey:
 
     def world_to_image_xy(self, i: int, xy_px) -> np.ndarray:
         """Mosaic points (..., 2) (x, y) px to image points of frame ``i``, (..., 2) float64."""
-        M = self._M[i]
+        M = self._M[self._index(i)]
         return np.asarray(xy_px, float) @ M[:, :2].T + M[:, 2]
 
     def image_shift(self, i: int) -> np.ndarray:
         """Ground-truth motion (dx, dy) px of the seabed at the image centre from frame i - 1 to i ((0, 0) at 0)."""
+        i = self._index(i)
         if i == 0:
             return np.zeros(2)
         return self.world_to_image_xy(i, self._centre[i - 1]) - self._ctr
