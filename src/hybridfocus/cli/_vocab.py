@@ -16,7 +16,6 @@ from typing import Any, Iterator
 
 import numpy as np
 
-from ._options import nonneg_int
 from . import CLIError
 
 __all__ = ["register", "iter_frames", "collect_descriptors"]
@@ -55,7 +54,7 @@ def register(subparsers: Any) -> None:
         help="comma-separated image scales to extract descriptors at (augmentation; default 1)",
     )
     t.add_argument("--iterations", type=int, default=30, help="maximum k-majority iterations (default 30)")
-    t.add_argument("--seed", type=nonneg_int, default=0, help="random seed (default 0)")
+    t.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     t.add_argument("--clahe", action="store_true", help="CLAHE on the L channel before ORB (underwater)")
     t.add_argument("--max-width", type=int, default=None, help="downscale wider frames to this width first")
     t.add_argument("--no-progress", action="store_true", help="no progress bars")
