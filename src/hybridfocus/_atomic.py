@@ -18,7 +18,8 @@ __all__ = ["atomic_path"]
 class atomic_path:
     """Context manager giving a temporary path next to ``path``; moved onto ``path`` on success.
 
-    The temporary file keeps ``path``'s suffix (numpy appends ``.npz`` otherwise), gets the
+    The temporary file keeps ``path``'s suffix (hand numpy an open file, not the path: ``np.savez``
+    appends ``.npz`` to a name without it, and the empty temporary file would be moved), gets the
     permissions of a normally created file (``mkstemp`` makes it owner-only), and is removed
     when the block raises. Missing parent folders are created.
     """

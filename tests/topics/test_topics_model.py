@@ -252,6 +252,18 @@ def test_save_load_round_trip_continues_identically(tmp_path):
     np.testing.assert_array_equal(loaded.nwk_, m.nwk_)
 
 
+@pytest.mark.parametrize("name", ["model.tm", "model", "model.npz"])
+def test_save_keeps_the_data_under_any_file_name(tmp_path, name):
+    # numpy appends ".npz" to a path without it: the data went to a hidden temp file, the target got 0 bytes
+    frames, _ = planted_frames(2)
+    m = SpatioTemporalTopicModel(40, 4, random_state=3)
+    for f in frames:
+        m.partial_fit(f)
+    m.save(tmp_path / name)
+    assert sorted(p.name for p in tmp_path.iterdir()) == [name]
+    np.testing.assert_array_equal(SpatioTemporalTopicModel.load(tmp_path / name, vocabulary_size=40).nwk_, m.nwk_)
+
+
 def test_load_rejects_other_version_vocabulary_and_corrupt_files(tmp_path):
     frames, _ = planted_frames(1)
     m = SpatioTemporalTopicModel(40, 4, random_state=0).partial_fit(frames[0])

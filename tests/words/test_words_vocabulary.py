@@ -61,6 +61,12 @@ def test_save_is_atomic_and_overwrites(tmp_path, vocab):
     assert Vocabulary.load(path).size == 50
 
 
+def test_save_keeps_the_data_under_a_name_without_npz(tmp_path, vocab):
+    vocab.save(tmp_path / "v.voc")
+    assert sorted(os.listdir(tmp_path)) == ["v.voc"]
+    np.testing.assert_array_equal(Vocabulary.load(tmp_path / "v.voc").words, vocab.words)
+
+
 def test_save_into_missing_folder(tmp_path, vocab):
     with pytest.raises(FileNotFoundError, match="does not exist"):
         vocab.save(tmp_path / "nope" / "v.npz")

@@ -46,8 +46,8 @@ def save_model(model: Any, path: Any) -> None:
         "scalars": {k: getattr(model, k) for k in _SCALARS},
     }
     arrays = {k.strip("_"): np.ascontiguousarray(getattr(model, k)) for k in (*_ARRAYS, *_OPTIONAL)}
-    with atomic_path(path) as tmp:
-        np.savez_compressed(tmp, meta=np.array(json.dumps(meta)), **arrays)
+    with atomic_path(path) as tmp, open(tmp, "wb") as fh:  # a file object: numpy adds no ".npz" to the name
+        np.savez_compressed(fh, meta=np.array(json.dumps(meta)), **arrays)
 
 
 def load_model(cls: type, path: Any, vocabulary_size: int | None = None) -> Any:

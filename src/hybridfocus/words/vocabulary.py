@@ -156,8 +156,8 @@ class Vocabulary:
             "training_inputs": np.array(self.training_inputs, dtype=str).reshape(-1),
             "metadata_json": np.array(json.dumps(self.metadata, sort_keys=True)),
         }
-        with atomic_path(path) as tmp:
-            np.savez_compressed(tmp, **arrays)
+        with atomic_path(path) as tmp, open(tmp, "wb") as fh:  # a file object: numpy adds no ".npz" to the name
+            np.savez_compressed(fh, **arrays)
         return path
 
     @classmethod
