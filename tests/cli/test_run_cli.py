@@ -157,6 +157,36 @@ def test_interrupt_keeps_outputs(survey_video, tmp_path):
         assert sum(1 for _ in src) == 3
 
 
+def test_a_writer_failing_to_close_costs_neither_the_summary_nor_the_other_outputs(survey_video, tmp_path):
+    class BrokenSink:
+        name = "broken"
+        outputs: dict = {}
+
+        def write(self, frame, result):
+            pass
+
+        def close(self, status):
+            raise OSError("disk full")
+
+    out = tmp_path / "out"
+    with open_source(survey_video) as src, pytest.raises(OSError, match="disk full"):
+        execute_run(src, out, build_bottom_up_pipeline(n_topics=4, warmup_s=0.3), video=True, progress=False,
+                    sinks=[BrokenSink()])
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "error: closing the broken: disk full" and s["frames"] == 14
+    assert (out / "topic_patches.png").exists()  # the topic sink closed too
+    with open_source(out / "overlay.mp4") as src:
+        assert sum(1 for _ in src) == 14
+
+
+def test_a_recording_target_that_is_a_folder_is_refused_before_the_run(survey_video, tmp_path, caplog):
+    (tmp_path / "rr").mkdir()
+    for flag in ("--rerun", "--mcap"):
+        assert run_cli("run", survey_video, "--out", tmp_path / "o", "--no-video", flag, tmp_path / "rr") == 2
+        assert "is a folder; give a file name" in caplog.text
+    assert not (tmp_path / "o" / "summary.json").exists()
+
+
 def test_demo_small(tmp_path):
     out = tmp_path / "demo"
     rc = run_cli("demo", "--out", out, "--frames", "16", "--onset", "8", "--size", "192x128", "--budget-ms", "1", "--warmup-s", "0.4")

@@ -258,14 +258,28 @@ def execute_run(
         npz_w.close(keep_records=checkpointed)  # a checkpoint points into the records: keep them to resume
         if status == "complete":
             (out / CHECKPOINT_NAME).unlink(missing_ok=True)
+        # a writer that fails to close must not cost the summary (nor the other writers their close)
+        close_errors: list[tuple[str, Exception]] = []
+
+        def _close(what: str, fn: Any, *args: Any) -> Any:
+            try:
+                return fn(*args)
+            except Exception as e:  # reported in the summary, raised after it is written
+                close_errors.append((what, e))
+                return None
+
         if vid_w is not None:
-            vid_w.close()
+            _close("overlay video", vid_w.close)
         for viewer in viewers:
-            viewer.close()
+            _close(f"recording {getattr(viewer, 'path', '')}", viewer.close)
         extra: dict[str, Any] = {}
         for sink in sinks:
-            extra[getattr(sink, "name", type(sink).__name__)] = sink.close(status)
+            name = getattr(sink, "name", type(sink).__name__)
+            extra[name] = _close(name, sink.close, status)
             outputs.update(sink.outputs)
+        raise_close = bool(close_errors) and status == "complete"  # else the run's own exception goes on
+        if raise_close:
+            status = "error: " + "; ".join(f"closing the {w}: {e}" for w, e in close_errors)
         timings, n_focus, decisions, t_span = c.timings, c.n_focus, c.decisions, c.t_span
         n = timings.count
         ms = timings.summary() if n else {}
@@ -293,6 +307,8 @@ def execute_run(
             "outputs": {k: str(v) for k, v in outputs.items()},
         }
         write_json_atomic(outputs["summary"], summary)
+        if raise_close:
+            raise close_errors[0][1]
     return summary
 
 
