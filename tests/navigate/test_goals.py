@@ -96,6 +96,15 @@ def test_goals_keep_replan_reach_and_remember():
     assert goals.reset().update(np.array([1.0, 1.0]), robot, g_blocked).status == "blocked"
 
 
+def test_without_a_map_a_new_target_is_blocked_and_a_goal_is_kept():
+    goals = CuriosityGoals(standoff_m=0.5)
+    robot = Pose2D(0.0, 0.0, 0.0)
+    assert goals.update(np.array([3.0, 0.0]), robot, None).status == "blocked"
+    d = goals.update(np.array([3.0, 0.0]), robot, grid())
+    assert d.status == "new"
+    assert goals.update(np.array([3.0, 2.0]), robot, None).goal is d.goal  # no map for a new one: the old goal stays
+
+
 def test_bad_parameters_and_targets():
     with pytest.raises(ValueError, match="max_standoff_m"):
         CuriosityGoals(standoff_m=1.0, max_standoff_m=0.5)

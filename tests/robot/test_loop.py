@@ -240,3 +240,40 @@ def test_goals_check_clearance_on_an_external_map():
     assert d.status == "new" and abs(d.goal.x_m - 0.5) < 1e-6  # the standoff point is free on the SLAM map
     with pytest.raises(TypeError, match="OccupancyGrid"):
         loop.set_external_map(np.zeros((2, 2)))
+
+
+class _CentreFocus:
+    """A focus at the image centre of every frame, describing that frame."""
+
+    def __init__(self) -> None:
+        self.i = 0
+
+    def step(self, image, stamp_ns):
+        i, self.i = self.i, self.i + 1
+        pm = PerplexityMap(np.ones((4, 5), np.float32), 32, stamp_ns)
+        return _Step(i, FocusPoint(np.array([80.0, 60.0]), 3.0, "bottom_up", stamp_ns), pm, i, None)
+
+
+def test_a_loop_in_open_space_steps_without_a_map_and_maps_once_a_return_comes():
+    from hybridfocus.cli._robot import robot_summary
+
+    loop = RobotLoop(_CentreFocus(), hfov_deg=60, min_sightings=1)
+    img = np.zeros((120, 160, 3), np.uint8)
+
+    def scan(r, t):
+        return LaserScan2D(np.full(360, r), -math.pi, 2 * math.pi / 360, 0.1, 10.0, t)
+
+    for i in range(4):  # every range out to infinity: no return ("the occupancy map is empty" on every frame before)
+        t = i * 100_000_000
+        r = loop.step(img, t, scan=scan(math.inf, t), pose=Pose2D(0.1 * i, 0.0, 0.0))
+        assert r.goal is None or r.goal.status in ("none", "blocked")
+    loop.flush()
+    assert not loop.has_map and loop.counts["scans"] == 4
+    s = robot_summary(loop, {})
+    assert s["grid_cells"] is None and s["resolution_m"] == loop.mapper.resolution_m
+    with pytest.raises(ValueError, match="4 scan\\(s\\) integrated, none with a usable return"):
+        loop.grid
+    t = 500_000_000
+    r = loop.step(img, t, scan=scan(3.0, t), pose=Pose2D(0.5, 0.0, 0.0))  # a wall 3 m away all round
+    loop.flush()
+    assert loop.has_map and robot_summary(loop, {})["grid_cells"] is not None

@@ -108,7 +108,7 @@ def write_map_outputs(loop: Any, out: Path, path_xy: list[tuple[float, float]]) 
     recs = [lm.to_dict() for lm in lms]
     outs["landmarks"] = write_landmarks_json(recs, out / "landmarks.json")
     outs["landmarks_geojson"] = write_landmarks_geojson(recs, out / "landmarks.geojson")
-    if loop.counts["scans_mapped"]:
+    if loop.has_map:
         grid = loop.grid.cropped(0.5)
         write_map_pgm_yaml(grid, out / "map.yaml")
         outs["map"] = out / "map.yaml"
@@ -119,13 +119,13 @@ def write_map_outputs(loop: Any, out: Path, path_xy: list[tuple[float, float]]) 
 
 
 def robot_summary(loop: Any, info: dict[str, Any], **extra: Any) -> dict[str, Any]:
-    g = loop.grid
+    g = loop.grid if loop.has_map else None  # no scan with a usable return (open space, or none matched a pose)
     return {
         **dict(loop.counts),
         "landmarks": len(loop.landmarks),
         "landmark_classes": sorted({lm.label for lm in loop.landmarks}),
-        "grid_cells": list(g.shape),
-        "resolution_m": g.resolution_m,
+        "grid_cells": None if g is None else list(g.shape),
+        "resolution_m": loop.mapper.resolution_m if g is None else g.resolution_m,
         "camera": None if loop.camera is None else {"width_px": loop.camera.width_px, "height_px": loop.camera.height_px,
                                                     "fx_px": loop.camera.fx_px, "cx_px": loop.camera.cx_px},
         "sensors": info,

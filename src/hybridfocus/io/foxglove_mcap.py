@@ -182,7 +182,7 @@ class FoxgloveMcapWriter:
             self._tf.log(FrameTransform(timestamp=ts, parent_frame_id="odom", child_frame_id="base_link",
                                         translation=Vector3(x=p.x_m, y=p.y_m, z=0.0), rotation=quat(p.yaw_rad)), log_time=stamp)
         mapped = loop.counts["scans_mapped"]
-        if mapped != self._mapped and stamp * 1e-9 - self._t_map >= map_period_s:
+        if mapped != self._mapped and getattr(loop, "has_map", True) and stamp * 1e-9 - self._t_map >= map_period_s:
             self._t_map, self._mapped = stamp * 1e-9, mapped
             g = loop.grid
             st = g.states()

@@ -290,7 +290,8 @@ class RerunWriter:
         if result.pose is not None:
             self._pose(result.pose)
         mapped = loop.counts["scans_mapped"]
-        if mapped != self._mapped and (self._t_map_ns is None or stamp - self._t_map_ns >= round(map_period_s * 1e9)):
+        if mapped != self._mapped and getattr(loop, "has_map", True) and (
+                self._t_map_ns is None or stamp - self._t_map_ns >= round(map_period_s * 1e9)):
             self._t_map_ns, self._mapped = stamp, mapped  # integer ns: exact on a wall clock too
             self._grid(rr, loop.grid)
         lms = loop.landmarks

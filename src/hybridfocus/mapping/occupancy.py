@@ -294,10 +294,17 @@ class OccupancyMapper:
         return self
 
     @property
+    def has_map(self) -> bool:
+        """True once a scan with a usable return (or a cleared max-range ray) reached the map."""
+        return self._log_odds.size > 0
+
+    @property
     def grid(self) -> OccupancyGrid:
-        """The current map (a copy)."""
+        """The current map (a copy); a ValueError before :attr:`has_map`."""
         if self._log_odds.size == 0:
-            raise ValueError("the occupancy map is empty: call update() with a scan first")
+            raise ValueError(f"the occupancy map is empty: {self.n_scans_} scan(s) integrated, none with a usable "
+                             "return yet (check has_map first)" if self.n_scans_ else
+                             "the occupancy map is empty: call update() with a scan first")
         return OccupancyGrid(self._log_odds.copy(), self.resolution_m, self._origin)
 
     def _ensure(self, xmin: float, xmax: float, ymin: float, ymax: float) -> None:

@@ -166,14 +166,16 @@ class CuriosityGoals:
     def _is_visited(self, xy: np.ndarray) -> bool:
         return any(float(np.hypot(*(xy - v))) <= self.visited_radius_m for v in self.visited_)
 
-    def update(self, target_xy_m: np.ndarray | None, robot: Pose2D, grid: OccupancyGrid) -> GoalDecision:
+    def update(self, target_xy_m: np.ndarray | None, robot: Pose2D, grid: OccupancyGrid | None) -> GoalDecision:
         """One step: the latest curious target (None when there is none), the robot pose, the map.
 
         Parameters
         ----------
         target_xy_m : ndarray, shape (2,), or None
         robot : Pose2D
-        grid : OccupancyGrid
+        grid : OccupancyGrid or None
+            None while there is no map yet (no scan with a usable return): a new target is then
+            ``blocked``, as no standoff point can be checked for clearance.
 
         Returns
         -------
@@ -197,6 +199,8 @@ class CuriosityGoals:
             return GoalDecision(None, "visited", t)
         if self.goal_ is not None and self.target_ is not None and float(np.hypot(*(t - self.target_))) < self.replan_m:
             return GoalDecision(self.goal_, "keep", self.target_)
+        if grid is None:
+            return GoalDecision(self.goal_, "blocked", t)
         goal = standoff_goal(t, robot, grid, standoff_m=self.standoff_m, max_standoff_m=self.max_standoff_m,
                              clearance_m=self.clearance_m, n_angles=self.n_angles)
         if goal is None:

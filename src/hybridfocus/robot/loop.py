@@ -226,8 +226,13 @@ class RobotLoop:
         return getattr(self.pipeline, "bottom_up", self.pipeline)
 
     @property
+    def has_map(self) -> bool:
+        """True once a scan with a usable return reached the loop's own grid."""
+        return self.mapper.occupancy_.has_map
+
+    @property
     def grid(self) -> OccupancyGrid:
-        """The occupancy grid so far (built from the scans)."""
+        """The occupancy grid so far (built from the scans); a ValueError before :attr:`has_map`."""
         return self.mapper.occupancy_.grid
 
     def set_external_map(self, grid: OccupancyGrid | None) -> None:
@@ -425,7 +430,8 @@ class RobotLoop:
         if decision is None or decision in GOAL_DECISIONS:
             found = [lb for lb in focus if lb.sighting is not None]
             target = found[0].sighting.xy_m if found else None
-        d = self.goals.update(target, robot, self.external_map if self.external_map is not None else self.grid)
+        grid = self.external_map if self.external_map is not None else (self.grid if self.has_map else None)
+        d = self.goals.update(target, robot, grid)
         self.counts["goals_new"] += d.status == "new"
         return d
 

@@ -368,7 +368,7 @@ class NodeShell:
                 self._landmarks_sent = key
                 self.pub_landmarks.publish(landmarks_to_markers(lms, stamp, frame, self._MarkerArray, self._Marker))
         mapped = loop.counts["scans_mapped"]
-        if self.pub_map is not None and mapped and mapped != getattr(self, "_mapped_sent", 0) \
+        if self.pub_map is not None and mapped and loop.has_map and mapped != getattr(self, "_mapped_sent", 0) \
                 and now - getattr(self, "_t_map", -1e9) >= self.map_period_s:
             self._t_map, self._mapped_sent = now, mapped
             with self.core._lock:
