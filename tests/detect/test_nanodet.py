@@ -108,3 +108,13 @@ def test_bad_parameters():
 def test_coco_aliases(nanodet):
     det = NanoDetDetector(classes="tvmonitor,diningtable,motorbike", _session=nanodet._session)
     assert [COCO_CLASSES[i] for i in det.class_filter] == ["tv", "dining table", "motorcycle"]
+
+
+def test_a_names_file_for_the_shipped_model_is_read_as_a_file(tmp_path, astronaut_bgr):
+    # the path was taken as a sequence of names: "expected 10 classes" for "coco80.txt"
+    names = [f"thing{i}" for i in range(80)]
+    (tmp_path / "coco80.txt").write_text("\n".join(names) + "\n")
+    det = load_detector(None, names=tmp_path / "coco80.txt")
+    assert det.class_names == tuple(names)
+    assert det.detect(astronaut_bgr).labels[0] == "thing0"  # COCO's class 0, person, under its new name
+    assert load_detector(None, names=str(tmp_path / "coco80.txt")).class_names == tuple(names)

@@ -84,7 +84,7 @@ def load_detector(
             raise ValueError(f"backend={backend!r} needs a model_path; only NanoDet ships with the package")
         return NanoDetDetector(
             None,
-            class_names=names,  # type: ignore[arg-type]
+            class_names=None if names is None else _names_for_nanodet(names),  # a names file too, as for a model_path
             intra_op_num_threads=intra_op_num_threads,
             providers=providers,
             **common,
