@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -65,6 +66,32 @@ def test_png_and_landmark_files(tmp_path):
     assert f0["properties"]["class"] == "cup" and f0["properties"]["n"] == 2
     with pytest.raises(ValueError, match="needs 'class'"):
         write_landmarks_json([{"x_m": 0, "y_m": 0}], tmp_path / "bad.json")
+
+
+def test_a_map_image_in_a_subfolder_round_trips_as_map_server_reads_it(tmp_path):
+    g = _grid()
+    y, p = write_map_pgm_yaml(g, tmp_path / "map.yaml", pgm_name="images/map.pgm")
+    assert p == tmp_path / "images" / "map.pgm" and "image: images/map.pgm" in y.read_text()
+    np.testing.assert_array_equal(read_map_pgm_yaml(y).states(), g.states())  # "Invalid name 'images/map.pgm'" before
+    (tmp_path / "abs.yaml").write_text(y.read_text().replace("images/map.pgm", str(p)))  # an absolute image path
+    np.testing.assert_array_equal(read_map_pgm_yaml(tmp_path / "abs.yaml").states(), g.states())
+    with pytest.raises(ValueError, match="inside the YAML's folder"):
+        write_map_pgm_yaml(g, tmp_path / "m.yaml", pgm_name="../m.pgm")
+
+
+def test_landmark_files_take_numpy_values_and_the_png_names_what_cannot_be_drawn(tmp_path):
+    rec = [{"class": "cup", "x_m": np.float64(1.0), "y_m": np.float32(0.5), "n": np.int64(3)}]
+    gj = json.loads(write_landmarks_geojson(rec, tmp_path / "l.geojson").read_text())  # int64: TypeError before
+    assert gj["features"][0]["properties"]["n"] == 3
+    with pytest.raises(ValueError, match="landmark 'cup' \\(nan, 0.0\\) m is not finite"):
+        write_map_png(_grid(), tmp_path / "a.png", [{"class": "cup", "x_m": math.nan, "y_m": 0.0}])
+    with pytest.raises(ValueError, match="a path point"):
+        write_map_png(_grid(), tmp_path / "b.png", path_xy_m=np.array([[0.0, 0.0], [math.inf, 1.0]]))
+    far = write_map_png(_grid(), tmp_path / "c.png", [{"class": "cup", "x_m": 1e15, "y_m": -1e15}],
+                        path_xy_m=np.array([[0.0, 0.0], [1e12, 1e12]]))  # off the image: drawn nowhere, no overflow
+    assert far.stat().st_size > 0
+    with pytest.raises(ValueError, match="the grid is empty"):
+        write_map_png(OccupancyGrid(np.zeros((0, 0), np.float32), 0.05, (0.0, 0.0)), tmp_path / "d.png")
 
 
 def test_reader_errors(tmp_path):

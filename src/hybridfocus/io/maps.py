@@ -19,7 +19,6 @@ All files are written atomically (temporary file in the same folder, then ``os.r
 from __future__ import annotations
 
 import colorsys
-import json
 import math
 import os
 import zlib
@@ -70,7 +69,8 @@ def write_map_pgm_yaml(grid: OccupancyGrid, yaml_path: str | os.PathLike, *, pgm
     yaml_path : path-like
         The ``.yaml`` file; the image goes next to it.
     pgm_name : str, optional
-        Image file name (default: the YAML's stem + ``.pgm``).
+        Image file name (default: the YAML's stem + ``.pgm``), or a path relative to the YAML's
+        folder (which the YAML then names, as map_server reads it).
 
     Returns
     -------
@@ -79,14 +79,17 @@ def write_map_pgm_yaml(grid: OccupancyGrid, yaml_path: str | os.PathLike, *, pgm
     if not isinstance(grid, OccupancyGrid):
         raise TypeError(f"grid must be an OccupancyGrid, got {type(grid).__name__}")
     yaml_path = Path(yaml_path)
-    pgm_path = yaml_path.with_name(pgm_name or yaml_path.stem + ".pgm")
+    rel = Path(pgm_name or yaml_path.stem + ".pgm")
+    if rel.is_absolute() or ".." in rel.parts:
+        raise ValueError(f"pgm_name must be a path inside the YAML's folder, got {pgm_name!r}")
+    pgm_path = yaml_path.parent / rel
     img = grid_to_pgm_array(grid)
     h, w = img.shape
     with atomic_path(pgm_path) as tmp:
         tmp.write_bytes(f"P5\n# hybridfocus occupancy grid, {grid.resolution_m} m/cell\n{w} {h}\n255\n".encode() + img.tobytes())
     ox, oy = grid.origin_xy_m
     text = (
-        f"image: {pgm_path.name}\n"
+        f"image: {rel.as_posix()}\n"
         "mode: trinary\n"
         f"resolution: {grid.resolution_m:.6g}\n"
         f"origin: [{ox:.6f}, {oy:.6f}, 0.0]\n"
@@ -146,9 +149,10 @@ def _read_map(yaml_path: Path) -> OccupancyGrid:
         if key not in meta:
             raise ValueError(f"{yaml_path}: missing '{key}'")
     origin = [float(v) for v in meta["origin"].strip("[]").split(",")]
-    pgm_path = yaml_path.with_name(meta["image"].strip("'\""))
+    image = meta["image"].strip("'\"")
+    pgm_path = yaml_path.parent / image  # as map_server: relative to the YAML's folder, or absolute
     if not pgm_path.is_file():
-        raise FileNotFoundError(f"{yaml_path} names the image {pgm_path.name!r}, which is not next to it")
+        raise FileNotFoundError(f"{yaml_path} names the image {image!r}, which is not at {str(pgm_path)!r}")
     with reading(pgm_path, "PGM map image", "write the map again"):
         img = _read_pgm(pgm_path)[::-1]
     negate = int(meta.get("negate", "0"))
@@ -210,24 +214,31 @@ def write_map_png(
     s = int(scale)
     if s < 1:
         raise ValueError(f"scale must be >= 1, got {scale}")
+    if min(grid.shape) == 0:
+        raise ValueError(f"the grid is empty (shape {grid.shape}): nothing to draw")
     grey = grid_to_pgm_array(grid)
     img = cv2.cvtColor(cv2.resize(grey, None, fx=s, fy=s, interpolation=cv2.INTER_NEAREST), cv2.COLOR_GRAY2BGR)
     rows = grid.shape[0]
     ox, oy = grid.origin_xy_m
     res = grid.resolution_m
+    lim = 4 * max(img.shape) + 1000  # far off the image is as good as anywhere off it, and int32 safe
 
-    def px(x: float, y: float) -> tuple[int, int]:
-        return int(round((x - ox) / res * s)), int(round((rows - (y - oy) / res) * s))
+    def px(x: float, y: float, what: str = "point") -> tuple[int, int]:
+        if not (math.isfinite(x) and math.isfinite(y)):
+            raise ValueError(f"{what} ({x}, {y}) m is not finite: nothing can be drawn there")
+        u, v = (x - ox) / res * s, (rows - (y - oy) / res) * s
+        return int(round(min(max(u, -lim), lim))), int(round(min(max(v, -lim), lim)))
 
     if path_xy_m is not None:
-        pts = np.array([px(float(x), float(y)) for x, y in np.asarray(path_xy_m).reshape(-1, 2)], np.int32)
+        pts = np.array([px(float(x), float(y), "a path point") for x, y in np.asarray(path_xy_m).reshape(-1, 2)], np.int32)
         if len(pts) > 1:
             cv2.polylines(img, [pts.reshape(-1, 1, 2)], False, (200, 120, 0), 1, cv2.LINE_AA)
     for t in truth:
-        cv2.circle(img, px(t["x_m"], t["y_m"]), max(4, 3 * s), (0, 160, 0), 1, cv2.LINE_AA)
+        cv2.circle(img, px(float(t["x_m"]), float(t["y_m"]), f"true object {t.get('class', '?')!r}"), max(4, 3 * s),
+                   (0, 160, 0), 1, cv2.LINE_AA)
     for d in landmark_records(landmarks):
         c = class_colour_bgr(str(d["class"]))
-        p = px(float(d["x_m"]), float(d["y_m"]))
+        p = px(float(d["x_m"]), float(d["y_m"]), f"landmark {d['class']!r}")
         cv2.circle(img, p, max(3, 2 * s), c, -1, cv2.LINE_AA)
         cv2.circle(img, p, max(3, 2 * s), (0, 0, 0), 1, cv2.LINE_AA)
         text = f"{d['class']} ({d['n']})" if "n" in d else str(d["class"])
@@ -263,7 +274,4 @@ def write_landmarks_geojson(
         "properties": {"frame_id": frame_id, "units": "m", "coordinates": "map frame (x east/forward, y north/left)"},
         "features": feats,
     }
-    path = Path(path)
-    with atomic_path(path) as tmp:
-        tmp.write_text(json.dumps(doc, indent=2, allow_nan=False) + "\n")
-    return path
+    return write_json_atomic(path, doc)  # numpy scalars in the records too
