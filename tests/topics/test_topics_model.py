@@ -264,6 +264,29 @@ def test_save_keeps_the_data_under_any_file_name(tmp_path, name):
     np.testing.assert_array_equal(SpatioTemporalTopicModel.load(tmp_path / name, vocabulary_size=40).nwk_, m.nwk_)
 
 
+@pytest.mark.parametrize("key, change, match", [
+    ("cell_start", lambda a: a * 100000, "cell_start does not run from 0"),  # a segfault in the kernels before
+    ("words_w", lambda a: a + 1000, "words_w holds values outside 0..39"),
+    ("words_z", lambda a: a - 7, "words_z holds values outside 0..3"),
+    ("words_cell", lambda a: a[:, :10], "words_cell has shape"),
+    ("nonempty", lambda a: a + 500, "non-empty cell list"),
+    ("slot_n", lambda a: a + 10**6, "word counts per slot"),
+    ("offsets", lambda a: a[:, :2], "offsets has shape"),
+])
+def test_a_file_whose_arrays_do_not_fit_together_is_refused_by_name(tmp_path, key, change, match):
+    frames, _ = planted_frames(3)
+    m = SpatioTemporalTopicModel(40, 4, random_state=0)
+    for f in frames:
+        m.partial_fit(f)
+    m.save(tmp_path / "m.npz")
+    with np.load(tmp_path / "m.npz") as d:
+        arrays = {k: d[k] for k in d.files}
+    arrays[key] = change(arrays[key])
+    np.savez(tmp_path / "bad.npz", **arrays)
+    with pytest.raises(ValueError, match=f"bad.npz' is corrupt: {match}"):
+        SpatioTemporalTopicModel.load(tmp_path / "bad.npz")
+
+
 def test_load_rejects_other_version_vocabulary_and_corrupt_files(tmp_path):
     frames, _ = planted_frames(1)
     m = SpatioTemporalTopicModel(40, 4, random_state=0).partial_fit(frames[0])

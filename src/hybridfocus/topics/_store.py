@@ -96,6 +96,9 @@ def _load_model(cls: type, path: Path, vocabulary_size: int | None) -> Any:
         setattr(model, k, v)
     model.image_wh_ = tuple(meta["image_wh"])
     model.grid_shape_ = tuple(meta["grid_shape"])
+    for k, default in _OPTIONAL.items():
+        setattr(model, k, np.ascontiguousarray(optional[k]) if k in optional else default(model))
+    _check_state(model, path, nwk, V, K)  # the compiled kernels index with these arrays unchecked
     kp = padded_topics(K)
     model._nwk = np.zeros((V, kp), dtype=np.int32)
     model._nwk[:, :K] = nwk
@@ -103,7 +106,45 @@ def _load_model(cls: type, path: Path, vocabulary_size: int | None) -> Any:
     model._hist = np.zeros((model._n_slots * (model._cell_start.shape[1] - 1) + 1, kp), dtype=np.float32)
     for s in np.flatnonzero(model._slot_time >= 0):
         slot_histograms(int(s), model._words_z, model._cell_start, model._hist)
-    for k, default in _OPTIONAL.items():
-        setattr(model, k, np.ascontiguousarray(optional[k]) if k in optional else default(model))
     model._scratch = new_scratch(K, len(model._offsets), model._n_slots)
     return model
+
+
+def _check_state(m: Any, path: Path, nwk: np.ndarray, V: int, K: int) -> None:
+    """Shapes and index ranges of the loaded state; a ValueError naming the file and the array."""
+    def bad(what: str) -> ValueError:
+        return ValueError(f"{str(path)!r} is corrupt: {what}; re-save it with model.save()")
+
+    S, cap = int(m._n_slots), int(m._cap)
+    rows, cols = (int(v) for v in m.grid_shape_)
+    n_cells = rows * cols
+    shapes = {"words_w": (S, cap), "words_z": (S, cap), "words_cell": (S, cap), "cell_start": (S, n_cells + 1),
+              "slot_n": (S,), "slot_time": (S,), "nonempty": (S, n_cells), "n_nonempty": (S,), "slot_stamp_ns": (S,),
+              "active_k": (1,), "rng": (1,), "nk": (K,), "slot_origin_px": (S, 2), "slot_excluded": (S, n_cells)}
+    for name, shape in shapes.items():
+        a = getattr(m, "_" + name, getattr(m, name + "_", None))
+        if a is None or a.shape != shape:
+            raise bad(f"{name} has shape {None if a is None else a.shape}, expected {shape}")
+    if m._offsets.ndim != 2 or m._offsets.shape[1] != 3:
+        raise bad(f"offsets has shape {m._offsets.shape}, expected (n, 3)")
+    if (nwk < 0).any() or not np.isfinite(m.nk_).all():
+        raise bad("negative or non-finite topic counts")
+    if not 0 <= int(m._active_k[0]) <= K:
+        raise bad(f"active topics {int(m._active_k[0])} outside 0..{K}")
+    n = m._slot_n
+    if (n < 0).any() or (n > cap).any():
+        raise bad(f"word counts per slot outside 0..{cap}")
+    cs = m._cell_start
+    if (cs[:, 0] != 0).any() or (np.diff(cs, axis=1) < 0).any() or (cs[:, -1] != n).any():
+        raise bad("cell_start does not run from 0 up to each slot's word count")
+    used = np.arange(cap)[None, :] < n[:, None]
+    for name, hi in (("words_w", V), ("words_z", K), ("words_cell", n_cells)):
+        v = getattr(m, "_" + name)[used]
+        if v.size and (v.min() < 0 or v.max() >= hi):
+            raise bad(f"{name} holds values outside 0..{hi - 1}")
+    ne = m._n_nonempty
+    if (ne < 0).any() or (ne > n_cells).any():
+        raise bad(f"non-empty cell counts outside 0..{n_cells}")
+    listed = np.arange(n_cells)[None, :] < ne[:, None]
+    if listed.any() and (m._nonempty[listed].min() < 0 or m._nonempty[listed].max() >= n_cells):
+        raise bad(f"non-empty cell list holds cells outside 0..{n_cells - 1}")
