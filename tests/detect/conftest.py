@@ -40,12 +40,12 @@ def build_const_model(
     import onnx
     from onnx import TensorProto, helper, numpy_helper
 
-    elem = TensorProto.FLOAT16 if input_type == "float16" else TensorProto.FLOAT
+    elem = {"float32": TensorProto.FLOAT, "float16": TensorProto.FLOAT16, "uint8": TensorProto.UINT8}[input_type]
     inp = helper.make_tensor_value_info("images", elem, list(input_shape))
     out = helper.make_tensor_value_info("output0", TensorProto.FLOAT, list(output.shape))
     nodes = []
     src = "images"
-    if input_type == "float16":
+    if input_type != "float32":
         nodes.append(helper.make_node("Cast", ["images"], ["images_f"], to=TensorProto.FLOAT))
         src = "images_f"
     nodes += [

@@ -151,6 +151,15 @@ def test_dynamic_input_and_float16(make_const_model):
         YoloOnnxDetector(fixed, imgsz=640)
 
 
+@pytest.mark.parametrize("shape, dtype", [([1, 64, 64, 3], "float32"), ([2, 3, 64, 64], "float32"),
+                                          ([1, 1, 64, 64], "float32"), ([1, 3, 64, 64], "uint8")])
+def test_an_input_other_than_one_float_nchw_image_is_refused_at_load(make_const_model, shape, dtype):
+    # it loaded and then failed on the first frame with onnxruntime's "Got invalid dimensions for input"
+    path = make_const_model(channels_first(), input_shape=shape, input_type=dtype, metadata={"names": NAMES_META})
+    with pytest.raises(ValueError, match=r"model takes one float or float16 image of 1 x 3 x H x W.*export it"):
+        load_detector(path)
+
+
 class _SymbolicOutputs:
     """A session proxy whose output shapes are symbolic, as in ``dynamic=True`` exports."""
 

@@ -9,7 +9,7 @@ from typing import Any, Sequence
 
 from .._validation import check_int
 
-__all__ = ["import_onnxruntime", "check_model_file", "open_session", "output_shapes", "model_metadata"]
+__all__ = ["import_onnxruntime", "check_image_input", "check_model_file", "open_session", "output_shapes", "model_metadata"]
 
 logger = logging.getLogger(__name__)
 
@@ -23,6 +23,20 @@ def import_onnxruntime() -> Any:
             "the ONNX detector backends need onnxruntime: pip install onnxruntime"
         ) from exc
     return onnxruntime
+
+
+def check_image_input(inp: Any, model_path: Any, kind: str, dtypes: tuple[str, ...] = ("tensor(float)",)) -> None:
+    """The session input ``inp`` must take one float image batch, 1 x 3 x H x W (NCHW; a named,
+    dynamic batch dimension is allowed): else a ValueError naming the model, at load time rather
+    than at the first frame."""
+    shp = list(inp.shape)
+    batch, chans = (shp[0], shp[1]) if len(shp) == 4 else (None, None)
+    if len(shp) != 4 or not (batch == 1 or not isinstance(batch, int)) or chans != 3 or inp.type not in dtypes:
+        raise ValueError(
+            f"{model_path}: a {kind} model takes one {' or '.join(t[7:-1] for t in dtypes)} image of 1 x 3 x H x W "
+            f"(NCHW, BGR/RGB channels first), but its input {inp.name!r} is {inp.type} {shp}; export it with that input "
+            "(e.g. NCHW, batch 1, float32)"
+        )
 
 
 def check_model_file(model_path: str | os.PathLike, what: str = "model") -> Path:

@@ -27,7 +27,7 @@ from typing import Any, Iterable, Sequence
 import numpy as np
 
 from ..types import Detections
-from ._onnx import PicklableSession, open_session, output_shapes
+from ._onnx import PicklableSession, check_image_input, open_session, output_shapes
 from .base import DEFAULT_CONF, DetectorBase
 from .coco import COCO_CLASSES
 
@@ -130,6 +130,7 @@ class NanoDetDetector(PicklableSession, DetectorBase):
                 f"{self.model_path} is not a NanoDet model: expected one 1x3xHxW input, got "
                 f"{[(i.name, i.shape) for i in inputs]}"
             )
+        check_image_input(inputs[0], self.model_path, "NanoDet")
         shp = inputs[0].shape
         if not (isinstance(shp[2], int) and isinstance(shp[3], int) and shp[1] == 3):
             raise ValueError(f"{self.model_path}: NanoDet input must be 1x3xHxW with fixed H, W, got {shp}")

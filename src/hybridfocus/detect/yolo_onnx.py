@@ -28,7 +28,7 @@ import numpy as np
 
 from .._fileerrors import reading
 from ..types import Detections
-from ._onnx import PicklableSession, check_model_file, model_metadata, open_session
+from ._onnx import PicklableSession, check_image_input, check_model_file, model_metadata, open_session
 from .base import DEFAULT_CONF, DetectorBase
 from .coco import COCO_CLASSES
 
@@ -263,6 +263,7 @@ class YoloOnnxDetector(PicklableSession, DetectorBase):
                 f"{[(i.name, i.shape) for i in inputs]}"
             )
         inp = inputs[0]
+        check_image_input(inp, self.model_path, "YOLO", ("tensor(float)", "tensor(float16)"))
         self._input_name = inp.name
         self._input_dtype = np.float16 if "float16" in inp.type else np.float32
         fixed = inp.shape[2:]
