@@ -176,6 +176,15 @@ def test_sixteen_bit_and_yuv_and_bayer_encodings():
                        data=mosaic.ravel())
     out = image_from_msg(m, "m")[4:-4, 4:-4]
     assert np.abs(out.astype(int) - (40, 120, 200)).max() <= 2  # B, G, R
+    # an odd width cannot be 4:2:2 (OpenCV's assertion before), a row step shorter than a row is named as such
+    odd = TS2.types[IMG](header=header(TS2, 1, False), height=H, width=W - 1, encoding="uyvy", is_bigendian=0,
+                         step=2 * (W - 1), data=uyvy[:, :-1].ravel())
+    with pytest.raises(FrameSourceError, match="width must be even"):
+        image_from_msg(odd, "m")
+    short = TS2.types[IMG](header=header(TS2, 1, False), height=H, width=W, encoding="uyvy", is_bigendian=0, step=W,
+                           data=uyvy.ravel())
+    with pytest.raises(FrameSourceError, match=f"needs a row step of at least {2 * W} bytes, the message says {W}"):
+        image_from_msg(short, "m")
 
 
 def test_damaged_inputs_name_what_is_wrong(tmp_path):

@@ -80,9 +80,14 @@ def message_pixels(msg: Any, channels: int, dtype: Any, what: str) -> np.ndarray
     h, w, step = int(msg.height), int(msg.width), int(msg.step)
     row_bytes = w * channels * np.dtype(dtype).itemsize
     data = _buffer(msg.data)
-    if h < 1 or w < 1 or step < row_bytes or data.size < h * step:
-        raise FrameSourceError(f"{what}: {w}x{h} {msg.encoding} image with step {step} needs {h * max(step, row_bytes)} "
-                               f"bytes but the message holds {data.size}; the recording is damaged")
+    if h < 1 or w < 1:
+        raise FrameSourceError(f"{what}: a {w}x{h} {msg.encoding} image has no pixels; the recording is damaged")
+    if step < row_bytes:
+        raise FrameSourceError(f"{what}: a {w}x{h} {msg.encoding} image needs a row step of at least {row_bytes} bytes, "
+                               f"the message says {step}; the recording is damaged")
+    if data.size < h * step:
+        raise FrameSourceError(f"{what}: a {w}x{h} {msg.encoding} image with step {step} needs {h * step} bytes but "
+                               f"the message holds {data.size}; the recording is damaged")
     rows = data[: h * step].reshape(h, step)[:, :row_bytes]
     pix = np.ascontiguousarray(rows).view(np.dtype(dtype).newbyteorder(">" if msg.is_bigendian else "<"))
     return pix.astype(dtype, copy=False).reshape(h, w, channels)
@@ -119,6 +124,9 @@ def image_from_msg(msg: Any, what: str) -> np.ndarray:
         pix = pix[:, :, 0]
     if conv is None:
         return pix
+    if "YUV" in conv and pix.shape[1] % 2:
+        raise FrameSourceError(f"{what}: a {enc} image packs two pixels in four bytes, so its width must be even; "
+                               f"this one is {pix.shape[1]} px wide; the recording is damaged")
     cv2 = _cv2()
     return cv2.cvtColor(pix, getattr(cv2, conv))
 
