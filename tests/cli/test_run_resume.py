@@ -55,9 +55,11 @@ def test_kill_9_at_a_random_frame_then_resume_is_identical(clip, reference, tmp_
     proc.kill()
     proc.wait()
     assert (out / "checkpoint.pkl").exists(), "no checkpoint was written before the kill"
+    (out / ".checkpoint.k9x2a1.pkl").write_bytes(b"half a pickle")  # as a kill during a checkpoint write leaves it
     assert main(["run", str(clip), "--out", str(out), "--focus", "bottom-up", *OPTS, "--checkpoint-every", "6", "--resume"]) == 0
     same_outputs(out, reference)
     assert not (out / "checkpoint.pkl").exists() and not (out / "perplexity.npz.part").exists()
+    assert not list(out.glob(".checkpoint.*"))  # the stale temporary checkpoint went with the next write
     summary = json.loads((out / "summary.json").read_text())
     assert summary["status"] == "complete" and summary["frames"] == 150 and 0 < summary["resumed_at_frame"] < 150
 

@@ -52,6 +52,9 @@ def save_checkpoint(out: Path, pipeline: Any, counters: RunCounters, csv_pos: tu
     state = {"version": _VERSION, "input": input_name, "params": params or {}, "pipeline": pipeline,
              "counters": counters, "csv_pos": tuple(csv_pos), "part_pos": int(part_pos)}
     path = Path(out) / CHECKPOINT_NAME
+    # one run writes a folder's checkpoint: a temporary one left by a process killed while writing is garbage
+    for stale in path.parent.glob(f".{path.stem}.*{path.suffix}"):
+        stale.unlink(missing_ok=True)
     with atomic_path(path) as tmp:
         with open(tmp, "wb") as fh:
             pickle.dump(state, fh, protocol=pickle.HIGHEST_PROTOCOL)
