@@ -7,7 +7,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterator
 
-__all__ = ["reading"]
+__all__ = ["describe_read_error", "reading"]
 
 
 @contextmanager
@@ -36,4 +36,12 @@ def reading(path: str | os.PathLike, what: str, fix: str) -> Iterator[None]:
     except Exception as exc:  # zlib.error, struct.error, zipfile.BadZipFile, KeyError, a parser's ValueError ...
         if isinstance(exc, ValueError) and name in str(exc):
             raise
-        raise ValueError(f"{what} {str(path)!r} is damaged or not a {what} ({type(exc).__name__}: {exc}); {fix}") from exc
+        raise ValueError(f"{what} {str(path)!r} is damaged or not a {what} ({describe_read_error(exc)}); {fix}") from exc
+
+
+def describe_read_error(exc: BaseException) -> str:
+    """``Type: message`` of a reader's exception; numpy's advice to unpickle a file that is not an
+    archive (a video given as a model, say) becomes what it means."""
+    if "allow_pickle" in str(exc):
+        return "not a NumPy .npz archive"
+    return f"{type(exc).__name__}: {exc}"

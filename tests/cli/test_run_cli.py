@@ -184,6 +184,8 @@ def test_a_recording_target_that_is_a_folder_is_refused_before_the_run(survey_vi
     for flag in ("--rerun", "--mcap"):
         assert run_cli("run", survey_video, "--out", tmp_path / "o", "--no-video", flag, tmp_path / "rr") == 2
         assert "is a folder; give a file name" in caplog.text
+        assert run_cli("run", survey_video, "--out", tmp_path / "o", "--no-video", flag, "/dev/null") == 2
+        assert "is not a regular file (a device, a pipe?)" in caplog.text  # it would have been replaced by the file
     assert not (tmp_path / "o" / "summary.json").exists()
 
 

@@ -98,7 +98,7 @@ def test_bad_hybrid_options_exit_2(scene_folder, tmp_path, caplog):
     assert run_cli("run", folder, "--out", tmp_path / "o", *FAST, "--classes", "persn") == 2
     assert "did you mean 'person'" in caplog.text
     assert run_cli("run", folder, "--out", tmp_path / "o", *FAST, "--focus", "bottom-up", "--motion", bad) == 2
-    assert "only apply to --focus hybrid" in caplog.text
+    assert "--motion only applies to --focus hybrid" in caplog.text
     for opt, val, msg in (("--detect-every", "0", "--detect-every must be >= 1"), ("--overlap", "0", "--overlap must be in (0, 1]"), ("--conf", "2", "--conf must be in [0, 1]")):
         assert run_cli("run", folder, "--out", tmp_path / "o", *FAST, opt, val) == 2
         assert msg in caplog.text

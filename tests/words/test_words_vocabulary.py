@@ -8,6 +8,7 @@ import os
 import numpy as np
 import pytest
 
+from hybridfocus.topics import SpatioTemporalTopicModel
 from hybridfocus.words import (
     FORMAT_VERSION,
     Vocabulary,
@@ -65,6 +66,17 @@ def test_save_keeps_the_data_under_a_name_without_npz(tmp_path, vocab):
     vocab.save(tmp_path / "v.voc")
     assert sorted(os.listdir(tmp_path)) == ["v.voc"]
     np.testing.assert_array_equal(Vocabulary.load(tmp_path / "v.voc").words, vocab.words)
+
+
+def test_a_file_that_is_no_archive_or_a_folder_is_named_without_numpy_s_unpickling_advice(tmp_path):
+    video = tmp_path / "clip.avi"
+    video.write_bytes(b"RIFF" + bytes(range(200)) * 20)
+    for load in (Vocabulary.load, SpatioTemporalTopicModel.load):
+        with pytest.raises(ValueError, match="not a NumPy .npz archive") as e:
+            load(video)
+        assert "allow_pickle" not in str(e.value)
+        with pytest.raises(ValueError, match="is a folder"):
+            load(tmp_path)
 
 
 def test_save_into_missing_folder(tmp_path, vocab):

@@ -212,7 +212,9 @@ def _check_args(args: argparse.Namespace) -> None:
     args.isolation_z = curiosity.isolation_z  # normalised: a number or "off"
     hybrid = options_from_args(HybridOptions, args)
     if args.focus != "hybrid" and hybrid.set_options():
-        raise CLIError(f"{', '.join(hybrid.set_options())} only apply to --focus hybrid (this run uses --focus {args.focus})")
+        opts = hybrid.set_options()
+        raise CLIError(f"{', '.join(opts)} only appl{'ies' if len(opts) == 1 else 'y'} to --focus hybrid "
+                       f"(this run uses --focus {args.focus})")
     if args.max_frames is not None and args.max_frames < 1:
         raise CLIError(f"--max-frames must be >= 1, got {args.max_frames}")
     if getattr(args, "fps", None) is not None and not (args.fps > 0 and math.isfinite(args.fps)):

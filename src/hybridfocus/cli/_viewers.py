@@ -19,10 +19,13 @@ def open_viewers(mcap: str | Path | None = None, rerun: str | Path | None = None
     for flag, path in (("--mcap", mcap), ("--rerun", rerun)):
         if path is None:
             continue
-        if Path(path).is_dir():  # found only when the recording is moved into place at the end, after the run
+        p = Path(path)
+        if p.is_dir() or (p.exists() and not p.is_file()):  # else found only when the recording is moved into place
             for w in opened:
                 w.close()
-            raise CLIError(f"{flag} {path}: is a folder; give a file name, e.g. {Path(path) / ('run' + ('.mcap' if flag == '--mcap' else '.rrd'))}")
+            what = "a folder" if p.is_dir() else "not a regular file (a device, a pipe?)"
+            raise CLIError(f"{flag} {path}: is {what}; give a file name, e.g. "
+                           f"{(p if p.is_dir() else p.parent) / ('run' + ('.mcap' if flag == '--mcap' else '.rrd'))}")
         try:
             if flag == "--mcap":
                 from ..io.foxglove_mcap import FoxgloveMcapWriter as Writer

@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from .._fileerrors import reading
+from .._fileerrors import describe_read_error, reading
 from .._atomic import atomic_path
 from ._gibbs import new_scratch
 from ._kernels import padded_topics, slot_histograms
@@ -52,6 +52,8 @@ def save_model(model: Any, path: Any) -> None:
 
 def load_model(cls: type, path: Any, vocabulary_size: int | None = None) -> Any:
     path = Path(path)
+    if path.is_dir():
+        raise ValueError(f"topic model file {str(path)!r} is a folder; give the .npz file model.save() wrote")
     if not path.is_file():
         raise FileNotFoundError(f"topic model file {str(path)!r} does not exist")
     with reading(path, "hybridfocus topic model file", "re-save it with model.save()"):
@@ -67,7 +69,8 @@ def _load_model(cls: type, path: Path, vocabulary_size: int | None) -> Any:
             optional = {k: data[k.strip("_")] for k in _OPTIONAL if k.strip("_") in data.files}
     except (zipfile.BadZipFile, OSError, ValueError, KeyError, AttributeError) as exc:
         raise ValueError(
-            f"{str(path)!r} is not a readable hybridfocus topic model file ({exc}); re-save it with model.save()"
+            f"{str(path)!r} is not a readable hybridfocus topic model file ({describe_read_error(exc)}); "
+            "re-save it with model.save()"
         ) from exc
     if meta.get("format") != FORMAT:
         raise ValueError(f"{str(path)!r} is not a hybridfocus topic model (format {meta.get('format')!r})")

@@ -29,7 +29,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from .._fileerrors import reading
+from .._fileerrors import describe_read_error, reading
 from .._atomic import atomic_path
 from .._validation import as_array
 from .quantize import HammingQuantizer
@@ -173,6 +173,8 @@ class Vocabulary:
             inconsistent contents. The message names the file and the problem.
         """
         path = Path(path)
+        if path.is_dir():
+            raise ValueError(f"vocabulary file {path} is a folder; give the .npz file 'hybridfocus vocab train' wrote")
         if not path.is_file():
             raise FileNotFoundError(f"vocabulary file {path} does not exist")
         with reading(path, "vocabulary file", "rebuild it with 'hybridfocus vocab train'"):
@@ -187,7 +189,8 @@ class Vocabulary:
                 npz = np.load(fh, allow_pickle=False)
             except (ValueError, OSError, zipfile.BadZipFile, EOFError) as exc:
                 raise ValueError(
-                    f"{where} is not a readable .npz archive ({exc}); rebuild it with 'hybridfocus vocab train'"
+                    f"{where} is not a readable .npz archive ({describe_read_error(exc)}); rebuild it with "
+                    "'hybridfocus vocab train'"
                 ) from None
             if not isinstance(npz, np.lib.npyio.NpzFile):
                 raise ValueError(f"{where} holds a single array, not a vocabulary .npz archive")
