@@ -118,3 +118,9 @@ def test_a_names_file_for_the_shipped_model_is_read_as_a_file(tmp_path, astronau
     assert det.class_names == tuple(names)
     assert det.detect(astronaut_bgr).labels[0] == "thing0"  # COCO's class 0, person, under its new name
     assert load_detector(None, names=str(tmp_path / "coco80.txt")).class_names == tuple(names)
+
+
+def test_the_shipped_nanodet_forced_to_the_yolo_backend_is_refused():
+    # it "loaded" with class0..class75 and found nothing
+    with pytest.raises(ValueError, match="NanoDet's outputs.*backend='nanodet'"):
+        load_detector(default_model_path(), backend="yolo")

@@ -114,6 +114,9 @@ def load_detector(
                 "expected NanoDet ([1, N, classes] + [1, N, 4*(reg_max+1)] per stride) or a YOLOv8/YOLO11 "
                 "export ([1, 4 + classes, N])"
             )
+    if backend == "yolo" and is_nanodet_layout(shapes):
+        raise ValueError(f"{path} has NanoDet's outputs (score/box pairs per stride), not a YOLO export's: "
+                         "use backend='nanodet' or 'auto'")
     logger.info("loading %s with the %s backend", path, backend)
     if backend == "nanodet":
         names_list = None if names is None else _names_for_nanodet(names)
