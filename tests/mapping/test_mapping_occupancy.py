@@ -152,3 +152,14 @@ def test_invalid_beams_are_the_same_as_no_beams(seed, bad_fraction):
     b = OccupancyMapper(0.1, initial_half_size_m=4.0).update(LaserScan2D(clean, -math.pi, 2 * math.pi / n, 0.1, 8.0), pose).grid
     np.testing.assert_array_equal(a.log_odds, b.log_odds)
     assert np.isfinite(a.log_odds).all()
+
+
+def test_a_map_that_would_not_fit_in_memory_is_refused_by_name():
+    m = OccupancyMapper(0.05)
+    m.update(_room_scan(Pose2D(0.0, 0.0, 0.0)), Pose2D(0.0, 0.0, 0.0))
+    with pytest.raises(ValueError, match=r"would grow to .* at 0.05 m/cell .*coarser resolution_m"):
+        # 5 km away: a bare MemoryError (37 GiB) before
+        m.update(_room_scan(Pose2D(0.0, 0.0, 0.0), stamp=1), Pose2D(5000.0, 5000.0, 0.0))
+    assert m.grid.shape == OccupancyMapper(0.05).update(_room_scan(Pose2D(0.0, 0.0, 0.0)), Pose2D(0.0, 0.0, 0.0)).grid.shape
+    with pytest.raises(ValueError, match="would grow to"):
+        OccupancyMapper(1e-5).update(_room_scan(Pose2D(0.0, 0.0, 0.0)), Pose2D(0.0, 0.0, 0.0))

@@ -33,6 +33,8 @@ log = logging.getLogger(__name__)
 CELL_UNKNOWN = -1
 CELL_FREE = 0
 CELL_OCCUPIED = 100
+#: the dense map's limit: 1 x 1 km at 5 cm (float32 log-odds + int32 stamps: 3.2 GB)
+MAX_GRID_CELLS = 400_000_000
 
 
 @dataclass(frozen=True, eq=False)
@@ -307,8 +309,20 @@ class OccupancyMapper:
                              "the occupancy map is empty: call update() with a scan first")
         return OccupancyGrid(self._log_odds.copy(), self.resolution_m, self._origin)
 
+    def _check_size(self, rows: int, cols: int) -> None:
+        if rows * cols > MAX_GRID_CELLS:
+            res = self.resolution_m
+            raise ValueError(
+                f"the occupancy map would grow to {cols * res:.0f} x {rows * res:.0f} m at {res} m/cell "
+                f"({rows * cols / 1e6:.0f} M cells, more than {MAX_GRID_CELLS / 1e6:.0f} M): poses or returns that far "
+                "apart are either wrong (odometry on another clock or frame, a NaN-free but absurd range) or need a "
+                "coarser resolution_m or a shorter max_range_m"
+            )
+
     def _ensure(self, xmin: float, xmax: float, ymin: float, ymax: float) -> None:
         res = self.resolution_m
+        if not all(math.isfinite(v) for v in (xmin, xmax, ymin, ymax)):
+            raise ValueError(f"a scan's extent ({xmin}, {ymin}) .. ({xmax}, {ymax}) m is not finite: check the pose")
         if self._log_odds.size == 0:
             h = self.initial_half_size_m
             cx, cy = 0.5 * (xmin + xmax), 0.5 * (ymin + ymax)
@@ -318,6 +332,7 @@ class OccupancyMapper:
             oy = math.floor(ymin / res) * res
             cols = int(math.ceil((xmax - ox) / res)) + 1
             rows = int(math.ceil((ymax - oy) / res)) + 1
+            self._check_size(rows, cols)
             self._log_odds = np.zeros((rows, cols), np.float32)
             self._stamp = np.zeros((rows, cols), np.int32)
             self._origin = (ox, oy)
@@ -333,6 +348,7 @@ class OccupancyMapper:
         add_b = int(math.ceil((gy0 - ymin + b) / res)) if ymin < gy0 else 0
         add_r = int(math.ceil((xmax - gx1 + b) / res)) if xmax >= gx1 else 0
         add_t = int(math.ceil((ymax - gy1 + b) / res)) if ymax >= gy1 else 0
+        self._check_size(rows + add_b + add_t, cols + add_l + add_r)
         lo = np.zeros((rows + add_b + add_t, cols + add_l + add_r), np.float32)
         st = np.zeros(lo.shape, np.int32)
         lo[add_b : add_b + rows, add_l : add_l + cols] = self._log_odds
