@@ -57,6 +57,7 @@ def test_round_trip(tmp_path):
         ("t_s,dx_px,dy_px\n0,0,0\n", r"1 data row\(s\); at least two"),
         ("t_s,dx_px,dy_px\n0,0,0\n0.2,1,1\n0.1,1,1\n", r"line 4: t_s=0.1 is not after the previous row's t_s=0.2; rows must be sorted"),
         ("t_s,dx_px,dy_px\n0,0,0\n\n0,1,1\n", r"line 4: t_s=0 is not after"),
+        ("t_s,dx_px,dy_px\n0,0,0\n0.1,1e300,0\n", r"line 3: dx_px=1e300 is beyond \+-1e\+12; check the file's units"),
     ],
 )
 def test_bad_files_name_the_line_and_the_fix(tmp_path, text, match):

@@ -29,6 +29,8 @@ POSE_COLUMNS = ("t_s", "x_m", "y_m", "yaw_rad")
 SHIFT_COLUMNS = ("t_s", "dx_px", "dy_px")
 
 _FORMATS = f"'{','.join(POSE_COLUMNS)}' (robot poses) or '{','.join(SHIFT_COLUMNS)}' (image shifts)"
+#: no value of a motion file is this large (a Unix time in seconds is 1.7e9)
+_MAX_ABS = 1e12
 
 
 class MotionFileError(ValueError):
@@ -99,6 +101,9 @@ def read_motion_csv(path: str | os.PathLike) -> PoseTrajectory | ShiftTrajectory
                 raise MotionFileError(f"motion file {p} line {line_no}: {name}={cell!r} is not a number") from None
             if not math.isfinite(v):
                 raise MotionFileError(f"motion file {p} line {line_no}: {name} is {cell}; every value must be a finite number")
+            if abs(v) > _MAX_ABS:  # beyond any camera's motion; it overflows the boxes' float32 on the way
+                raise MotionFileError(f"motion file {p} line {line_no}: {name}={cell} is beyond +-{_MAX_ABS:g}; "
+                                      "check the file's units (pixels, metres, radians, seconds)")
             values[k, j] = v
     if values.shape[0] < 2:
         raise MotionFileError(f"motion file {p} has {values.shape[0]} data row(s); at least two times are needed to give motion")
