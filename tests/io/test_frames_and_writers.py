@@ -260,3 +260,24 @@ def test_a_cut_off_video_gives_its_whole_frames_and_says_what_was_lost(tmp_path,
     assert "cut.mp4" in caplog.text and "cut off or damaged" in caplog.text
     whole = open_source(path)
     assert len(list(whole)) == 60 and whole.losses["skipped"] == 0
+
+
+def test_a_12_bit_camera_s_frames_use_the_8_bit_range_with_one_shift_for_the_stream(tmp_path):
+    import cv2
+
+    from hybridfocus.io.frames import ImageFolderSource, shift_for_16bit, to_bgr
+
+    rng = np.random.default_rng(0)
+    ramp = np.tile(np.linspace(0, 4095, 64).astype(np.uint16), (48, 1))  # a 12-bit sensor in 16-bit words
+    folder = tmp_path / "thermal"
+    folder.mkdir()
+    cv2.imwrite(str(folder / "000.png"), np.zeros_like(ramp))  # no signal yet: decides nothing
+    cv2.imwrite(str(folder / "001.png"), ramp)
+    cv2.imwrite(str(folder / "002.png"), np.minimum(ramp.astype(np.int64) * 2, 65535).astype(np.uint16))
+    cv2.imwrite(str(folder / "003.png"), (ramp // 2 + rng.integers(0, 2, ramp.shape)).astype(np.uint16))
+    frames = [f.image for f in ImageFolderSource(folder, fps=5)]
+    assert [int(f.max()) for f in frames] == [0, 255, 255, 128]  # high byte: 0, 15, 31, 8
+    assert (frames[2][:, 32:] == 255).all()  # brighter than the first frame with signal: saturated, not rescaled
+    np.testing.assert_array_equal(frames[1][:, :, 0], (ramp >> 4).astype(np.uint8))
+    assert shift_for_16bit(np.zeros((2, 2), np.uint16)) is None and shift_for_16bit(np.full((2, 2), 65535, np.uint16)) == 8
+    np.testing.assert_array_equal(to_bgr(np.full((2, 2), 0xABCD, np.uint16), "x")[..., 0], 0xAB)  # the default: high byte

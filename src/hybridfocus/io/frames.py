@@ -66,15 +66,26 @@ def _cv2():
     return cv2
 
 
-def to_bgr(image: np.ndarray, what: str) -> np.ndarray:
+def shift_for_16bit(image: np.ndarray) -> int | None:
+    """Right shift that brings a 16-bit stream to 8 bits, from its first frame with any signal: a
+    12-bit camera (values up to 4095) gets 4, a full-range one 8; None for an all-zero frame (decide
+    on a later one). Fixed for the stream, so a scene's brightness never jumps between frames."""
+    top = int(image.max())
+    return None if top == 0 else max(0, top.bit_length() - 8)
+
+
+def to_bgr(image: np.ndarray, what: str, shift16: int = 8) -> np.ndarray:
     """The one conversion of decoded images to the pipeline's BGR frames.
 
     Parameters
     ----------
     image : ndarray, shape (H, W), (H, W, 1), (H, W, 3) or (H, W, 4), uint8 or uint16
-        Grey, BGR or BGRA; 16-bit keeps its high byte.
+        Grey, BGR or BGRA.
     what : str
         Names the image in errors (file and frame, topic and stamp).
+    shift16 : int
+        16-bit images are shifted right by this and saturated at 255 (default 8: the high byte;
+        sources pass :func:`shift_for_16bit` of their stream's first frame).
 
     Returns
     -------
@@ -87,7 +98,7 @@ def to_bgr(image: np.ndarray, what: str) -> np.ndarray:
     """
     cv2 = _cv2()
     if image.dtype == np.uint16:
-        image = (image >> 8).astype(np.uint8)
+        image = np.minimum(image >> int(shift16), 255).astype(np.uint8)
     elif image.dtype != np.uint8:
         raise FrameSourceError(f"{what}: unsupported pixel type {image.dtype}; convert it to 8-bit images")
     if image.ndim == 2:
@@ -135,6 +146,7 @@ class FrameSource:
         self.image_wh: tuple[int, int] | None = None
         #: what could not be read: ``{"skipped": count, "items": [{"what", "why"}, ...]}``
         self.losses: dict = {"skipped": 0, "items": []}
+        self._shift16: int | None = None  # 16-bit frames: from the first one with any signal (shift_for_16bit)
 
     def _lose(self, what: str, why: str) -> None:
         """Record (and log) one skipped input."""
@@ -174,8 +186,13 @@ class FrameSource:
                 break
             if image is None:  # a skipping source could not read this one (it recorded why)
                 continue
+            if image.dtype == np.uint16 and self._shift16 is None:
+                self._shift16 = shift_for_16bit(image)
+                if self._shift16 is not None:
+                    log.info("%s: 16-bit frames, values up to %d: shifted right by %d to 8 bits", self.name,
+                             int(image.max()), self._shift16)
             try:
-                image = to_bgr(image, f"{self.name}, frame {n}")
+                image = to_bgr(image, f"{self.name}, frame {n}", 8 if self._shift16 is None else self._shift16)
             except FrameSourceError as exc:
                 if not self.skips_bad_frames:
                     raise
