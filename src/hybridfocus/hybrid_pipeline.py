@@ -274,8 +274,8 @@ class HybridPipeline:
             fut, asked_at, asked_stamp, since, use_at = self._pending
             since = since.then(motion)
             if frame >= use_at:
+                self._pending = None  # before the result: a detector that raised once must not fail every later step
                 found = fut.result()
-                self._pending = None
                 if asked_at > self._latest_detected:  # not superseded by a newer inline check
                     dets = _moved(found, since, self.hybrid.image_wh)
                     detected = (found, asked_stamp)

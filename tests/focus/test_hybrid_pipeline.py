@@ -265,6 +265,36 @@ def test_detector_beside_the_loop_consumes_fixed_frames_and_moves_the_boxes():
         assert s.hybrid.suppressed.any() and s.focus.has_focus and abs(s.focus.xy_px[1] - 176) < 1
 
 
+class FlakyDetector(RedDetector):
+    """RedDetector whose third call raises (an onnxruntime or device error, once)."""
+
+    def __init__(self):
+        super().__init__()
+        self.calls = 0
+
+    def detect(self, image_bgr):
+        self.calls += 1
+        if self.calls == 3:
+            raise RuntimeError("transient detector error")
+        return super().detect(image_bgr)
+
+
+@pytest.mark.parametrize("beside", [False, True])
+def test_one_detector_failure_fails_one_step_and_the_loop_goes_on(beside):
+    # beside the loop, the failed request stayed pending and every later step raised it again
+    pipe = make(FlakyDetector())
+    pipe.detect_every, pipe.detect_new_targets, pipe.detect_beside = 1, False, beside
+    outcome = []
+    for t in range(10):  # a caller that skips a failed frame and goes on, as the ROS nodes do
+        try:
+            pipe.step(frame(t), t * SEC // 10)
+            outcome.append("ok")
+        except RuntimeError:
+            outcome.append("failed")
+    pipe.close()
+    assert outcome.count("failed") == 1 and outcome[-1] == "ok", outcome
+
+
 def test_detector_beside_the_loop_starts_on_a_frame_as_it_comes_in():
     """The request for a due frame goes to the worker in the step the frame comes in, a step
     before the frame is described: the worker has that step's time on it, and what the loop uses
