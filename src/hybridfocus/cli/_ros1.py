@@ -165,5 +165,5 @@ def _main(args: argparse.Namespace) -> int:
         node.stop_worker()
     dt = time.monotonic() - t0
     log.info("%d frames (%d skipped, %d dropped) in %.1f s%s", node.n_frames, node.n_skipped, node.n_dropped, dt,
-             f", {node.n_goals} goals" if node.goals is not None else "")
+             (f", {node.n_goals} goals" if node.goals is not None else "") + node.core.bad_messages_note())
     return 0

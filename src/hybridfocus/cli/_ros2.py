@@ -81,5 +81,5 @@ def _main(args: argparse.Namespace) -> int:
         if rclpy.ok():
             rclpy.shutdown()
     log.info("%d frames (%d skipped, %d dropped) in %.1f s%s", shell.n_frames, shell.n_skipped, shell.n_dropped, time.monotonic() - t0,
-             f", {shell.n_goals} goals" if shell.goals is not None else "")
+             (f", {shell.n_goals} goals" if shell.goals is not None else "") + shell.core.bad_messages_note())
     return 0

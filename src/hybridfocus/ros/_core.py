@@ -66,6 +66,12 @@ class CoreOutput:
     result: LoopResult | None = None
 
 
+#: a stamp this far behind the newest one is a jump back in time (CuriosityCore.node_time)
+JUMP_BACK_NS = 1_000_000_000
+#: after a jump the timeline goes on this long after its newest stamp (more than the streams' lag)
+JUMP_GAP_NS = 1_000_000_000
+
+
 class CuriosityCore:
     """The :class:`~hybridfocus.robot.RobotLoop` of a node, fed by its callbacks (thread-safe).
 
@@ -108,10 +114,17 @@ class CuriosityCore:
         self.odom_frame = "odom"
         self.n_frames = 0
         self.n_skipped = 0
+        #: odometry and scan messages that could not be used (NaN, out of time order), per kind
+        self.n_bad_messages = {"odometry": 0, "scan": 0}
         self._shift16: int | None = None  # 16-bit images: see hybridfocus.io.frames.shift_for_16bit
         self.n_goals = 0
         self._frame_ids: dict[int, str] = {}
         self._lock = threading.Lock()
+        # the node's timeline (node_time): message stamps plus an offset that grows at each jump back
+        self._clock_lock = threading.Lock()
+        self._offset_ns = 0
+        self._newest_ns: int | None = None
+        self.n_time_jumps = 0
 
     @property
     def pipeline(self) -> Any:
@@ -179,6 +192,35 @@ class CuriosityCore:
         with self._lock:
             self.loop.add_scan(scan)
 
+    def node_time(self, stamp_ns: int, what: str) -> tuple[int, str | None]:
+        """A message stamp on the node's timeline, which never runs backwards, and a note when it jumped.
+
+        The loop needs increasing stamps on every stream. When a stamp lies more than
+        ``JUMP_BACK_NS`` (1 s) behind the newest one seen on any stream -- a bag played in a loop,
+        a clock reset, a frame stamped 0 and given the wall clock among sim-time ones -- every
+        stream's stamps from then on are shifted by one common offset, so that the timeline goes
+        on ``JUMP_GAP_NS`` after its newest stamp (a jump back in time is what tf2 clears its
+        buffer for; here nothing is cleared). Without it, every later frame was refused as older
+        than the newest. Outputs are stamped on this timeline.
+        """
+        with self._clock_lock:
+            t = int(stamp_ns) + self._offset_ns
+            note = None
+            if self._newest_ns is not None and t < self._newest_ns - JUMP_BACK_NS:
+                back = self._newest_ns - t
+                self._offset_ns += back + JUMP_GAP_NS
+                t = int(stamp_ns) + self._offset_ns
+                self.n_time_jumps += 1
+                note = (f"time jumped back by {back * 1e-9:.1f} s on {what} (a bag played in a loop, a clock reset?): "
+                        f"stamps from now on are shifted by {self._offset_ns * 1e-9:+.1f} s so that time goes on")
+            self._newest_ns = t if self._newest_ns is None else max(self._newest_ns, t)
+        return t, note
+
+    def bad_messages_note(self) -> str:
+        """``", 3 odometry and 1 scan message(s) unusable"`` for the final log line (empty when none)."""
+        bad = [f"{n} {kind}" for kind, n in self.n_bad_messages.items() if n]
+        return f", {' and '.join(bad)} message(s) unusable" if bad else ""
+
     def on_image(self, raw: np.ndarray, stamp_ns: int, frame_id: str, what: str) -> CoreOutput:
         """Run one decoded frame; raises ``ValueError`` (``FrameSourceError``) for an unusable one."""
         self.note_frames(camera=frame_id)
@@ -227,6 +269,13 @@ class NodeShell:
     def _now_ns(self) -> int:  # pragma: no cover - implemented by the nodes
         raise NotImplementedError
 
+    def _node_time(self, stamp_ns: int, what: str) -> int:
+        """:meth:`CuriosityCore.node_time`, its note logged."""
+        t, note = self.core.node_time(stamp_ns, what)
+        if note is not None:
+            self._log_info(f"hybridfocus: {note}")
+        return t
+
     def _publish_diagnostics(self, status: dict[str, Any]) -> None:
         """Publish one ``diagnostic_msgs/DiagnosticArray`` (the nodes implement it; default: nothing)."""
 
@@ -270,10 +319,7 @@ class NodeShell:
             if msg is not None and self.max_frames is not None and self.n_frames >= self.max_frames:
                 msg = None
             if msg is not None:
-                try:
-                    self._process(msg)
-                except Exception as exc:  # a bad frame must not end the loop
-                    self._log_error(f"hybridfocus: frame failed: {type(exc).__name__}: {exc}")
+                self._process_safely(msg)
             if time.monotonic() - last >= DIAGNOSTICS_PERIOD_S:
                 last = time.monotonic()
                 try:
@@ -298,9 +344,15 @@ class NodeShell:
         return self.core.goals
 
     def on_odom(self, msg: Any) -> None:
-        """Odometry callback: a robot pose (in the odometry frame) at its stamp."""
-        self.core.on_pose(pose_from_odom(msg), msg.header.frame_id, stamp_ns_of(msg.header) or self._now_ns(),
-                          getattr(msg, "child_frame_id", ""))
+        """Odometry callback: a robot pose (in the odometry frame) at its stamp; a bad one (NaN, out
+        of time order) is logged and counted (``n_bad_messages``), never fatal to the node."""
+        try:
+            pose = pose_from_odom(msg)
+            t = self._node_time(stamp_ns_of(msg.header) or self._now_ns(), "odometry")
+            self.core.on_pose(pose, msg.header.frame_id, t, getattr(msg, "child_frame_id", ""))
+        except ValueError as exc:
+            self.core.n_bad_messages["odometry"] += 1
+            self._log_error(f"hybridfocus: skipping an odometry message: {exc}")
 
     def on_external_map(self, msg: Any) -> None:
         """External map callback (``--map-topic``): the goals check clearance on it."""
@@ -323,10 +375,12 @@ class NodeShell:
         """Scan callback: the scan, integrated into the occupancy grid at the pose of its stamp."""
         try:
             scan = scan_from_msg(msg)
-            if scan.stamp_ns == 0:  # an unstamped scan: its time of arrival
-                scan = dataclasses.replace(scan, stamp_ns=self._now_ns())
+            t = self._node_time(scan.stamp_ns or self._now_ns(), "a scan")  # an unstamped scan: its time of arrival
+            if t != scan.stamp_ns:
+                scan = dataclasses.replace(scan, stamp_ns=t)
             self.core.on_scan(scan, msg.header.frame_id)
         except ValueError as exc:
+            self.core.n_bad_messages["scan"] += 1
             self._log_error(f"hybridfocus: skipping a scan: {exc}")
 
     def on_image(self, msg: Any) -> None:
@@ -334,7 +388,16 @@ class NodeShell:
         if self._mailbox is not None:
             self._mailbox.put(msg)
         else:
+            self._process_safely(msg)
+
+    def _process_safely(self, msg: Any) -> None:
+        """:meth:`_process`; a frame that fails in any other way than an unusable image (counted
+        there) is logged and counted with them: one bad frame never ends the node."""
+        try:
             self._process(msg)
+        except Exception as exc:
+            self.core.n_skipped += 1
+            self._log_error(f"hybridfocus: frame failed: {type(exc).__name__}: {exc}")
 
     #: publishers the nodes create with a scan and an odometry topic (None: not published)
     pub_landmarks: Any = None
@@ -389,7 +452,8 @@ class NodeShell:
             self._log_error(f"hybridfocus: skipping {what}: {exc}")
             return
         try:
-            out = self.core.on_image(raw, stamp_ns_of(msg.header) or self._now_ns(), msg.header.frame_id, what)
+            t = self._node_time(stamp_ns_of(msg.header) or self._now_ns(), self.image_topic)
+            out = self.core.on_image(raw, t, msg.header.frame_id, what)
         except ValueError as exc:  # counted by the core
             self._log_error(f"hybridfocus: skipping {what}: {exc}")
             return
@@ -400,7 +464,8 @@ class NodeShell:
             self.pub_focus.publish(focus_to_msg(step.focus, out.frame_id, self._PointStamped))
         # latency: from the stamp of the image the results describe to their publication
         described = step.perplexity.stamp_ns if step.perplexity is not None else None
-        self.load.record((time.monotonic() - t_start) * 1e3, None if described is None else (self._now_ns() - described) * 1e-6)
+        now = self._now_ns() + self.core._offset_ns  # on the node's timeline, as ``described``
+        self.load.record((time.monotonic() - t_start) * 1e3, None if described is None else (now - described) * 1e-6)
         if out.decision is not None and step.perplexity is not None:
             self.pub_decision.publish(self._String(data=out.decision))
         self._publish_robot(out)
