@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import logging
 
 import pytest
 
@@ -67,6 +68,25 @@ def test_batch_refuses_bad_options_and_missing_inputs_before_starting(inputs, tm
 def test_output_names_follow_the_inputs(tmp_path):
     plan = plan_outputs(["a/dive.mp4", "b/dive.mp4", "c/folder"], tmp_path)
     assert [p.name for _, p in plan] == ["dive", "dive-2", "folder"]
+    # an input named like another's numbered folder gets its own ("a-2" twice lost one run before)
+    plan = plan_outputs(["in/a.mp4", "in/sub/a.mp4", "in/a-2.mp4", "..", "."], tmp_path)
+    assert [p.name for _, p in plan] == ["a", "a-2", "a-2-2", "input", "input-2"]
+    assert all(p.parent == tmp_path for _, p in plan)
+
+
+def test_a_complete_folder_of_another_input_or_other_options_is_run_again(inputs, tmp_path, caplog):
+    good, _ = inputs
+    out = tmp_path / "batch"
+    assert main(["batch", str(good[0]), "--out", str(out), "--workers", "1", *OPTS]) == 0
+    stamp = (out / "dive0" / "summary.json").stat().st_mtime_ns
+    other = tmp_path / "x" / "dive0.mp4"  # another clip of the same name: same folder, not its results
+    other.parent.mkdir()
+    other.write_bytes(good[1].read_bytes())
+    with caplog.at_level(logging.INFO, logger="hybridfocus.batch"):
+        assert main(["batch", str(other), "--out", str(out), "--workers", "1", *OPTS]) == 0
+    assert "holds the run of another input or other options" in caplog.text
+    assert json.loads((out / "dive0" / "summary.json").read_text())["input"] == f"video {str(other)!r}"
+    assert (out / "dive0" / "summary.json").stat().st_mtime_ns != stamp
 
 
 def test_a_worker_killed_mid_task_is_replaced_and_the_task_redone(tmp_path):

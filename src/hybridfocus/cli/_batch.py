@@ -66,15 +66,19 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def plan_outputs(inputs: list[str], out: Path) -> list[tuple[str, Path]]:
     """One output folder per input, named after it (``-2``, ``-3``, ... where names repeat), in input order."""
-    seen: dict[str, int] = {}
+    used: set[str] = set()
     plan = []
     for spec in inputs:
         p = Path(spec)
         stem = p.stem if p.suffix else p.name
-        stem = stem or "input"
-        n = seen.get(stem, 0) + 1
-        seen[stem] = n
-        plan.append((spec, out / (stem if n == 1 else f"{stem}-{n}")))
+        if stem in ("", ".", ".."):  # ".." named the output folder's parent
+            stem = "input"
+        name, n = stem, 1
+        while name in used:  # "a-2" may be an input's own name: never two inputs in one folder
+            n += 1
+            name = f"{stem}-{n}"
+        used.add(name)
+        plan.append((spec, out / name))
     return plan
 
 
@@ -145,13 +149,30 @@ def run_input(spec: str, out_dir: str, run_argv: list[str]) -> dict[str, Any]:
     return rec
 
 
-def _complete(spec: str, out_dir: Path) -> dict[str, Any] | None:
-    """The index record of an input whose outputs are complete (summary says so), else None."""
+def _expected_params(spec: str, out_dir: Path, run_argv: list[str]) -> Any:
+    """The ``parameters`` a run of ``spec`` into ``out_dir`` records in its summary (as JSON reads them back)."""
+    from . import build_parser
+    from ._run import _check_args, _params
+
+    try:
+        args = build_parser().parse_args(["run", spec, "--out", str(out_dir), *run_argv])
+        _check_args(args)
+    except (SystemExit, CLIError):
+        return None
+    return json.loads(json.dumps(_params(args), default=str))
+
+
+def _complete(spec: str, out_dir: Path, run_argv: list[str]) -> dict[str, Any] | None:
+    """The index record of an input whose outputs are complete (summary says so) and were written
+    for this input with these options, else None."""
     try:
         summary = json.loads((out_dir / "summary.json").read_text())
     except (OSError, ValueError):
         return None
     if summary.get("status") != "complete" or not (out_dir / "focus.csv").exists() or not (out_dir / "perplexity.npz").exists():
+        return None
+    if summary.get("parameters") != _expected_params(spec, out_dir, run_argv):
+        log.info("%s: %s holds the run of another input or other options; running it again", spec, out_dir)
         return None
     return {"input": spec, "output": str(out_dir), "status": "complete", "frames": summary.get("frames", 0),
             "frames_with_focus": summary.get("frames_with_focus", 0), "novel_targets": summary.get("novel_targets"),
@@ -249,7 +270,7 @@ def _main(args: argparse.Namespace) -> int:
                                       "novel_targets": None, "wall_s": None, "skipped": False, "error": ""} for s, d in plan]
     todo = []
     for i, (spec, d) in enumerate(plan):
-        done = None if args.force else _complete(spec, d)
+        done = None if args.force else _complete(spec, d, run_argv)
         if done is not None:
             records[i] = done
         else:
