@@ -451,3 +451,14 @@ def test_a_revote_without_the_focus_region_looks_elsewhere_and_learns_nothing():
     assert revoted >= 10, revoted
     with pytest.raises(ValueError, match="mask must have the grid's shape"):
         asked.revote(np.zeros((2, 2), bool))
+
+
+def test_the_presets_module_imports_on_its_own():
+    import subprocess
+    import sys
+
+    # a circular import failed when hybridfocus.presets came first
+    for first in ("hybridfocus.presets", "hybridfocus.pipeline"):
+        code = f"import {first}; from hybridfocus.pipeline import PRESETS, build_bottom_up_pipeline; print(sorted(PRESETS))"
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+        assert "novelty" in out and "thesis" in out

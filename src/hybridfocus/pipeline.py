@@ -512,5 +512,14 @@ class BottomUpPipeline:
                 f"perplexity_of={self.perplexity_of!r}, score={self.score!r})")
 
 
-# the presets and the builder live in .presets (which needs BottomUpPipeline above)
-from .presets import INTERPRETERS, PRESETS, build_bottom_up_pipeline  # noqa: E402
+_FROM_PRESETS = ("INTERPRETERS", "PRESETS", "build_bottom_up_pipeline")
+
+
+def __getattr__(name: str) -> Any:
+    """The presets and the builder live in :mod:`.presets` (which imports this module), looked up
+    on first use so that either module can be imported first."""
+    if name in _FROM_PRESETS:
+        from . import presets
+
+        return getattr(presets, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
