@@ -202,6 +202,16 @@ def test_demo_small(tmp_path):
     assert probe_video(out / "survey.mp4")["codec"] == "h264"
 
 
+def test_demo_onset_follows_frames_and_bad_survey_rates_are_named(tmp_path, caplog):
+    out = tmp_path / "demo"  # "--onset must be in [0, --frames), got 50" for a flag never given, before
+    assert run_cli("demo", "--out", out, "--frames", "12", "--size", "192x128", "--budget-ms", "1", "--warmup-s", "0.3") == 0
+    truth = (out / "truth.csv").read_text().splitlines()[1:]
+    visible = [row.split(",")[2] == "1" for row in truth]
+    assert len(truth) == 12 and not visible[0] and visible[-1]  # it drifts in about frame 5 of 12
+    assert run_cli("demo", "--out", tmp_path / "d2", "--survey-fps", "1e-9") == 2  # a BrokenPipe from ffmpeg before
+    assert "--survey-fps must be in [0.5, 240]" in caplog.text
+
+
 def test_run_shorter_than_warmup_warns(survey_video, tmp_path, caplog):
     out = tmp_path / "out"
     with caplog.at_level("WARNING"):

@@ -37,7 +37,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--out", default="demo_out", metavar="DIR", help="output folder (default demo_out)")
     g = p.add_argument_group("survey")
     g.add_argument("--frames", type=int, default=120, help="frames in the survey (default 120)")
-    g.add_argument("--onset", type=int, default=50, help="about when the object drifts into view (default 50)")
+    g.add_argument("--onset", type=int, default=None,
+                   help="about when the object drifts into view (default 5/12 of --frames: 50 of 120)")
     g.add_argument("--survey-fps", type=float, default=10.0, help="frame rate of the survey (default 10)")
     g.add_argument("--texture", default="gravel", choices=("gravel", "grass", "brick"), help="seabed texture (default gravel)")
     g.add_argument("--object", default="crate", choices=("cup", "helmet", "coin", "cat", "crate"), help="the new object (default crate)")
@@ -68,8 +69,12 @@ def _main(args: argparse.Namespace) -> int:
     _check_args(args)
     if args.frames < 2:
         raise CLIError(f"--frames must be >= 2, got {args.frames}")
+    if args.onset is None:
+        args.onset = args.frames * 5 // 12
     if not 0 <= args.onset < args.frames:
         raise CLIError(f"--onset must be in [0, --frames), got {args.onset}")
+    if not 0.5 <= args.survey_fps <= 240:  # the H.264 encoder's range (ffmpeg fails below)
+        raise CLIError(f"--survey-fps must be in [0.5, 240], got {args.survey_fps}")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     w, h = _size(args.size)
