@@ -138,3 +138,11 @@ def test_a_frame_that_fails_in_the_pipeline_is_counted_with_the_skipped_ones():
     shell = _Shell(Boom())
     shell.on_image(image_to_msg(np.zeros((48, 64, 3), np.uint8), T0, "cam", _image_cls))
     assert shell.n_skipped == 1 and "frame failed: RuntimeError: detector crashed" in shell.errors[-1]
+
+
+def test_a_skipped_image_is_named_once():
+    shell = _Shell(_Recorder())
+    msg = image_to_msg(np.zeros((48, 64, 3), np.uint8), T0, "cam", _image_cls)
+    msg.encoding = "32FC4"
+    shell.on_image(msg)
+    assert shell.n_skipped == 1 and shell.errors[-1].count("/cam, frame 0") == 1, shell.errors

@@ -248,6 +248,12 @@ class CuriosityCore:
         return CoreOutput(step, described, result.decision, d, result)
 
 
+def _named(exc: Exception, what: str) -> str:
+    """The error's text, prefixed with ``what`` unless it starts with it already."""
+    text = str(exc)
+    return text if text.startswith(what) else f"{what}: {text}"
+
+
 class NodeShell:
     """The callbacks both nodes share: decode a message, run the core, publish the results.
 
@@ -449,13 +455,13 @@ class NodeShell:
             raw = image_from_compressed(msg, what) if hasattr(msg, "format") else image_from_msg(msg, what)
         except ValueError as exc:
             self.core.n_skipped += 1
-            self._log_error(f"hybridfocus: skipping {what}: {exc}")
+            self._log_error(f"hybridfocus: skipping {_named(exc, what)}")
             return
         try:
             t = self._node_time(stamp_ns_of(msg.header) or self._now_ns(), self.image_topic)
             out = self.core.on_image(raw, t, msg.header.frame_id, what)
         except ValueError as exc:  # counted by the core
-            self._log_error(f"hybridfocus: skipping {what}: {exc}")
+            self._log_error(f"hybridfocus: skipping {_named(exc, what)}")
             return
         step = out.step
         if step.perplexity is not None:
