@@ -111,6 +111,10 @@ def test_node_on_compressed_images_stops_after_max_frames(ros_env, tmp_path):
     # the node quits after 4 frames by itself: 3 maps (frames 0-2), nothing after
     assert [p[0] for p in got["perplexity"]] == got["sent"][:3]
     assert "4 frames (0 skipped, 0 dropped)" in log and "from ROS parameters: max_frames=4" in log
+    # the parameters the node wrote for `rosparam get` went with it (they set the next run's options before);
+    # the one the user gave stays
+    params = subprocess.run(["rosparam", "list", "/curious_png"], env=ros_env, capture_output=True, text=True).stdout.split()
+    assert params == ["/curious_png/max_frames"], params
 
 
 def test_node_publishes_goals_toward_the_new_object(ros_env, tmp_path):

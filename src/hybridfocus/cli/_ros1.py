@@ -143,8 +143,13 @@ def _main(args: argparse.Namespace) -> int:
     if changed:
         log.info("from ROS parameters: %s", ", ".join(changed))
         check_node_args(args)
-    for k, v in parameter_options(args).items():  # the effective configuration, for rosparam get
+    # the effective configuration, for rosparam get; what the node adds it takes away when it stops,
+    # else the parameters (which win over the command line) would set the next run's options
+    written = []
+    for k, v in parameter_options(args).items():
         if v is not None and isinstance(v, (bool, int, float, str)):
+            if not rospy.has_param("~" + k):
+                written.append(k)
             rospy.set_param("~" + k, v)
     log.info("pipeline ready (kernels compiled or loaded in %.1f s)", warm_up(args))
     pipeline = FOCUS_BUILDERS[args.focus](args)
@@ -163,6 +168,11 @@ def _main(args: argparse.Namespace) -> int:
             time.sleep(0.01)
     finally:
         node.stop_worker()
+        for k in written:
+            try:
+                rospy.delete_param("~" + k)
+            except Exception:  # the master is gone, or someone else took the parameter away
+                pass
     dt = time.monotonic() - t0
     log.info("%d frames (%d skipped, %d dropped) in %.1f s%s", node.n_frames, node.n_skipped, node.n_dropped, dt,
              (f", {node.n_goals} goals" if node.goals is not None else "") + node.core.bad_messages_note())
