@@ -89,3 +89,25 @@ def test_ros2_node_stops_after_max_frames(ros2_env, tmp_path):
     k = sent.index(pp[0])
     assert k <= 2 and pp == sent[k : k + 3]  # 4 frames taken: 3 maps, then the node is gone
     assert "4 frames (0 skipped, 0 dropped)" in log and "from ROS parameters: max_frames=4" in log
+
+
+def test_ctrl_c_during_the_warm_up_stops_the_node_at_once(ros2_env, tmp_path):
+    # rclpy's own SIGINT handler only marked the context shut down: the warm-up went on (~16 s) and
+    # the node then failed to create its publishers, with a traceback
+    import time
+
+    py, env = ros2_env
+    env = dict(env, NUMBA_CACHE_DIR=str(tmp_path / "numba"))  # an empty kernel cache: a warm-up of many seconds
+    proc = subprocess.Popen([str(py), "-m", "hybridfocus", "ros2", "--image", "/camera/image_raw", "--node-name", "warm",
+                             "--focus", "bottom-up"], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        time.sleep(4.0)
+        proc.send_signal(signal.SIGINT)
+        t0 = time.monotonic()
+        out, _ = proc.communicate(timeout=30)
+        took = time.monotonic() - t0
+    finally:
+        proc.kill()
+        proc.wait()
+    assert proc.returncode in (0, 130) and "Traceback" not in out, out[-3000:]
+    assert took < 5.0, (took, out[-2000:])

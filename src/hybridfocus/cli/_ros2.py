@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import signal
 import time
 
 from ._robot import robot_options
@@ -57,8 +58,16 @@ def _main(args: argparse.Namespace) -> int:
         if changed:
             log.info("from ROS parameters: %s", ", ".join(changed))
             check_node_args(args)
-        log.info("pipeline ready (kernels compiled or loaded in %.1f s)", warm_up(args))
-        pipeline = FOCUS_BUILDERS[args.focus](args)
+        # rclpy's SIGINT handler only marks the context shut down: during the warm-up (kernels
+        # compile for seconds) Ctrl-C must stop at once, so Python's own handler is back meanwhile
+        rclpy_sigint = signal.signal(signal.SIGINT, signal.default_int_handler)
+        try:
+            log.info("pipeline ready (kernels compiled or loaded in %.1f s)", warm_up(args))
+            pipeline = FOCUS_BUILDERS[args.focus](args)
+        finally:
+            signal.signal(signal.SIGINT, rclpy_sigint)
+        if not rclpy.ok():  # shut down meanwhile (SIGTERM, an external shutdown)
+            raise ExternalShutdownException()
         shell = CuriosityNode2(node, pipeline, args.image, compressed=args.compressed, reliable=args.reliable, scan_topic=args.scan,
                                odom_topic=args.odom, hfov_deg=args.hfov_deg, options=robot_options(args),
                                map_topic=args.map_topic)
@@ -80,6 +89,9 @@ def _main(args: argparse.Namespace) -> int:
         node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
+    if "shell" not in locals():
+        log.info("stopped before the node started listening")
+        return 0
     log.info("%d frames (%d skipped, %d dropped) in %.1f s%s", shell.n_frames, shell.n_skipped, shell.n_dropped, time.monotonic() - t0,
              (f", {shell.n_goals} goals" if shell.goals is not None else "") + shell.core.bad_messages_note())
     return 0
