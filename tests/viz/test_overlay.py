@@ -74,3 +74,15 @@ def test_cached_colormap_is_opencvs(name):
     u8 = np.random.default_rng(0).integers(0, 256, (15, 20), dtype=np.uint8)
     cmap = getattr(cv2, name)
     np.testing.assert_array_equal(apply_colormap(u8, cmap), cv2.applyColorMap(u8, cmap))
+
+
+def test_far_off_coordinates_are_clipped_and_non_finite_ones_named():
+    from hybridfocus.viz.overlay import draw_box, draw_focus
+
+    img = np.zeros((48, 64, 3), np.uint8)
+    far = FocusPoint(np.array([1e10, -1e12]), 3.0, "bottom_up", 0, box_xyxy_px=np.array([1e10, 0.0, 2e10, 5.0]))
+    out = draw_focus(img, far)  # OpenCV's "Can't parse 'center'" before
+    assert out.shape == img.shape and not out.any()  # nothing of it lies in the image
+    assert draw_box(img, [10, 10, 1e15, 20]).any()  # the box's near edge is drawn
+    with pytest.raises(ValueError, match="box_xyxy_px must be finite"):
+        draw_box(img, [0, 0, float("nan"), 5])
