@@ -226,7 +226,7 @@ class HybridPipeline:
             self._request_ahead(int(r.frame_index), image_bgr)
         elif self.detector is not None:
             if self._due() or (self.detect_new_targets and self.hybrid.wants_detection(candidates, motion)):
-                dets = self.detector.detect(described)
+                dets = self._detect(described)
                 detected = (dets, stamp)
                 self.n_detections_ += 1
                 self._since_detection = 0
@@ -288,7 +288,7 @@ class HybridPipeline:
         # the collected detections are older than this frame: a new target is checked on this one
         # (with the request sent for it a step early, when there is one: the same image)
         if self.detect_new_targets and self.hybrid.wants_detection(candidates, motion):
-            dets = ahead[0].result() if ahead is not None else self.detector.detect(image)
+            dets = ahead[0].result() if ahead is not None else self._detect(image)
             self.n_detections_ += 1
             self._latest_detected = frame
             self._since_detection = 0
@@ -309,7 +309,15 @@ class HybridPipeline:
             from concurrent.futures import ThreadPoolExecutor
 
             self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="hybridfocus-detector")
-        return self._pool.submit(self.detector.detect, image.copy())
+        return self._pool.submit(self._detect, image.copy())
+
+    def _detect(self, image: np.ndarray) -> Detections:
+        """The detector's result, which must be a Detections (None read as "not run" before)."""
+        dets = self.detector.detect(image)
+        if not isinstance(dets, Detections):
+            raise TypeError(f"{type(self.detector).__name__}.detect() returned {type(dets).__name__}, not Detections; "
+                            "return Detections.empty(class_names) when nothing is found")
+        return dets
 
     def _due(self) -> bool:
         """Whether the next described frame is due for a periodic detection."""

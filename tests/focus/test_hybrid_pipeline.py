@@ -295,6 +295,20 @@ def test_one_detector_failure_fails_one_step_and_the_loop_goes_on(beside):
     assert outcome.count("failed") == 1 and outcome[-1] == "ok", outcome
 
 
+@pytest.mark.parametrize("beside", [False, True])
+def test_a_detector_returning_none_is_named(beside):
+    class NoneDetector(RedDetector):
+        def detect(self, image_bgr):
+            return None
+
+    pipe = make(NoneDetector())
+    pipe.detect_every, pipe.detect_new_targets, pipe.detect_beside = 1, False, beside
+    with pytest.raises(TypeError, match=r"NoneDetector.detect\(\) returned NoneType, not Detections"):
+        for t in range(6):
+            pipe.step(frame(t), t * SEC // 10)
+    pipe.close()
+
+
 def test_detector_beside_the_loop_starts_on_a_frame_as_it_comes_in():
     """The request for a due frame goes to the worker in the step the frame comes in, a step
     before the frame is described: the worker has that step's time on it, and what the loop uses
