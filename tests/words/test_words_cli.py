@@ -76,7 +76,8 @@ def test_train_max_descriptors_and_preprocessing(inputs, tmp_path):
     "extra, message",
     [
         (["--size", "0"], "--size must be >= 1"),
-        (["--size", "100000"], "descriptors for --size 100000"),
+        (["--size", "100000"], "descriptors for --size 100000; add inputs, raise --keypoints"),
+        (["--size", "10", "--max-descriptors", "5"], "only 5 descriptors for --size 10; raise --max-descriptors (now 5;"),
         (["--scales", "1,x"], "--scales must be comma-separated numbers"),
         (["--seed", "-1"], "--seed must be >= 0"),
     ],

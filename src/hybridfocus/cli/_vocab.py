@@ -256,10 +256,11 @@ def _train(args: argparse.Namespace) -> int:
         descriptors = descriptors[keep]
         logger.info("subsampled to %d descriptors", descriptors.shape[0])
     if descriptors.shape[0] < args.size:
-        raise CLIError(
-            f"only {descriptors.shape[0]} descriptors for --size {args.size}; add inputs, raise --keypoints "
-            "or lower --size"
-        )
+        if n_total > args.max_descriptors:  # the subsample is what fell short
+            fix = f"raise --max-descriptors (now {args.max_descriptors}; {n_total} were found) or lower --size"
+        else:
+            fix = "add inputs, raise --keypoints or lower --size"
+        raise CLIError(f"only {descriptors.shape[0]} descriptors for --size {args.size}; {fix}")
     bar = None
     callback = None
     if progress:
