@@ -109,5 +109,7 @@ def test_ctrl_c_during_the_warm_up_stops_the_node_at_once(ros2_env, tmp_path):
     finally:
         proc.kill()
         proc.wait()
-    assert proc.returncode in (0, 130) and "Traceback" not in out, out[-3000:]
+    assert proc.returncode in (0, 130) and "Traceback" not in out and "Exception ignored" not in out, out[-3000:]
     assert took < 5.0, (took, out[-2000:])
+    # an interrupt inside the kernels' compiler came out as numba's error or an "Exception ignored" report
+    assert "interrupted during the warm-up" in out or "stopped before the node started listening" in out, out[-2000:]

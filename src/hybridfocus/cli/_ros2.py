@@ -8,8 +8,11 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import signal
+import sys
 import time
+from typing import Any
 
 from ._robot import robot_options
 from ._run import FOCUS_BUILDERS
@@ -58,9 +61,16 @@ def _main(args: argparse.Namespace) -> int:
         if changed:
             log.info("from ROS parameters: %s", ", ".join(changed))
             check_node_args(args)
-        # rclpy's SIGINT handler only marks the context shut down: during the warm-up (kernels
-        # compile for seconds) Ctrl-C must stop at once, so Python's own handler is back meanwhile
-        rclpy_sigint = signal.signal(signal.SIGINT, signal.default_int_handler)
+        # rclpy's SIGINT handler only marks the context shut down, and an exception raised into the
+        # kernels' compiler (LLVM callbacks) comes out as numba's own error or an "Exception ignored"
+        # report: Ctrl-C during the warm-up ends the process at once, before anything is published
+        def on_sigint(signum: int, frame: Any) -> None:
+            for stream in (sys.stdout, sys.stderr):
+                stream.flush()
+            os.write(2, b"INFO hybridfocus.ros2: interrupted during the warm-up: stopping\n")  # no logging lock here
+            os._exit(130)
+
+        rclpy_sigint = signal.signal(signal.SIGINT, on_sigint)
         try:
             log.info("pipeline ready (kernels compiled or loaded in %.1f s)", warm_up(args))
             pipeline = FOCUS_BUILDERS[args.focus](args)
