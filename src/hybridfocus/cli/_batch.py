@@ -110,8 +110,7 @@ def run_input(spec: str, out_dir: str, run_argv: list[str]) -> dict[str, Any]:
     from pathlib import Path
 
     from ..io import open_source
-    from . import build_parser
-    from ._run import FOCUS_BUILDERS, _check_args, _params, execute_run
+    from ._run import FOCUS_BUILDERS, _params, execute_run
 
     for k, v in WORKER_ENV.items():
         os.environ.setdefault(k, v)
@@ -119,8 +118,7 @@ def run_input(spec: str, out_dir: str, run_argv: list[str]) -> dict[str, Any]:
     rec: dict[str, Any] = {"input": spec, "output": out_dir, "status": "error", "frames": 0, "frames_with_focus": 0,
                            "novel_targets": None, "wall_s": None, "skipped": False, "error": ""}
     try:
-        args = build_parser().parse_args(["run", spec, "--out", out_dir, *run_argv])
-        _check_args(args)
+        args = _run_args(spec, out_dir, run_argv)
         source = open_source(args.input, fps=args.fps, max_frames=args.max_frames, topic=args.topic)
         if getattr(source, "is_live", False):
             raise CLIError(f"{spec} is a live source (a camera); batch takes recorded inputs")
@@ -149,14 +147,22 @@ def run_input(spec: str, out_dir: str, run_argv: list[str]) -> dict[str, Any]:
     return rec
 
 
+def _run_args(spec: str, out_dir: str | Path, run_argv: list[str]) -> argparse.Namespace:
+    """The checked options of ``hybridfocus run SPEC --out OUT_DIR RUN_ARGV...``."""
+    from . import build_parser
+    from ._run import _check_args
+
+    args = build_parser().parse_args(["run", spec, "--out", str(out_dir), *run_argv])
+    _check_args(args)
+    return args
+
+
 def _expected_params(spec: str, out_dir: Path, run_argv: list[str]) -> Any:
     """The ``parameters`` a run of ``spec`` into ``out_dir`` records in its summary (as JSON reads them back)."""
-    from . import build_parser
-    from ._run import _check_args, _params
+    from ._run import _params
 
     try:
-        args = build_parser().parse_args(["run", spec, "--out", str(out_dir), *run_argv])
-        _check_args(args)
+        args = _run_args(spec, out_dir, run_argv)
     except (SystemExit, CLIError):
         return None
     return json.loads(json.dumps(_params(args), default=str))
@@ -257,11 +263,8 @@ def _main(args: argparse.Namespace) -> int:
     if args.workers is not None and args.scheduler:
         raise CLIError("give --workers (a local cluster) or --scheduler (an existing one), not both")
     # the options are checked once here, as `run` would, before any worker starts
-    from . import build_parser
-    from ._run import _check_args
-
     try:
-        _check_args(build_parser().parse_args(["run", args.inputs[0], "--out", str(out), *run_argv]))
+        _run_args(args.inputs[0], out, run_argv)
     except SystemExit as exc:
         raise CLIError(f"bad run options: {' '.join(run_argv)}") from exc
     out.mkdir(parents=True, exist_ok=True)

@@ -133,11 +133,8 @@ def run_room(args: argparse.Namespace) -> int:
         write_json_atomic(out / "metrics.json", m)
         lms = [lm.to_dict() for lm in run.loop.landmarks]
         write_landmarks_json(lms, out / "landmarks.json")
-        try:
+        if run.loop.has_map:  # else stopped before the first scan reached the map (the error that stopped it goes on)
             grid = run.loop.grid.cropped(0.5)
-        except ValueError:  # stopped before the first scan reached the map (the error that stopped it goes on)
-            grid = None
-        if grid is not None:
             truth = [{"class": t["class"], "x_m": t["x_m"], "y_m": t["y_m"], "n": 1, "name": t["name"]} for t in run.world.truth()]
             write_map_pgm_yaml(grid, out / "map.yaml")
             write_map_png(grid, out / "map.png", run.loop.landmarks, scale=4, path_xy_m=path, truth=truth)

@@ -211,8 +211,8 @@ def _check_args(args: argparse.Namespace) -> None:
     curiosity = options_from_args(CuriosityOptions, args)
     args.isolation_z = curiosity.isolation_z  # normalised: a number or "off"
     hybrid = options_from_args(HybridOptions, args)
-    if args.focus != "hybrid" and hybrid.set_options():
-        opts = hybrid.set_options()
+    opts = hybrid.set_options()
+    if args.focus != "hybrid" and opts:
         raise CLIError(f"{', '.join(opts)} only appl{'ies' if len(opts) == 1 else 'y'} to --focus hybrid "
                        f"(this run uses --focus {args.focus})")
     if args.max_frames is not None and args.max_frames < 1:
