@@ -22,6 +22,8 @@ import numpy as np
 
 __all__ = [
     "to_bgr",
+    "StreamToBgr",
+    "shift_for_16bit",
     "Frame",
     "FrameSource",
     "FrameSourceError",
@@ -72,6 +74,23 @@ def shift_for_16bit(image: np.ndarray) -> int | None:
     on a later one). Fixed for the stream, so a scene's brightness never jumps between frames."""
     top = int(image.max())
     return None if top == 0 else max(0, top.bit_length() - 8)
+
+
+class StreamToBgr:
+    """:func:`to_bgr` for the frames of one stream: a 16-bit stream is shifted by
+    :func:`shift_for_16bit` of its first frame with any signal (the high byte until then), fixed
+    for the stream. ``shift16`` is that shift once known."""
+
+    def __init__(self) -> None:
+        self.shift16: int | None = None
+
+    def __call__(self, image: np.ndarray, what: str) -> np.ndarray:
+        if image.dtype == np.uint16 and self.shift16 is None:
+            self.shift16 = shift_for_16bit(image)
+            if self.shift16 is not None:
+                log.info("%s: 16-bit frames, values up to %d: shifted right by %d to 8 bits", what, int(image.max()),
+                         self.shift16)
+        return to_bgr(image, what, 8 if self.shift16 is None else self.shift16)
 
 
 def to_bgr(image: np.ndarray, what: str, shift16: int = 8) -> np.ndarray:
@@ -146,7 +165,7 @@ class FrameSource:
         self.image_wh: tuple[int, int] | None = None
         #: what could not be read: ``{"skipped": count, "items": [{"what", "why"}, ...]}``
         self.losses: dict = {"skipped": 0, "items": []}
-        self._shift16: int | None = None  # 16-bit frames: from the first one with any signal (shift_for_16bit)
+        self._to_bgr = StreamToBgr()
 
     def _lose(self, what: str, why: str) -> None:
         """Record (and log) one skipped input."""
@@ -186,13 +205,8 @@ class FrameSource:
                 break
             if image is None:  # a skipping source could not read this one (it recorded why)
                 continue
-            if image.dtype == np.uint16 and self._shift16 is None:
-                self._shift16 = shift_for_16bit(image)
-                if self._shift16 is not None:
-                    log.info("%s: 16-bit frames, values up to %d: shifted right by %d to 8 bits", self.name,
-                             int(image.max()), self._shift16)
             try:
-                image = to_bgr(image, f"{self.name}, frame {n}", 8 if self._shift16 is None else self._shift16)
+                image = self._to_bgr(image, f"{self.name}, frame {n}")
             except FrameSourceError as exc:
                 if not self.skips_bad_frames:
                     raise

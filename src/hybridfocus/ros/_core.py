@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from ..io.bag import image_from_compressed, image_from_msg
-from ..io.frames import shift_for_16bit, to_bgr
+from ..io.frames import StreamToBgr
 from ..mapping import SensorMount
 from ..mapping.landmarks import landmarks_key
 from ..navigate import CuriosityGoals, GoalDecision
@@ -116,7 +116,7 @@ class CuriosityCore:
         self.n_skipped = 0
         #: odometry and scan messages that could not be used (NaN, out of time order), per kind
         self.n_bad_messages = {"odometry": 0, "scan": 0}
-        self._shift16: int | None = None  # 16-bit images: see hybridfocus.io.frames.shift_for_16bit
+        self._to_bgr = StreamToBgr()  # a 16-bit stream's shift fixed from its first frame with signal
         self.n_goals = 0
         self._frame_ids: dict[int, str] = {}
         self._lock = threading.Lock()
@@ -227,9 +227,7 @@ class CuriosityCore:
         if self._tf_publisher is not None and not self._tf_done:
             self.loop.hold_observations = bool(self._tf_publisher())
         try:
-            if raw.dtype == np.uint16 and self._shift16 is None:  # fixed from the stream's first frame with signal
-                self._shift16 = shift_for_16bit(raw)
-            image = to_bgr(raw, what, 8 if self._shift16 is None else self._shift16)
+            image = self._to_bgr(raw, what)
             with self._lock:
                 result = self.loop.step(image, stamp_ns)
         except ValueError:
