@@ -29,6 +29,7 @@ import numpy as np
 
 from ..mapping.landmarks import Landmark
 from ..mapping.occupancy import CELL_FREE, CELL_OCCUPIED, OccupancyGrid
+from ..viz.overlay import pixel_coords
 from .writers import atomic_path, write_json_atomic
 from .._fileerrors import reading
 
@@ -221,13 +222,12 @@ def write_map_png(
     rows = grid.shape[0]
     ox, oy = grid.origin_xy_m
     res = grid.resolution_m
-    lim = 4 * max(img.shape) + 1000  # far off the image is as good as anywhere off it, and int32 safe
 
     def px(x: float, y: float, what: str = "point") -> tuple[int, int]:
         if not (math.isfinite(x) and math.isfinite(y)):
             raise ValueError(f"{what} ({x}, {y}) m is not finite: nothing can be drawn there")
-        u, v = (x - ox) / res * s, (rows - (y - oy) / res) * s
-        return int(round(min(max(u, -lim), lim))), int(round(min(max(v, -lim), lim)))
+        u, v = pixel_coords(((x - ox) / res * s, (rows - (y - oy) / res) * s), img, what)  # far off: clipped
+        return u, v
 
     if path_xy_m is not None:
         pts = np.array([px(float(x), float(y), "a path point") for x, y in np.asarray(path_xy_m).reshape(-1, 2)], np.int32)

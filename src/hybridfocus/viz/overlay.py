@@ -16,6 +16,7 @@ from .._validation import check_image_bgr
 from ..types import FocusPoint, PerplexityMap
 
 __all__ = [
+    "pixel_coords",
     "draw_detections",
     "draw_box",
     "draw_heatmap",
@@ -169,7 +170,7 @@ def draw_cells(
     return out
 
 
-def _pixels(values: Sequence[float], image: np.ndarray, what: str) -> list[int]:
+def pixel_coords(values: Sequence[float], image: np.ndarray, what: str) -> list[int]:
     """Coordinates rounded to pixels for OpenCV: far off the image clipped (OpenCV takes int32 only
     and draws nothing out there anyway); a non-finite one is a ValueError naming ``what``."""
     v = [float(x) for x in values]
@@ -187,9 +188,9 @@ def draw_focus(scene: np.ndarray, focus: FocusPoint, radius: int = 14, inplace: 
         return out
     colour = FOCUS_COLOURS.get(focus.source, (255, 255, 255))
     if focus.box_xyxy_px is not None:
-        x0, y0, x1, y1 = _pixels(focus.box_xyxy_px, out, "the focus box")
+        x0, y0, x1, y1 = pixel_coords(focus.box_xyxy_px, out, "the focus box")
         cv2.rectangle(out, (x0, y0), (max(x0, x1 - 1), max(y0, y1 - 1)), colour, 2)
-    x, y = _pixels(focus.xy_px, out, "the focus point")
+    x, y = pixel_coords(focus.xy_px, out, "the focus point")
     cv2.circle(out, (x, y), radius, (0, 0, 0), 4, cv2.LINE_AA)
     cv2.circle(out, (x, y), radius, colour, 2, cv2.LINE_AA)
     cv2.drawMarker(out, (x, y), colour, cv2.MARKER_CROSS, radius, 2)
@@ -215,7 +216,7 @@ def draw_box(
     """Outline a box (x0, y0, x1, y1) in pixels, optionally with a label above it."""
     cv2 = _cv2()
     out = _target(scene, inplace)
-    x0, y0, x1, y1 = _pixels(box_xyxy_px, out, "box_xyxy_px")
+    x0, y0, x1, y1 = pixel_coords(box_xyxy_px, out, "box_xyxy_px")
     cv2.rectangle(out, (x0, y0), (max(x0, x1 - 1), max(y0, y1 - 1)), colour, thickness)
     if label:
         draw_text(out, [label], origin=(x0 + 2, max(12, y0 - 4)), scale=0.4, colour=colour, inplace=True)
