@@ -124,3 +124,22 @@ def test_a_worker_killed_mid_task_is_replaced_and_the_task_redone(tmp_path):
     assert proc.returncode == 0, log[-3000:]
     index = json.loads((out / "index.json").read_text())
     assert index["records"][0]["status"] == "complete" and index["records"][0]["frames"] == 300
+
+
+def test_inputs_finished_while_the_batch_stops_are_indexed_complete(inputs, tmp_path, monkeypatch, caplog):
+    import dask.distributed
+
+    good, _ = inputs
+
+    def finish_then_interrupt(futures):
+        dask.distributed.wait(list(futures))  # every input finished, none collected yet: then Ctrl-C
+        raise KeyboardInterrupt
+        yield  # a generator, as as_completed is
+
+    monkeypatch.setattr(dask.distributed, "as_completed", finish_then_interrupt)
+    out = tmp_path / "batch"
+    assert main(["batch", str(good[0]), str(good[1]), "--out", str(out), "--workers", "2", *OPTS]) == 130
+    index = json.loads((out / "index.json").read_text())
+    assert [r["status"] for r in index["records"]] == ["complete", "complete"]
+    assert not any(r["skipped"] for r in index["records"]) and index["complete"] == 2
+    assert "interrupted" in caplog.text

@@ -185,6 +185,21 @@ def _complete(spec: str, out_dir: Path, run_argv: list[str]) -> dict[str, Any] |
             "wall_s": summary.get("wall_s"), "skipped": True, "error": ""}
 
 
+def _collect_finished(records: list[dict[str, Any]], plan: list[tuple[str, Path]], todo: list[int], run_argv: list[str],
+                      since_ns: int) -> None:
+    """Mark the inputs of ``todo`` still pending in ``records`` complete where this batch
+    (started at ``since_ns``, wall clock) wrote their complete outputs."""
+    for i in todo:
+        if records[i]["status"] is None:
+            try:
+                fresh = (plan[i][1] / "summary.json").stat().st_mtime_ns >= since_ns
+            except OSError:
+                continue
+            done = _complete(plan[i][0], plan[i][1], run_argv) if fresh else None
+            if done is not None:
+                records[i] = {**done, "skipped": False}
+
+
 def write_index(out: Path, records: list[dict[str, Any]]) -> None:
     """index.json and index.csv, atomically."""
     from ..io import write_json_atomic
@@ -293,6 +308,8 @@ def _main(args: argparse.Namespace) -> int:
         client = Client(cluster)
     bar = tqdm(total=len(todo), unit="input", disable=(None if args.progress is None else not args.progress))
     t0 = time.perf_counter()
+    interrupted = False
+    started_ns = time.time_ns()
     try:
         client.run(_warm)
         futures = {client.submit(run_input, plan[i][0], str(plan[i][1]), run_argv, key=f"hybridfocus-run-{i}-{plan[i][1].name}",
@@ -311,13 +328,19 @@ def _main(args: argparse.Namespace) -> int:
                 log.error("%s: %s", r["input"], r["error"] or r["status"])
             bar.update(1)
     except KeyboardInterrupt:
-        log.error("interrupted: the index lists what is complete; run the same command again to go on")
+        interrupted = True
         raise
     finally:
         bar.close()
         client.close()
         if cluster is not None:
             cluster.close()
+        if interrupted:
+            # inputs that finished while the batch was stopping wrote complete outputs whose
+            # results were never collected: the index reads them from their summaries
+            _collect_finished(records, plan, todo, run_argv, started_ns)
+            write_index(out, records)
+            log.error("interrupted: the index lists what is complete; run the same command again to go on")
     failed = [r for r in records if r["status"] != "complete"]
     log.info("batch done in %.1f s: %d complete, %d failed; index %s", time.perf_counter() - t0,
              sum(r["status"] == "complete" for r in records), len(failed), out / "index.json")
