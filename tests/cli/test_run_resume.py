@@ -55,6 +55,8 @@ def test_kill_9_at_a_random_frame_then_resume_is_identical(clip, reference, tmp_
     proc.kill()
     proc.wait()
     assert (out / "checkpoint.pkl").exists(), "no checkpoint was written before the kill"
+    # compressed: the pickle of this pipeline is about 65 MB, most of it the mosaic's unseen raster
+    assert (out / "checkpoint.pkl").stat().st_size < 5_000_000
     (out / ".checkpoint.k9x2a1.pkl").write_bytes(b"half a pickle")  # as a kill during a checkpoint write leaves it
     assert main(["run", str(clip), "--out", str(out), "--focus", "bottom-up", *OPTS, "--checkpoint-every", "6", "--resume"]) == 0
     same_outputs(out, reference)
@@ -103,3 +105,14 @@ def test_an_interrupted_hybrid_run_resumes_identically(tmp_path):
     same_outputs(out, ref)
     assert json.loads((out / "summary.json").read_text())["resumed_at_frame"] == 15
     assert np.isfinite(json.loads((out / "summary.json").read_text())["frames"])
+
+
+def test_a_checkpoint_written_before_compression_still_loads(tmp_path):
+    import pickle
+
+    from hybridfocus.cli._checkpoint import _VERSION, load_checkpoint
+
+    state = {"version": _VERSION, "input": "dive.mp4", "params": {"topics": 32, "out": "a"}, "pipeline": [1, 2],
+             "counters": None, "csv_pos": (1, 2), "part_pos": 3}
+    (tmp_path / "checkpoint.pkl").write_bytes(pickle.dumps(state))
+    assert load_checkpoint(tmp_path, "dive.mp4", {"topics": 32, "out": "b"})["pipeline"] == [1, 2]

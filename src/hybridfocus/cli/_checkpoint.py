@@ -1,7 +1,7 @@
 """Checkpoints of a run: ``run --checkpoint-every N`` and ``run --resume`` (L3).
 
-A checkpoint is one pickle, ``DIR/checkpoint.pkl``, written atomically every N frames, between
-two frames. It holds the whole pipeline (topic model with its random state, interpreter,
+A checkpoint is one pickle, ``DIR/checkpoint.pkl`` (gzip-compressed), written atomically every N
+frames, between two frames. It holds the whole pipeline (topic model with its random state, interpreter,
 ego-motion, hybrid focus, the detector without its onnxruntime session, which is reopened),
 the run's counters, the number of frames done, the byte positions of ``focus.csv`` and
 of the perplexity records, the run's parameters and the input's name. ``--resume`` cuts both
@@ -14,6 +14,7 @@ The pickle is trusted input: load only checkpoints this program wrote (as with a
 
 from __future__ import annotations
 
+import gzip
 import pickle
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -56,7 +57,9 @@ def save_checkpoint(out: Path, pipeline: Any, counters: RunCounters, csv_pos: tu
     for stale in path.parent.glob(f".{path.stem}.*{path.suffix}"):
         stale.unlink(missing_ok=True)
     with atomic_path(path) as tmp:
-        with open(tmp, "wb") as fh:
+        # gzip at its fastest level: the background mosaic is a fixed 1024 x 1024 raster mostly
+        # unseen, so a 65 MB pickle of a small clip's pipeline becomes about 1 MB
+        with gzip.open(tmp, "wb", compresslevel=1) as fh:
             pickle.dump(state, fh, protocol=pickle.HIGHEST_PROTOCOL)
     return path
 
@@ -67,7 +70,9 @@ def load_checkpoint(out: Path, input_name: str, params: dict[str, Any] | None) -
     if not path.is_file():
         raise CLIError(f"--resume: no {CHECKPOINT_NAME} in {str(out)!r}; it is written by a run with --checkpoint-every N")
     try:
-        with open(path, "rb") as fh:
+        with open(path, "rb") as raw:
+            gzipped = raw.read(2) == b"\x1f\x8b"  # checkpoints before compression are plain pickles
+        with (gzip.open(path, "rb") if gzipped else open(path, "rb")) as fh:
             state = pickle.load(fh)
     except Exception as exc:  # a damaged or foreign pickle
         raise CLIError(f"--resume: {str(path)!r} is damaged or not a hybridfocus checkpoint ({type(exc).__name__}: {exc}); "
