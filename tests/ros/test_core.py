@@ -146,3 +146,25 @@ def test_a_skipped_image_is_named_once():
     msg.encoding = "32FC4"
     shell.on_image(msg)
     assert shell.n_skipped == 1 and shell.errors[-1].count("/cam, frame 0") == 1, shell.errors
+
+
+def test_a_camera_switched_to_another_resolution_goes_on_at_the_stream_s_size():
+    from hybridfocus.pipeline import build_bottom_up_pipeline
+
+    pipe = build_bottom_up_pipeline(refine_samples=500, refine_budget_s=None, n_topics=4, warmup_s=0.2)
+    shell = _Shell(pipe)
+    shell._PointStamped = lambda: _NS(header=_header(), point=_NS(x=0.0, y=0.0, z=0.0))
+    rng = np.random.default_rng(0)
+    base = rng.integers(0, 255, (96, 128, 3), dtype=np.uint8)
+    sizes = [(128, 96)] * 4 + [(256, 192)] * 4 + [(64, 48)] * 2  # binning off, then 2x2 binning
+    for i, (w, h) in enumerate(sizes):
+        import cv2
+
+        shell.on_image(image_to_msg(cv2.resize(base, (w, h)), T0 + i * 100_000_000, "cam", _image_cls))
+    assert shell.n_frames == 10 and shell.n_skipped == 0, shell.errors  # every frame after the switch refused before
+    assert pipe.image_wh_ == (128, 96)
+    notes = [t for t in shell.infos if "resized to 128x96" in t]
+    assert len(notes) == 2 and "256x192" in notes[0] and "64x48" in notes[1]  # once per new size
+    # another aspect ratio is another field of view: refused, with what to do
+    shell.on_image(image_to_msg(np.zeros((96, 200, 3), np.uint8), T0 + 10**9 + 10**8, "cam", _image_cls))
+    assert shell.n_skipped == 1 and "another aspect ratio" in shell.errors[-1] and "restart the node" in shell.errors[-1]

@@ -117,6 +117,11 @@ class CuriosityCore:
         #: odometry and scan messages that could not be used (NaN, out of time order), per kind
         self.n_bad_messages = {"odometry": 0, "scan": 0}
         self._to_bgr = StreamToBgr()  # a 16-bit stream's shift fixed from its first frame with signal
+        #: the stream's frame size (its first frame's); frames of another size with the same aspect
+        #: ratio are resized to it (:meth:`stream_sized`)
+        self.stream_wh: tuple[int, int] | None = None
+        self._sizes_noted: set[tuple[int, int]] = set()
+        self.size_note: str | None = None
         self.n_goals = 0
         self._frame_ids: dict[int, str] = {}
         self._lock = threading.Lock()
@@ -227,7 +232,7 @@ class CuriosityCore:
         if self._tf_publisher is not None and not self._tf_done:
             self.loop.hold_observations = bool(self._tf_publisher())
         try:
-            image = self._to_bgr(raw, what)
+            image = self.stream_sized(self._to_bgr(raw, what), what)
             with self._lock:
                 result = self.loop.step(image, stamp_ns)
         except ValueError:
@@ -244,6 +249,33 @@ class CuriosityCore:
         if self.loop.hold_observations and self.loop.n_waiting >= self.loop.max_waiting:
             self._tf_done, self.loop.hold_observations = True, False  # no usable /tf_static in time: the options' mount
         return CoreOutput(step, described, result.decision, d, result)
+
+
+    def stream_sized(self, image: np.ndarray, what: str) -> np.ndarray:
+        """``image`` (H, W, 3) at the stream's frame size.
+
+        A camera reconfigured to another resolution with the same aspect ratio (binning, a driver
+        restarted with another mode) sees the same field of view: its frames are resized to the
+        first frame's size, so the loop, its model and the map go on, and :attr:`size_note` says
+        so once per new size. Another aspect ratio is another view: refused (``ValueError``).
+        """
+        h, w = image.shape[:2]
+        if self.stream_wh is None:
+            self.stream_wh = (w, h)
+            return image
+        sw, sh = self.stream_wh
+        if (w, h) == (sw, sh):
+            return image
+        if abs(w * sh - h * sw) > 0.01 * sw * h:
+            raise ValueError(f"{what}: {w}x{h} frames after {sw}x{sh} ones, another aspect ratio (another field of view); "
+                             "restart the node for the new camera settings")
+        if (w, h) not in self._sizes_noted:
+            self._sizes_noted.add((w, h))
+            self.size_note = (f"{what}: the camera now sends {w}x{h} frames (the stream started at {sw}x{sh}, the same "
+                              f"aspect ratio): they are resized to {sw}x{sh}")
+        import cv2
+
+        return cv2.resize(image, (sw, sh), interpolation=cv2.INTER_AREA if w > sw else cv2.INTER_LINEAR)
 
 
 def _named(exc: Exception, what: str) -> str:
@@ -461,6 +493,10 @@ class NodeShell:
         except ValueError as exc:  # counted by the core
             self._log_error(f"hybridfocus: skipping {_named(exc, what)}")
             return
+        finally:
+            if self.core.size_note is not None:
+                note, self.core.size_note = self.core.size_note, None
+                self._log_info(f"hybridfocus: {note}")
         step = out.step
         if step.perplexity is not None:
             self.pub_perplexity.publish(perplexity_to_msg(step.perplexity, out.frame_id, self._Image))

@@ -25,7 +25,8 @@ stamp_ns)``) and publishes, in the node's private namespace:
 
 The subscription keeps one frame (``queue_size=1``): when the loop falls behind the camera,
 old frames are dropped rather than queued. A frame that cannot be used (unknown encoding,
-a size change, a stamp going backwards) is logged and skipped.
+another aspect ratio than the stream's) is logged and skipped; frames of another size with the
+same aspect ratio are resized to the stream's size (logged once per size).
 
 ``rospy`` is imported by :func:`import_rospy`, which also finds Debian/Ubuntu's system ROS 1
 packages from a virtual environment.
