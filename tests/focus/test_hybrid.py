@@ -198,6 +198,16 @@ def test_target_is_propagated_by_the_ego_motion():
             break  # an unconfirmed target is not held without support
 
 
+def test_the_focus_box_of_a_target_moved_past_the_border_is_clipped_to_the_image():
+    h = hf(smoothing=0.0, confirm_frames=1)
+    h.decide([group(block(0, 0))], None, None, stamp_ns=0)  # box (0, 0, 64, 64), confirmed at once
+    out = h.decide([], None, ImageMotion.translation(-20.0, -24.0), stamp_ns=1)  # held at its prediction
+    assert out.decision == "novel_target"
+    np.testing.assert_allclose(out.predicted_box_xyxy_px, [-20, -24, 44, 40])  # the track itself is not clipped
+    np.testing.assert_allclose(out.focus.box_xyxy_px, [0, 0, 44, 40])  # what is published is inside the image
+    np.testing.assert_allclose(out.focus.xy_px, [12, 8])
+
+
 def test_tracking_then_novel_target_while_the_camera_moves():
     shift = (-10.0, 4.0)
     h = hf(confirm_frames=5, match_px=8.0)

@@ -541,7 +541,11 @@ class HybridFocus:
             track.confirmed = True
             new_goal = True
         decision = "novel_target" if track.confirmed else "tracking"
-        focus = FocusPoint(track.xy.copy(), track.score, src, stamp, track.cells, track.box.copy(), "", decision)
+        box = track.box.copy()
+        if self.image_wh is not None:  # the track's box, moved by the ego-motion, may reach past the border
+            box[[0, 2]] = np.clip(box[[0, 2]], 0.0, float(self.image_wh[0]))
+            box[[1, 3]] = np.clip(box[[1, 3]], 0.0, float(self.image_wh[1]))
+        focus = FocusPoint(track.xy.copy(), track.score, src, stamp, track.cells, box, "", decision)
         if new_goal:
             self.goals_.append(focus)
         return result(focus, decision, new_goal)
