@@ -56,7 +56,10 @@ def test_hybrid_is_the_default_and_fills_label_and_decision(scene_folder, tmp_pa
     assert on_person <= 1
     summary = json.loads((out / "summary.json").read_text())
     assert summary["parameters"]["focus"] == "hybrid" and summary["detector_runs"] >= N // 3
-    assert sum(summary["decisions"].values()) == N - 1
+    # the summary's decisions are focus.csv's, frame 0's "none" included
+    from collections import Counter
+
+    assert summary["decisions"] == dict(Counter(cols["decision"])) and sum(summary["decisions"].values()) == N
     assert {"motion", "detect", "hybrid"} <= set(summary["ms_per_frame"])
     with open_source(out / "overlay.mp4") as src:
         assert sum(1 for _ in src) == N

@@ -215,8 +215,10 @@ def execute_run(
                 c.n_words.add(step.n_words)
                 c.n_res.add(step.n_resamples)
                 c.n_focus += int(step.focus.has_focus)
+                decision = getattr(step, "decision", None)
+                if isinstance(decision, str):  # a hybrid step; "none" too before the first described frame, as focus.csv
+                    c.decisions[decision] = c.decisions.get(decision, 0) + 1
                 if getattr(step, "hybrid", None) is not None:
-                    c.decisions[step.hybrid.decision] = c.decisions.get(step.hybrid.decision, 0) + 1
                     c.n_detect += int(step.detections is not None)
                 c.next_frame = frame.index + 1
             if video or viewers:
