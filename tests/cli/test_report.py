@@ -114,3 +114,38 @@ def test_report_in_a_headless_browser(run_dir, tmp_path):
 
     img = cv2.imread(str(shot))
     assert img is not None and img.std() > 20  # not blank
+
+
+def test_thumbnails_without_an_overlay_show_the_frame_each_focus_was_found_in_from_any_folder(tmp_path, monkeypatch, caplog):
+    from hybridfocus.cli._report import _thumbnails
+    from hybridfocus.io import read_focus_csv
+
+    s = make_survey(image_wh=(256, 192), n_frames=30, onset=8, object_size_px=64, drift_px=(3.0, 1.0), seed=5)
+    (tmp_path / "in").mkdir()
+    write_video(tmp_path / "in" / "dive.mp4", (f.image for f in s), fps=10)
+    monkeypatch.chdir(tmp_path)
+    assert main(["run", "in/dive.mp4", "--out", "out", "--focus", "bottom-up", "--no-video", "--refine-samples", "3000",
+                 "--warmup-s", "0.3"]) == 0
+    with open_source(tmp_path / "in" / "dive.mp4") as src:
+        frames = [f.image for f in src]
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)  # the summary names the input relative to where `run` ran
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    focus = read_focus_csv(tmp_path / "out" / "focus.csv")
+    thumbs = _thumbnails(tmp_path / "out", summary, focus)
+    assert len(thumbs) >= 8 and all(row >= 1 for row, _, _ in thumbs)
+    for row, _, img in thumbs:
+        # row t's focus was found in frame t-1: that frame is shown (the ring aside)
+        ring = np.zeros(img.shape[:2], bool)
+        if np.isfinite(focus["x_px"][row]):
+            yy, xx = np.mgrid[:img.shape[0], :img.shape[1]]
+            ring = np.hypot(xx - focus["x_px"][row], yy - focus["y_px"][row]) < 12
+        diff = np.abs(img.astype(int) - frames[row - 1].astype(int)).max(axis=2)
+        assert diff[~ring].max() == 0, row
+    assert main(["report", str(tmp_path / "out")]) == 0
+    assert (tmp_path / "out" / "report.html").read_text().count("data:image/jpeg;base64,") >= 9
+    summary["input_path"] = None  # as a run of before wrote it: the relative name is not found from here
+    caplog.clear()
+    assert _thumbnails(tmp_path / "out", summary, focus) == []
+    assert "no thumbnails" in caplog.text and "in/dive.mp4" in caplog.text

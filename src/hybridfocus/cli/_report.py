@@ -46,20 +46,33 @@ def _main(args: argparse.Namespace) -> int:
     return 0
 
 
+def _input_video(summary: dict[str, Any]) -> Path | None:
+    """The run's input video: its absolute path in the summary, else its name as given (relative
+    to the current folder); None when neither is a file."""
+    cands = []
+    if summary.get("input_path"):
+        cands.append(Path(summary["input_path"]))
+    name = str(summary.get("input") or "")
+    cands.append(Path(name.split("'")[1]) if name.count("'") >= 2 else Path(name))
+    return next((c for c in cands if c.is_file()), None)
+
+
 def _thumbnails(d: Path, summary: dict[str, Any], focus: dict[str, np.ndarray] | None) -> list[tuple[int, float, np.ndarray]]:
-    """Evenly spread frames of the overlay video, or of the input video with the focus drawn."""
+    """Evenly spread rows of focus.csv as the overlay video shows them: row *t* is frame *t* of
+    the overlay (input frame *t* - 1 with the focus found in it), or without an overlay, input
+    frame *t* - 1 with row *t*'s focus drawn."""
     import cv2
 
     overlay = d / "overlay.mp4"
     src = overlay if overlay.is_file() else None
     draw = False
     if src is None:
-        name = str(summary.get("input") or "")
-        cand = Path(name.split("'")[1]) if name.count("'") >= 2 else Path(name)
-        if cand.is_file():
-            src, draw = cand, True
-    if src is None:
-        return []
+        src = _input_video(summary)
+        draw = src is not None
+        if src is None:
+            log.warning("report: no overlay.mp4 in %s and the input (%s) is not found: no thumbnails", d,
+                        summary.get("input_path") or summary.get("input") or "unknown")
+            return []
     cap = cv2.VideoCapture(str(src))
     try:
         n = int(cap.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
@@ -67,20 +80,25 @@ def _thumbnails(d: Path, summary: dict[str, Any], focus: dict[str, np.ndarray] |
             n = len(focus["frame"])
         if n <= 0:
             return []
-        want = sorted(set(np.linspace(0, n - 1, min(N_THUMBNAILS, n)).round().astype(int).tolist()))
+        # overlay frame r is row r; the input's frame r - 1 is: rows from 1 on
+        first = 1 if draw else 0
+        if n <= first:
+            return []
+        want = sorted(set(np.linspace(first, n - 1, min(N_THUMBNAILS, n - first)).round().astype(int).tolist()))
         out, i = [], 0
-        for target in want:
+        for row in want:
+            target = row - first  # the video frame that shows row `row`
             while i <= target:
                 ok, img = cap.read()
                 if not ok:
                     return out
                 i += 1
-            if draw and focus is not None and target < len(focus["frame"]) and np.isfinite(focus["x_px"][target]):
+            if draw and focus is not None and row < len(focus["frame"]) and np.isfinite(focus["x_px"][row]):
                 img = img.copy()
-                c = (int(focus["x_px"][target]), int(focus["y_px"][target]))
+                c = (int(round(float(focus["x_px"][row]))), int(round(float(focus["y_px"][row]))))
                 cv2.circle(img, c, max(6, img.shape[1] // 40), (0, 255, 255), 2, cv2.LINE_AA)
-            t = float(focus["t_s"][target]) if focus is not None and target < len(focus["t_s"]) else float(target)
-            out.append((int(target), t, img))
+            t = float(focus["t_s"][row]) if focus is not None and row < len(focus["t_s"]) else float(row)
+            out.append((int(row), t, img))
         return out
     finally:
         cap.release()

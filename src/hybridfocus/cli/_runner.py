@@ -288,6 +288,7 @@ def execute_run(
         summary = {
             "status": status,
             "input": getattr(source, "name", str(source)),
+            "input_path": _input_path(source),
             "image_wh": getattr(source, "image_wh", None),
             "input_losses": getattr(source, "losses", {"skipped": 0, "items": []}),
             "frames": n,
@@ -329,6 +330,17 @@ def _grid_of(pipeline: Any, image: np.ndarray) -> tuple[int, int]:
     from ..geometry import grid_shape
 
     return grid_shape(image.shape[1::-1], s)
+
+
+def _input_path(source: Any) -> str | None:
+    """The absolute path of a file input (for the report's thumbnails from any folder), else None."""
+    path = getattr(source, "path", None)
+    if path is None:
+        return None
+    try:
+        return str(Path(path).resolve())
+    except (OSError, RuntimeError, TypeError):
+        return None
 
 
 def _video_fps(source: Any) -> float:
