@@ -176,3 +176,57 @@ def test_detections_from_beside_the_loop_are_placed_at_their_own_time(turtlebot_
     for a in sim:
         d = min(np.hypot(a["x_m"] - b["x_m"], a["y_m"] - b["y_m"]) for b in got if b["class"] == a["class"])
         assert d < 0.02, (a, got)
+
+
+def test_the_overlay_of_a_bag_plays_at_the_bag_s_frame_rate(turtlebot_bag, tmp_path):
+    from hybridfocus.io import open_source, read_focus_csv
+
+    out = tmp_path / "o"
+    assert run_cli("run", turtlebot_bag / "tb.bag", "--focus", "bottom-up", "--max-frames", "14", "--refine-samples", "2000",
+                   "--out", out) == 0
+    t = read_focus_csv(out / "focus.csv")["t_s"]
+    rate = (len(t) - 1) / (t[-1] - t[0])
+    with open_source(out / "overlay.mp4") as src:
+        frames = sum(1 for _ in src)
+        assert src.nominal_fps == pytest.approx(rate, rel=0.01)  # 30 frames/s whatever the bag's, before
+    assert frames == 14
+
+
+def test_an_overlay_without_a_known_rate_waits_for_the_stamps_of_its_first_frames():
+    from hybridfocus.cli._runner import _OverlayVideo
+
+    class Rec:
+        made = []
+
+        def __init__(self, path, fps):
+            self.fps, self.frames, self.closed = fps, [], False
+            Rec.made.append(self)
+
+        def write(self, image):
+            self.frames.append(int(image[0, 0, 0]))
+
+        def close(self):
+            self.closed = True
+
+    img = [np.full((4, 4, 3), i, np.uint8) for i in range(25)]
+    v = _OverlayVideo(Rec, "x.mp4", None)
+    for i in range(25):
+        v.write(img[i], 100.0 + i / 7.5)
+    v.close()
+    (w,) = Rec.made
+    assert w.fps == pytest.approx(7.5) and w.frames == list(range(25)) and w.closed
+    Rec.made = []
+    short = _OverlayVideo(Rec, "y.mp4", None)  # fewer frames than the probe: the rate of those, at the close
+    for i in range(3):
+        short.write(img[i], i * 0.5)
+    short.close()
+    assert Rec.made[0].fps == pytest.approx(2.0) and Rec.made[0].frames == [0, 1, 2]
+    Rec.made = []
+    one = _OverlayVideo(Rec, "z.mp4", None)
+    one.write(img[0], 1.0)
+    one.close()
+    assert Rec.made[0].fps == 30.0 and Rec.made[0].frames == [0]
+    Rec.made = []
+    known = _OverlayVideo(Rec, "k.mp4", 12.0)  # a video file's rate: opened at once, nothing held
+    known.write(img[0], 0.0)
+    assert Rec.made[0].fps == 12.0 and Rec.made[0].frames == [0]

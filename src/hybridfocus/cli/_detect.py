@@ -218,11 +218,13 @@ def _run_video(source, out_dir: Path, process, annotate: bool, tqdm) -> None:
     writer = None
     try:
         if annotate:
-            writer = H264Writer(out_dir / "annotated.mp4", fps=source.nominal_fps or 30.0)
+            from ._runner import _OverlayVideo  # at the source's frame rate, else the stamps'
+
+            writer = _OverlayVideo(H264Writer, out_dir / "annotated.mp4", source.nominal_fps)
         for frame in tqdm(source, desc="detect", unit="frame", total=source.frame_count):
             dets = process(frame.index, frame.image)
             if writer is not None:
-                writer.write(draw_detections(frame.image, dets))
+                writer.write(draw_detections(frame.image, dets), frame.stamp_ns * 1e-9)
     finally:
         source.close()
         if writer is not None:

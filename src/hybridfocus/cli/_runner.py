@@ -10,6 +10,7 @@ overlay video and an MCAP file); further *sinks* (the map of a robot log,
 
 from __future__ import annotations
 
+import logging
 import math
 import os
 import signal
@@ -24,6 +25,8 @@ from . import CLIError, make_output_dir
 from .._stats import StageStats, StreamStats
 
 __all__ = ["execute_run", "summarise_timings", "Sink"]
+
+log = logging.getLogger("hybridfocus.run")
 
 
 class Sink(Protocol):
@@ -226,8 +229,8 @@ def execute_run(
                 shown = prev_image if (described is not None and described != frame.index and prev_image is not None) else frame.image
                 if video:
                     if vid_w is None:
-                        vid_w = H264Writer(outputs["overlay"], fps=_video_fps(source))
-                    vid_w.write(_overlay(shown, step))
+                        vid_w = _OverlayVideo(H264Writer, outputs["overlay"], getattr(source, "nominal_fps", None))
+                    vid_w.write(_overlay(shown, step), t_s)
                 for viewer in viewers:
                     viewer.write(frame.index, shown, step)
                     if step is not result:  # a robot loop: pose, map, landmarks, goal
@@ -343,9 +346,42 @@ def _input_path(source: Any) -> str | None:
         return None
 
 
-def _video_fps(source: Any) -> float:
-    fps = getattr(source, "nominal_fps", None)
-    return float(fps) if fps else 30.0
+class _OverlayVideo:
+    """The overlay video at the stream's frame rate: the source's when it has one (a video file,
+    ``--fps``), else measured from the first frames' stamps (a bag, a camera): up to
+    ``PROBE_FRAMES`` frames wait for it, and are written when it is known (or at the close)."""
+
+    PROBE_FRAMES = 10
+
+    def __init__(self, writer_cls: Any, path: Path, fps: float | None) -> None:
+        self._cls, self._path = writer_cls, path
+        self._writer = writer_cls(path, fps=float(fps)) if fps else None
+        self._held: list[tuple[np.ndarray, float]] = []
+
+    def write(self, image: np.ndarray, t_s: float) -> None:
+        if self._writer is None:
+            self._held.append((image, float(t_s)))
+            if len(self._held) >= self.PROBE_FRAMES:
+                self._open_from_stamps()
+            return
+        self._writer.write(image)
+
+    def _open_from_stamps(self) -> None:
+        held, self._held = self._held, []
+        span = held[-1][1] - held[0][1] if len(held) > 1 else 0.0
+        fps = (len(held) - 1) / span if span > 0 else 30.0
+        fps = float(min(max(fps, 0.5), 240.0))
+        log.info("overlay video at %.3g frames/s, measured from the stamps of its first %d frames", fps, len(held))
+        self._writer = self._cls(self._path, fps=fps)
+        for image, _ in held:
+            self._writer.write(image)
+
+    def close(self) -> None:
+        if self._writer is None:
+            if not self._held:
+                return
+            self._open_from_stamps()
+        self._writer.close()
 
 
 def _overlay(image: np.ndarray, step: Any) -> np.ndarray:
