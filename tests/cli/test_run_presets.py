@@ -31,9 +31,11 @@ def run(*argv):
 def test_two_runs_of_a_file_are_identical(clip, tmp_path):
     a, b = tmp_path / "a", tmp_path / "b"
     for out in (a, b):
-        assert run("run", clip, "--out", out, "--focus", "bottom-up", "--no-video", "--refine-samples", "5000") == 0
+        assert run("run", clip, "--out", out, "--focus", "bottom-up", "--refine-samples", "5000") == 0
     assert (a / "focus.csv").read_bytes() == (b / "focus.csv").read_bytes()
     assert (a / "perplexity.npz").read_bytes() == (b / "perplexity.npz").read_bytes()
+    # the overlay too: its frames carry no wall-clock time (the loop's ms made every run's differ)
+    assert (a / "overlay.mp4").read_bytes() == (b / "overlay.mp4").read_bytes()
     with np.load(a / "perplexity.npz") as za:
         assert str(za["kind"]) == PRESETS["novelty"]["score"] == "predictive_z"
         assert np.isfinite(za["topic"][1:]).any()

@@ -387,4 +387,4 @@ class _OverlayVideo:
 def _overlay(image: np.ndarray, step: Any) -> np.ndarray:
     from ..viz import render_step
 
-    return render_step(image, step)
+    return render_step(image, step, timing=False)  # no wall-clock time on the frames: the same video every run

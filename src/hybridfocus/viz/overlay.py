@@ -7,6 +7,8 @@ copy of ``scene`` (H x W x 3 uint8 BGR) and returns the copy, or draws in place 
 
 from __future__ import annotations
 
+import math
+
 from functools import lru_cache
 from typing import Any, Sequence
 
@@ -278,7 +280,7 @@ def annotate(scene: np.ndarray, x: Any, inplace: bool = False) -> np.ndarray:
     raise TypeError(f"do not know how to draw a {type(x).__name__}")
 
 
-def render_step(scene: np.ndarray, step: Any, inplace: bool = False, text: bool = True) -> np.ndarray:
+def render_step(scene: np.ndarray, step: Any, inplace: bool = False, text: bool = True, timing: bool = True) -> np.ndarray:
     """Draw one pipeline step: heat map of its perplexity map, accepted cells, focus, and a status line.
 
     For a hybrid step (one with a ``hybrid`` :class:`~hybridfocus.focus.hybrid.HybridDecision`)
@@ -292,6 +294,14 @@ def render_step(scene: np.ndarray, step: Any, inplace: bool = False, text: bool 
         The frame (BGR).
     step : hybridfocus.pipeline.StepResult
         The pipeline's result for this frame.
+    inplace : bool
+        Draw into ``scene`` instead of a copy.
+    text : bool
+        Draw the status line (frame, time, focus source or decision).
+    timing : bool
+        End the status line with the loop's milliseconds for this frame (a wall-clock time);
+        False ends it with the frame's novelty instead, so that a file input's overlay video is
+        the same in every run.
     """
     out = _target(scene, inplace)
     pmap = step.perplexity
@@ -309,8 +319,12 @@ def render_step(scene: np.ndarray, step: Any, inplace: bool = False, text: bool 
         state = "warm-up" if (step.interpretation is not None and step.interpretation.warming_up) else step.focus.source
         if hybrid is not None:
             state = f"{state}: {hybrid.decision}" + (f" ({step.focus.label})" if step.focus.label else "")
-        total = step.timings_ms.get("total", float("nan"))
-        draw_text(out, [f"frame {step.frame_index}  t={t_s:.2f}s  {state}  {total:.1f} ms"], inplace=True)
+        if timing:
+            tail = f"{step.timings_ms.get('total', float('nan')):.1f} ms"
+        else:
+            z = float(getattr(step, "novelty", float("nan")))
+            tail = f"novelty {z:.1f}" if math.isfinite(z) else ""
+        draw_text(out, [f"frame {step.frame_index}  t={t_s:.2f}s  {state}  {tail}".rstrip()], inplace=True)
     return out
 
 
