@@ -149,3 +149,25 @@ def test_thumbnails_without_an_overlay_show_the_frame_each_focus_was_found_in_fr
     caplog.clear()
     assert _thumbnails(tmp_path / "out", summary, focus) == []
     assert "no thumbnails" in caplog.text and "in/dive.mp4" in caplog.text
+
+
+def test_thumbnails_of_an_image_folder_run_without_an_overlay(tmp_path):
+    import cv2
+
+    from hybridfocus.cli._report import _thumbnails
+    from hybridfocus.io import read_focus_csv
+
+    s = make_survey(image_wh=(256, 192), n_frames=20, onset=6, object_size_px=64, drift_px=(3.0, 1.0), seed=6)
+    folder = tmp_path / "frames"
+    folder.mkdir()
+    frames = [f.image for f in s]
+    for i, img in enumerate(frames):
+        cv2.imwrite(str(folder / f"{i:04d}.png"), img)
+    out = tmp_path / "out"
+    assert main(["run", str(folder), "--fps", "10", "--out", str(out), "--focus", "bottom-up", "--no-video",
+                 "--refine-samples", "2000", "--warmup-s", "0.3"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    thumbs = _thumbnails(out, summary, read_focus_csv(out / "focus.csv"))
+    assert len(thumbs) >= 8  # "no frames to show (... the input could not be read)" before
+    for row, _, img in thumbs:
+        assert np.count_nonzero(np.abs(img.astype(int) - frames[row - 1].astype(int)).max(axis=2)) < 0.05 * img[..., 0].size

@@ -46,15 +46,18 @@ def _main(args: argparse.Namespace) -> int:
     return 0
 
 
-def _input_video(summary: dict[str, Any]) -> Path | None:
-    """The run's input video: its absolute path in the summary, else its name as given (relative
-    to the current folder); None when neither is a file."""
+def _input_of(summary: dict[str, Any]) -> Path | None:
+    """The run's input (a video, an image folder, a robot log): its absolute path in the summary,
+    else its name as given (relative to the current folder); None when neither exists."""
     cands = []
     if summary.get("input_path"):
         cands.append(Path(summary["input_path"]))
+    given = (summary.get("parameters") or {}).get("input")
+    if given:
+        cands.append(Path(str(given)))
     name = str(summary.get("input") or "")
     cands.append(Path(name.split("'")[1]) if name.count("'") >= 2 else Path(name))
-    return next((c for c in cands if c.is_file()), None)
+    return next((c for c in cands if str(c) not in ("", ".") and c.exists()), None)
 
 
 def _thumbnails(d: Path, summary: dict[str, Any], focus: dict[str, np.ndarray] | None) -> list[tuple[int, float, np.ndarray]]:
@@ -63,45 +66,48 @@ def _thumbnails(d: Path, summary: dict[str, Any], focus: dict[str, np.ndarray] |
     frame *t* - 1 with row *t*'s focus drawn."""
     import cv2
 
+    from ..io import open_source
+
+    params = summary.get("parameters") or {}
     overlay = d / "overlay.mp4"
-    src = overlay if overlay.is_file() else None
-    draw = False
-    if src is None:
-        src = _input_video(summary)
-        draw = src is not None
-        if src is None:
-            log.warning("report: no overlay.mp4 in %s and the input (%s) is not found: no thumbnails", d,
-                        summary.get("input_path") or summary.get("input") or "unknown")
-            return []
-    cap = cv2.VideoCapture(str(src))
+    draw = not overlay.is_file()
+    path = overlay if not draw else _input_of(summary)
+    if path is None:
+        log.warning("report: no overlay.mp4 in %s and the input (%s) is not found: no thumbnails", d,
+                    summary.get("input_path") or summary.get("input") or "unknown")
+        return []
     try:
-        n = int(cap.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
-        if n <= 0 and focus is not None:
-            n = len(focus["frame"])
-        if n <= 0:
-            return []
+        source = open_source(path, fps=None if not draw else (params.get("fps") or 1.0),
+                             topic=params.get("topic") if draw else None)
+    except (OSError, ValueError) as exc:
+        log.warning("report: %s cannot be read for thumbnails (%s)", path, exc)
+        return []
+    with source:
+        n = int(source.frame_count or 0) or (len(focus["frame"]) if focus is not None else 0)
         # overlay frame r is row r; the input's frame r - 1 is: rows from 1 on
         first = 1 if draw else 0
         if n <= first:
             return []
         want = sorted(set(np.linspace(first, n - 1, min(N_THUMBNAILS, n - first)).round().astype(int).tolist()))
-        out, i = [], 0
-        for row in want:
-            target = row - first  # the video frame that shows row `row`
-            while i <= target:
-                ok, img = cap.read()
-                if not ok:
-                    return out
-                i += 1
-            if draw and focus is not None and row < len(focus["frame"]) and np.isfinite(focus["x_px"][row]):
-                img = img.copy()
-                c = (int(round(float(focus["x_px"][row]))), int(round(float(focus["y_px"][row]))))
-                cv2.circle(img, c, max(6, img.shape[1] // 40), (0, 255, 255), 2, cv2.LINE_AA)
-            t = float(focus["t_s"][row]) if focus is not None and row < len(focus["t_s"]) else float(row)
-            out.append((int(row), t, img))
+        by_frame = {row - first: row for row in want}
+        out = []
+        try:
+            for frame in source:
+                row = by_frame.get(frame.index)
+                if row is None:
+                    if frame.index > max(by_frame):
+                        break
+                    continue
+                img = frame.image
+                if draw and focus is not None and row < len(focus["frame"]) and np.isfinite(focus["x_px"][row]):
+                    img = img.copy()
+                    c = (int(round(float(focus["x_px"][row]))), int(round(float(focus["y_px"][row]))))
+                    cv2.circle(img, c, max(6, img.shape[1] // 40), (0, 255, 255), 2, cv2.LINE_AA)
+                t = float(focus["t_s"][row]) if focus is not None and row < len(focus["t_s"]) else float(row)
+                out.append((int(row), t, img))
+        except (OSError, ValueError) as exc:  # a damaged input: the thumbnails read so far
+            log.warning("report: %s: thumbnails stopped (%s)", path, exc)
         return out
-    finally:
-        cap.release()
 
 
 def _topics(d: Path) -> tuple[dict[str, np.ndarray] | None, np.ndarray | None]:

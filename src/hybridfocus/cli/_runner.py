@@ -337,7 +337,7 @@ def _grid_of(pipeline: Any, image: np.ndarray) -> tuple[int, int]:
 
 def _input_path(source: Any) -> str | None:
     """The absolute path of a file input (for the report's thumbnails from any folder), else None."""
-    path = getattr(source, "path", None)
+    path = getattr(source, "path", None) or getattr(source, "folder", None)
     if path is None:
         return None
     try:
