@@ -163,6 +163,7 @@ def _main(args: argparse.Namespace) -> int:
     try:
         while not rospy.is_shutdown():
             if args.max_frames is not None and node.n_frames >= args.max_frames:
+                node.stop_worker()  # the last frame's messages go out before the topics close
                 rospy.signal_shutdown(f"{args.max_frames} frames done")
                 break
             time.sleep(0.01)
