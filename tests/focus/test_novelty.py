@@ -198,3 +198,24 @@ def test_the_focus_of_a_spread_group_is_where_it_stands_out():
     np.testing.assert_array_equal(local.region_cells, whole.region_cells)  # the region stays the group's
     with pytest.raises(ValueError, match="focus_radius_cells"):
         NoveltyInterpreter(focus_radius_cells=-1)
+
+
+def test_the_focus_box_is_the_core_that_stands_out_not_a_frame_wide_group():
+    from hybridfocus.focus.novelty import core_box_xyxy_px
+
+    z = np.full((6, 8), 3.0)  # a young background: every cell above cell_z, one group
+    z[2:4, 5:7] = 20.0  # the object
+    z[0, 0] = 12.0  # strong too, but not connected to the peak through strong cells
+    cells = np.argwhere(np.ones_like(z, bool))
+    np.testing.assert_array_equal(core_box_xyxy_px(cells, z, 32, (256, 192)), [160, 64, 224, 128])
+    z[4, 7] = 7.0  # a third of the peak, touching the core diagonally: part of it
+    np.testing.assert_array_equal(core_box_xyxy_px(cells, z, 32, (256, 192)), [160, 64, 256, 160])
+    flat = np.full((6, 8), 4.0)  # nothing stands out inside the group: the group's own box
+    np.testing.assert_array_equal(core_box_xyxy_px(cells, flat, 32, (256, 192)), [0, 0, 256, 192])
+    neg = np.full((6, 8), -1.0)
+    np.testing.assert_array_equal(core_box_xyxy_px(cells[:3], neg, 32, (250, 190)), [0, 0, 96, 32])
+    # the interpreter's focus carries the core box, its region stays the whole group
+    interp = NoveltyInterpreter(gate_z=5.0, cell_z=2.0)
+    groups, focus = interp.focus_of(z, z > 2.0, 20.0, 32, 0)
+    assert len(groups) == 1 and len(focus.region_cells) == 48
+    np.testing.assert_array_equal(focus.box_xyxy_px, [160, 64, 256, 160])
