@@ -95,10 +95,8 @@ class HybridPipeline:
         ``detect(image_bgr) -> Detections``. Without one the focus is the bottom-up candidate,
         still motion-corrected (source ``bottom_up``).
     motion : EgoMotionSource, optional
-        ``update(stamp_ns, image_bgr) -> ImageMotion``; default: estimated from the images,
-        read from the bottom-up registration's phase correlation when it has one
-        (:meth:`~hybridfocus.pipeline.BottomUpPipeline.motion_into`), else a
-        :class:`~hybridfocus.egomotion.PhaseCorrelationMotion` of its own.
+        ``update(stamp_ns, image_bgr) -> ImageMotion``; default
+        :class:`~hybridfocus.egomotion.PhaseCorrelationMotion` (estimated from the images).
     detect_every : int
         Run the detector at least on every this many described frames (default 3; 1: every
         frame); the count restarts whenever it runs.
@@ -156,12 +154,7 @@ class HybridPipeline:
         if detector is not None and not callable(getattr(detector, "detect", None)):
             raise TypeError(f"detector must have detect(image_bgr) -> Detections, got {type(detector).__name__}")
         self.detector = detector
-        # the bottom-up registration's phase correlation already measured the motion into each
-        # frame: the frame described here is read from it, not correlated a second time
-        own = getattr(bottom_up, "motion", None)
-        self._shared_motion = motion is None and isinstance(own, PhaseCorrelationMotion) and callable(
-            getattr(bottom_up, "motion_into", None))
-        self.motion = (own if self._shared_motion else PhaseCorrelationMotion()) if motion is None else motion
+        self.motion = PhaseCorrelationMotion() if motion is None else motion
         if not callable(getattr(self.motion, "update", None)):
             raise TypeError(f"motion must have update(stamp_ns, image_bgr) -> ImageMotion, got {type(self.motion).__name__}")
         self.detect_every = check_int("detect_every", detect_every, minimum=1)
@@ -223,7 +216,7 @@ class HybridPipeline:
         stamp = int(r.perplexity.stamp_ns)
         clock = self.clock
         t0 = clock()
-        motion = self._motion_of(int(r.perplexity_frame), stamp, described)
+        motion = self.motion.update(stamp, described)
         t1 = clock()
         dets = None
         detected: tuple[Detections, int] | None = None
@@ -251,15 +244,6 @@ class HybridPipeline:
         extra = {} if detected is None else {"detected": detected[0], "detected_stamp_ns": int(detected[1])}
         return _result(r, decision.focus, timings, bottom_up_focus=r.focus, hybrid=decision, detections=dets, motion=motion,
                        **extra)
-
-    def _motion_of(self, frame: int, stamp_ns: int, described: np.ndarray) -> ImageMotion:
-        """Ego-motion from the previously described frame to ``frame`` (the one described now)."""
-        if getattr(self, "_shared_motion", False):
-            moved = self.bottom_up.motion_into(frame)
-            if moved is not None:
-                return moved
-            return ImageMotion.identity()  # the frame before was lost (failed): nothing to compare with
-        return self.motion.update(stamp_ns, described)
 
     def _revote_known(self, interp: Interpretation, dets: Detections | None, motion: ImageMotion) -> Interpretation:
         """When the bottom-up focus lies on a known object (as the hybrid focus will judge it),

@@ -304,7 +304,6 @@ class BottomUpPipeline:
 
             self._hold = FocusHold(hold_z, lead_z=hold_lead_z, max_hold_s=hold_max_s)
         self._origins: dict[int, np.ndarray] = {}
-        self._motions: dict[int, Any] = {}  # the last two input frames' ego-motion (for motion_into)
         if min_motion_confidence is not None and not 0.0 <= float(min_motion_confidence) <= 1.0:
             raise ValueError(f"min_motion_confidence must be in [0, 1] or None, got {min_motion_confidence}")
         self.min_motion_confidence = None if min_motion_confidence is None else float(min_motion_confidence)
@@ -331,15 +330,6 @@ class BottomUpPipeline:
         g = getattr(self.interpreter, "gate_z", None)
         return None if g is None else float(g)
 
-    def motion_into(self, frame: int) -> Any:
-        """The ego-motion the registration found from input frame ``frame - 1`` to ``frame``.
-
-        Kept for the last two input frames (identity for frame 0); None for older frames and
-        without a registration. The hybrid pipeline reads it for the frame it describes instead of
-        estimating the same motion again.
-        """
-        return getattr(self, "_motions", {}).get(int(frame))
-
     def reset(self) -> "BottomUpPipeline":
         """Start a new stream: a fresh model state, interpreter statistics and registration."""
         from copy import deepcopy
@@ -352,7 +342,6 @@ class BottomUpPipeline:
             if stage is not None and callable(getattr(stage, "reset", None)):
                 stage.reset()
         self._origins = {}
-        self._motions = {}
         self._unregistered = set()
         self._low_last = False
         self._last_unregistered = False
@@ -410,8 +399,6 @@ class BottomUpPipeline:
         index = self.n_frames_
         if self.motion is not None:
             moved = self.motion.update(stamp_ns, image_bgr)
-            self._motions = {k: v for k, v in getattr(self, "_motions", {}).items() if k >= index - 1}
-            self._motions[index] = moved
             shift = moved.shift_px
             # a turn: the visual estimate is unsure in two frames in a row (one unsure frame is
             # more often a thing moving over a plain view, as a larva entering an empty dish)

@@ -223,38 +223,6 @@ def test_real_stages_on_a_mixed_scene():
     assert known_hits == 0
 
 
-def test_default_motion_is_read_from_the_bottom_up_registration():
-    from hybridfocus.egomotion import PhaseCorrelationMotion
-    from hybridfocus.sim.mixed import MixedScene
-
-    scene = MixedScene(n_frames=10, onset=9, seed=1)
-    frames = list(scene)
-    pipe = build_hybrid_pipeline(None, n_topics=8, refine_samples=2000, refine_budget_s=None, warmup_s=0.2)
-    assert pipe.motion is pipe.bottom_up.motion  # one phase correlation a frame, not two
-    reference = PhaseCorrelationMotion(downscale=pipe.bottom_up.motion.downscale)
-    expected = [reference.update(f.stamp_ns, f.image) for f in frames]
-    calls = []
-    orig = pipe.bottom_up.motion.update
-    pipe.bottom_up.motion.update = lambda *a: calls.append(1) or orig(*a)
-    steps = [pipe.step(f.image, f.stamp_ns) for f in frames]
-    assert len(calls) == len(frames)
-    for s in steps:
-        if s.motion is None:
-            continue
-        # the motion into the described frame, as the registration measured it when it came in
-        np.testing.assert_array_equal(s.motion.shift_px, expected[s.perplexity_frame].shift_px)
-        np.testing.assert_allclose(s.motion.shift_px, scene.image_shift(s.perplexity_frame), atol=1.0)
-    assert sum(s.motion is not None for s in steps) == len(frames) - 1
-
-
-def test_thesis_loop_without_registration_keeps_its_own_motion():
-    from hybridfocus.egomotion import PhaseCorrelationMotion
-
-    pipe = build_hybrid_pipeline(None, preset="thesis", n_topics=8, refine_samples=2000, refine_budget_s=None)
-    assert pipe.bottom_up.motion is None
-    assert isinstance(pipe.motion, PhaseCorrelationMotion)
-
-
 class ThreadRecordingDetector(RedDetector):
     """RedDetector that is slow and records the thread it ran on."""
 
