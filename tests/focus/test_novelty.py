@@ -201,7 +201,7 @@ def test_the_focus_of_a_spread_group_is_where_it_stands_out():
 
 
 def test_the_focus_box_is_the_core_that_stands_out_not_a_frame_wide_group():
-    from hybridfocus.focus.novelty import core_box_xyxy_px
+    from hybridfocus.focus.interpreter import core_box_xyxy_px
 
     z = np.full((6, 8), 3.0)  # a young background: every cell above cell_z, one group
     z[2:4, 5:7] = 20.0  # the object

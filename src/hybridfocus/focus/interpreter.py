@@ -83,6 +83,33 @@ def label_4connected(mask: np.ndarray) -> tuple[np.ndarray, int]:
     return labels, int(n) - 1
 
 
+def core_box_xyxy_px(cells: np.ndarray, z: np.ndarray, cell_size_px: int, image_wh: tuple[int, int] | None,
+                     fraction: float = 1.0 / 3.0) -> np.ndarray:
+    """Bounding box (x0, y0, x1, y1 px) of a group's core: its cells scoring at least ``fraction``
+    of its peak's z, connected (8-neighbours) to the peak through such cells.
+
+    A group is every connected cell above ``cell_z``; when a young background lifts a whole small
+    frame above it, the group's box is the frame, while the core is the thing that stands out.
+    ``cells`` (n, 2) int (row, col), ``z`` (rows, cols) float; the group's own box when its peak
+    is not positive.
+    """
+    c = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
+    w = z[c[:, 0], c[:, 1]].astype(np.float64)
+    w[~np.isfinite(w)] = -np.inf
+    k = int(np.argmax(w))
+    if c.shape[0] < 2 or not np.isfinite(w[k]) or w[k] <= 0:
+        return cells_box_xyxy_px(c, cell_size_px, image_wh)
+    strong = {(int(r), int(q)) for (r, q), v in zip(c, w) if v >= fraction * w[k]}
+    core, todo = set(), [(int(c[k, 0]), int(c[k, 1]))]
+    while todo:  # flood fill from the peak over the strong cells
+        r, q = todo.pop()
+        if (r, q) in core:
+            continue
+        core.add((r, q))
+        todo.extend(n for n in ((r + dr, q + dq) for dr in (-1, 0, 1) for dq in (-1, 0, 1)) if n in strong and n not in core)
+    return cells_box_xyxy_px(np.array(sorted(core), dtype=np.int64), cell_size_px, image_wh)
+
+
 def core_cells(cells: np.ndarray, weights: np.ndarray | None, radius: int | None) -> np.ndarray:
     """The cells of a group within ``radius`` cells (Chebyshev) of its peak, the cell of the largest weight.
 

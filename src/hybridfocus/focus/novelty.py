@@ -36,9 +36,9 @@ import numpy as np
 
 from .._stats import median
 from .._validation import check_int, check_nonneg, check_positive
-from ..geometry import cell_centres_xy_px, cells_box_xyxy_px
+from ..geometry import cell_centres_xy_px
 from ..types import FocusPoint, PerplexityMap
-from .interpreter import Interpretation, core_cells, group_cells, label_4connected
+from .interpreter import Interpretation, core_box_xyxy_px, core_cells, group_cells, label_4connected
 
 __all__ = ["NoveltyInterpreter", "score_of_map", "peak_isolation"]
 
@@ -119,33 +119,6 @@ def _peak_centroid(cells: np.ndarray, z: np.ndarray, radius: int, cell_size_px: 
     w = w if np.all(np.isfinite(w)) and w.sum() > 0 else np.ones(rr.size)
     centres = cell_centres_xy_px(rr, cc, cell_size_px, image_wh)
     return (centres * w[:, None]).sum(axis=0) / w.sum()
-
-
-def core_box_xyxy_px(cells: np.ndarray, z: np.ndarray, cell_size_px: int, image_wh: tuple[int, int] | None,
-                     fraction: float = 1.0 / 3.0) -> np.ndarray:
-    """Bounding box (x0, y0, x1, y1 px) of a group's core: its cells scoring at least ``fraction``
-    of its peak's z, connected (8-neighbours) to the peak through such cells.
-
-    A group is every connected cell above ``cell_z``; when a young background lifts a whole small
-    frame above it, the group's box is the frame, while the core is the thing that stands out.
-    ``cells`` (n, 2) int (row, col), ``z`` (rows, cols) float; the group's own box when its peak
-    is not positive.
-    """
-    c = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
-    w = z[c[:, 0], c[:, 1]].astype(np.float64)
-    w[~np.isfinite(w)] = -np.inf
-    k = int(np.argmax(w))
-    if c.shape[0] < 2 or not np.isfinite(w[k]) or w[k] <= 0:
-        return cells_box_xyxy_px(c, cell_size_px, image_wh)
-    strong = {(int(r), int(q)) for (r, q), v in zip(c, w) if v >= fraction * w[k]}
-    core, todo = set(), [(int(c[k, 0]), int(c[k, 1]))]
-    while todo:  # flood fill from the peak over the strong cells
-        r, q = todo.pop()
-        if (r, q) in core:
-            continue
-        core.add((r, q))
-        todo.extend(n for n in ((r + dr, q + dq) for dr in (-1, 0, 1) for dq in (-1, 0, 1)) if n in strong and n not in core)
-    return cells_box_xyxy_px(np.array(sorted(core), dtype=np.int64), cell_size_px, image_wh)
 
 
 def _robust_location_scale(vals: np.ndarray) -> tuple[float, float]:
