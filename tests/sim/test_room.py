@@ -112,7 +112,9 @@ def test_cli_sim_room_with_the_real_pipeline_writes_metrics_and_map(tmp_path):
 @pytest.mark.parametrize("spot, match", [((0.55, -1.75), "on the robot's start"), ((0.7, -1.7), "on the robot's start"),
                                          ((0.0, 0.1), "inside 'cylinder_4'")])
 def test_a_new_object_on_the_start_or_in_another_object_is_refused(spot, match):
-    with pytest.raises(ValueError, match=match):
+    from hybridfocus.sim.room import NewObjectPlacementError
+
+    with pytest.raises(NewObjectPlacementError, match=match):  # a ValueError, told apart by its type
         RoomRun("patrol", _OracleFocus(), new_xy_m=spot, duration_s=1.0)
     RoomRun("patrol", _OracleFocus(), new_xy_m=(1.1, -1.75), duration_s=1.0)  # clear of both
 
@@ -122,4 +124,4 @@ def test_cli_sim_room_refuses_a_run_shorter_than_a_frame_and_a_spot_on_the_start
     assert main(["sim", "room", "--out", str(out), "--duration-s", "0.05", "--no-video"]) == 2
     assert "shorter than one frame" in caplog.text and "occupancy map is empty" not in caplog.text
     assert main(["sim", "room", "--out", str(out), "--new-object", "0.55,-1.75", "--no-video"]) == 2
-    assert "robot's start" in caplog.text
+    assert "robot's start" in caplog.text and "--new-object 0.55,-1.75: new_xy_m" in caplog.text

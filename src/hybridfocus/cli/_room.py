@@ -88,10 +88,14 @@ def run_room(args: argparse.Namespace) -> int:
         pipeline: Any = build_hybrid_pipeline(load_detector(), detect_every=3, random_state=args.seed, **PIPELINE_KWARGS)
     else:
         pipeline = build_bottom_up_pipeline(random_state=args.seed, **PIPELINE_KWARGS)
+    from ..sim.room import NewObjectPlacementError
+
     try:
         run = RoomRun(args.policy, pipeline, seed=args.seed, new_xy_m=spot, duration_s=args.duration_s)
+    except NewObjectPlacementError as e:
+        raise CLIError(f"--new-object {args.new_object}: {e}" if args.new_object else str(e)) from None
     except ValueError as e:
-        raise CLIError(f"--new-object {args.new_object}: {e}" if args.new_object and "new_xy_m" in str(e) else str(e)) from None
+        raise CLIError(str(e)) from None
     if int(round(args.duration_s / run.dt_s)) < 1:
         raise CLIError(f"--duration-s {args.duration_s} is shorter than one frame ({run.dt_s} s): give at least {run.dt_s}")
     viewers = open_viewers(args.mcap, args.rerun)

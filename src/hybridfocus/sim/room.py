@@ -43,7 +43,8 @@ from ..types import Pose2D
 from .seabed import Unicycle
 from .turtlebot import Lds01Model, SimObject, TurtleBotSim, TurtleBotWorld, default_world
 
-__all__ = ["RoomRun", "RoomStep", "RoomMetrics", "ROOM_POLICIES", "NEW_OBJECT_SPOTS", "PATROL_CORNERS", "room_world", "PIPELINE_KWARGS"]
+__all__ = ["RoomRun", "RoomStep", "RoomMetrics", "ROOM_POLICIES", "NEW_OBJECT_SPOTS", "PATROL_CORNERS", "room_world", "PIPELINE_KWARGS",
+           "NewObjectPlacementError"]
 
 #: pipeline options the room's runs use on top of the defaults. The change channel
 #: (:mod:`hybridfocus.focus.change`) is off: it needs the image motion between frames to be one
@@ -63,6 +64,10 @@ NEW_OBJECT_SPOTS = ((2.7, -2.3), (-2.7, 2.3), (2.7, 2.2), (-2.8, -1.8), (0.55, -
 NEW_OBJECT_NAME = "new_0"
 #: where the robot starts (x, y) m, facing +x
 ROBOT_START_XY_M = (0.55, -1.75)
+
+
+class NewObjectPlacementError(ValueError):
+    """The new object's spot (``new_xy_m``) cannot hold it: on the robot's start or inside another object."""
 
 
 def room_world(new_xy_m: tuple[float, float] | None) -> TurtleBotWorld:
@@ -179,12 +184,12 @@ class RoomRun:
         new_r = float(c[-1, 2])
         start_gap = math.hypot(spot[0] - ROBOT_START_XY_M[0], spot[1] - ROBOT_START_XY_M[1]) - new_r
         if not start_gap >= self.robot_radius_m + 0.05:
-            raise ValueError(f"new_xy_m {spot} puts the new object (radius {new_r} m) on the robot's start at "
+            raise NewObjectPlacementError(f"new_xy_m {spot} puts the new object (radius {new_r} m) on the robot's start at "
                              f"{ROBOT_START_XY_M}: keep its centre at least {new_r + self.robot_radius_m + 0.05:.2f} m from there")
         gap = np.hypot(c[:-1, 0] - spot[0], c[:-1, 1] - spot[1]) - c[:-1, 2] - new_r
         if (gap < 0).any():
             k = int(np.argmin(gap))
-            raise ValueError(f"new_xy_m {spot} puts the new object inside {self.world.objects[k].name!r} at "
+            raise NewObjectPlacementError(f"new_xy_m {spot} puts the new object inside {self.world.objects[k].name!r} at "
                              f"({c[k, 0]:.2f}, {c[k, 1]:.2f}), radius {c[k, 2]:.2f} m: choose a free spot")
 
     def _room_bounds(self) -> tuple[float, float, float, float]:
