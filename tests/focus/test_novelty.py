@@ -219,3 +219,31 @@ def test_the_focus_box_is_the_core_that_stands_out_not_a_frame_wide_group():
     groups, focus = interp.focus_of(z, z > 2.0, 20.0, 32, 0)
     assert len(groups) == 1 and len(focus.region_cells) == 48
     np.testing.assert_array_equal(focus.box_xyxy_px, [160, 64, 256, 160])
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 2**32 - 1))
+def test_the_core_box_is_the_strong_cells_8_connected_to_the_peak(seed):
+    from hybridfocus.focus.interpreter import core_box_xyxy_px
+    from hybridfocus.geometry import cells_box_xyxy_px
+
+    rng = np.random.default_rng(seed)
+    z = rng.normal(2.0, 4.0, (6, 7))
+    cells = np.argwhere(rng.random((6, 7)) < 0.7)
+    if not len(cells):
+        return
+    # reference: a flood fill from the peak over the group's cells at a third of its z or more
+    w = z[cells[:, 0], cells[:, 1]]
+    k = int(np.argmax(w))
+    if len(cells) < 2 or w[k] <= 0:
+        expected = cells_box_xyxy_px(cells, 32, None)
+    else:
+        strong = {tuple(c) for c, v in zip(cells.tolist(), w) if v >= w[k] / 3}
+        core, todo = set(), [tuple(cells[k].tolist())]
+        while todo:
+            r, q = todo.pop()
+            if (r, q) not in core:
+                core.add((r, q))
+                todo += [(r + a, q + b) for a in (-1, 0, 1) for b in (-1, 0, 1) if (r + a, q + b) in strong]
+        expected = cells_box_xyxy_px(np.array(sorted(core)), 32, None)
+    np.testing.assert_array_equal(core_box_xyxy_px(cells, z, 32, None), expected)

@@ -99,15 +99,14 @@ def core_box_xyxy_px(cells: np.ndarray, z: np.ndarray, cell_size_px: int, image_
     k = int(np.argmax(w))
     if c.shape[0] < 2 or not np.isfinite(w[k]) or w[k] <= 0:
         return cells_box_xyxy_px(c, cell_size_px, image_wh)
-    strong = {(int(r), int(q)) for (r, q), v in zip(c, w) if v >= fraction * w[k]}
-    core, todo = set(), [(int(c[k, 0]), int(c[k, 1]))]
-    while todo:  # flood fill from the peak over the strong cells
-        r, q = todo.pop()
-        if (r, q) in core:
-            continue
-        core.add((r, q))
-        todo.extend(n for n in ((r + dr, q + dq) for dr in (-1, 0, 1) for dq in (-1, 0, 1)) if n in strong and n not in core)
-    return cells_box_xyxy_px(np.array(sorted(core), dtype=np.int64), cell_size_px, image_wh)
+    import cv2
+
+    strong = np.zeros(z.shape, np.uint8)
+    keep = w >= fraction * w[k]
+    strong[c[keep, 0], c[keep, 1]] = 1
+    _, labels = cv2.connectedComponents(strong, connectivity=8, ltype=cv2.CV_32S)
+    core = np.argwhere(labels == labels[c[k, 0], c[k, 1]])  # the strong cells connected to the peak
+    return cells_box_xyxy_px(core, cell_size_px, image_wh)
 
 
 def core_cells(cells: np.ndarray, weights: np.ndarray | None, radius: int | None) -> np.ndarray:
