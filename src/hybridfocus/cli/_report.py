@@ -90,12 +90,13 @@ def _thumbnails(d: Path, summary: dict[str, Any], focus: dict[str, np.ndarray] |
             return []
         want = sorted(set(np.linspace(first, n - 1, min(N_THUMBNAILS, n - first)).round().astype(int).tolist()))
         by_frame = {row - first: row for row in want}
+        last = max(by_frame)
         out = []
         try:
             for frame in source:
                 row = by_frame.get(frame.index)
                 if row is None:
-                    if frame.index > max(by_frame):
+                    if frame.index > last:
                         break
                     continue
                 img = frame.image

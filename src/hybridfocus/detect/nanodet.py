@@ -132,7 +132,7 @@ class NanoDetDetector(PicklableSession, DetectorBase):
             )
         check_image_input(inputs[0], self.model_path, "NanoDet")
         shp = inputs[0].shape
-        if not (isinstance(shp[2], int) and isinstance(shp[3], int) and shp[1] == 3):
+        if not (isinstance(shp[2], int) and isinstance(shp[3], int)):  # the channels checked above
             raise ValueError(f"{self.model_path}: NanoDet input must be 1x3xHxW with fixed H, W, got {shp}")
         self._input_name = inputs[0].name
         self.input_hw = (int(shp[2]), int(shp[3]))

@@ -250,7 +250,6 @@ class CuriosityCore:
             self._tf_done, self.loop.hold_observations = True, False  # no usable /tf_static in time: the options' mount
         return CoreOutput(step, described, result.decision, d, result)
 
-
     def stream_sized(self, image: np.ndarray, what: str) -> np.ndarray:
         """``image`` (H, W, 3) at the stream's frame size.
 
