@@ -118,8 +118,12 @@ class HybridPipeline:
         ``overlap`` inside the known boxes it will use), the channels vote again without those
         cells (:meth:`~hybridfocus.pipeline.BottomUpPipeline.revote`) and their groups join the
         candidates after the known one, which is suppressed as always: the top-down knowledge
-        steers the bottom-up vote to what else is new (default True; False: only the leading
-        channel's groups are candidates).
+        steers the bottom-up vote to what else is new. The leading channel's other groups are
+        then no candidates: they passed no gate of their own (the frame's opened on the known
+        object), and in `bench/hybrid.py`'s scenes where only a known object appears they kept a
+        target on the view's entering border in 312 of 320 frames. What the vote without the
+        known object finds is what else stands out (default True; False: the leading channel's
+        groups are the candidates, as they are where the bottom-up pipeline cannot vote again).
     clock : callable returning float seconds
         Times the added stages (default ``time.perf_counter``; ``detect`` is the time spent
         waiting for the detector).
@@ -247,8 +251,9 @@ class HybridPipeline:
 
     def _revote_known(self, interp: Interpretation, dets: Detections | None, motion: ImageMotion) -> Interpretation:
         """When the bottom-up focus lies on a known object (as the hybrid focus will judge it),
-        add the groups of the channels' vote without the known objects' cells: the known object
-        is suppressed as always, and what else is new in the frame is the next candidate."""
+        the candidates are the known groups (suppressed as always) and the groups of the
+        channels' vote without the known objects' cells: what else is new in the frame, if
+        anything passes that vote's gate."""
         f = interp.focus
         if not f.has_focus or f.region_cells is None or not len(f.region_cells) or not interp.accepted.size:
             return interp
@@ -257,11 +262,14 @@ class HybridPipeline:
         if cov is None or self.hybrid.known_cover(f.region_cells, cov, interp.volume) < float(self.hybrid.overlap):
             return interp
         other = self.bottom_up.revote(cov > 0) if callable(getattr(self.bottom_up, "revote", None)) else None
-        if other is None or not other.focus.has_focus or not other.groups:
+        if other is None:  # no vote to repeat (no summed channels): the groups as they are
             return interp
+        known = [g for g in interp.groups if self.hybrid.known_cover(g.cells, cov, interp.volume) >= float(self.hybrid.overlap)]
+        if not other.focus.has_focus or not other.groups:
+            return replace(interp, groups=known)
         self.n_revotes_ += 1
         vol = np.where(np.isfinite(other.volume), other.volume, interp.volume) if other.volume.shape == grid else interp.volume
-        return replace(interp, groups=list(interp.groups) + list(other.groups), volume=vol)
+        return replace(interp, groups=known + list(other.groups), volume=vol)
 
     def _detect_beside(self, image: np.ndarray, frame: int, stamp_ns: int, motion: ImageMotion,
                        candidates: Any) -> tuple[Detections | None, tuple[Detections, int] | None]:

@@ -114,6 +114,33 @@ def test_what_appeared_and_stays_still_stays_new_for_tens_of_frames():
     assert plain[10:].mean() < 1.5 and (plain[10:] < slow[10:]).all(), plain
 
 
+def test_what_appeared_and_stays_still_does_not_pull_the_registration():
+    """A bright object (60 x 90 world px, about a fifth of the view) appears at frame 10 of a
+    pure drift and stays. It stops moving after one frame but is not the mosaic's background:
+    left out of the ECC fit (``fit_outlier_k``) the residual warp stays the identity and the
+    cells away from it score as before; fitted (None), it pulls a zoom of about 2 % into the
+    warp and the whole view looks changed."""
+    world = _world()
+    placed = world.copy()
+    yy, xx = np.mgrid[:900, :900]
+    placed[((xx - 345) / 30.0) ** 2 + ((yy - 330) / 45.0) ** 2 < 1] = 240.0
+
+    def run(k):
+        mo = BackgroundMosaic(fit_outlier_k=k)
+        linear, far = [], []
+        for i in range(40):
+            cx, cy = 300 + 2.0 * i, 300 + 0.7 * i
+            s = mo.update(_view(placed if i >= 10 else world, (cx, cy)), np.array([cx - 300, cy - 300]) * F)
+            if i >= 11:
+                linear.append(float(np.abs(mo._residual[:, :2] - np.eye(2)).max()))
+                far.append(float(np.nanmedian(s[_patch_cells(s.shape, (315, 285, 60, 90), (cx, cy))[1]])))
+        return max(linear), float(np.median(far))
+
+    (lin, far), (lin_fitted, far_fitted) = run(8.0), run(None)
+    assert lin < 0.005 and far < 0.5, (lin, far)
+    assert lin_fitted > 0.01 and far_fitted > 1.0, (lin_fitted, far_fitted)
+
+
 def _coloured(world: np.ndarray, bgr) -> np.ndarray:
     """``world``'s texture (40..200 grey levels) in a colour of BGR weights, as float32 BGR."""
     t = 40.0 + world * (160.0 / 255.0)
@@ -315,7 +342,8 @@ def test_a_thin_thing_that_lies_still_stays_new_under_a_sub_pixel_drift():
 
 def test_new_options_are_validated():
     for kw, msg in (({"flip_tolerance_px": 1.5}, "flip_tolerance_px"), ({"lighting_ridge": 0.0}, "lighting_ridge"),
-                    ({"lighting_step": 0.0}, "lighting_step"), ({"floor_chroma": 0.0}, "floor_chroma")):
+                    ({"lighting_step": 0.0}, "lighting_step"), ({"floor_chroma": 0.0}, "floor_chroma"),
+                    ({"fit_outlier_k": 0.0}, "fit_outlier_k")):
         with pytest.raises(ValueError, match=msg):
             BackgroundMosaic(**kw)
 

@@ -449,3 +449,54 @@ def test_the_vote_without_the_known_object_gives_the_next_candidate():
     assert pipe.n_revotes_ == 6 and all(m[2:4, 6:8].all() and not m[5, 1:3].any() for m in bu.masks)
     without, bu2, pipe2 = run(False)
     assert all(s.decision == "known_object" for s in without[1:]) and not bu2.masks and pipe2.n_revotes_ == 0
+
+
+class GateShutWithoutTheKnown(VotingBottomUp):
+    """The vote's focus is the known object, and its leading channel also holds a weak group
+    (row 5, cols 1-2, above ``cell_z`` but far below the gate); voted again without the known
+    object, the gate stays shut: nothing else is new."""
+
+    def step(self, image_bgr, stamp_ns):
+        from hybridfocus.pipeline import StepResult
+
+        i = self.n_frames_
+        self.n_frames_ += 1
+        if i == 0:
+            return StepResult(i, stamp_ns, FocusPoint.none(stamp_ns), None, None, None, 0, 0)
+        prev = stamp_ns - SEC // 10
+        z = self._z()
+        z[5, 1:3] = 3.0
+        interp = self._interp(z, prev)
+        assert len(interp.groups) == 2 and interp.focus.region_cells.tolist() == [[2, 6], [2, 7], [3, 6], [3, 7]]
+        return StepResult(i, stamp_ns, interp.focus, PerplexityMap(z.astype(np.float32), S, prev, "predictive_z"), i - 1, interp, 0, 0)
+
+    def revote(self, mask):
+        from hybridfocus.focus.interpreter import Interpretation
+
+        self.masks.append(mask.copy())
+        z = self._z()
+        z[5, 1:3] = 3.0
+        z[mask] = np.nan
+        return Interpretation(FocusPoint.none(self.n_frames_), [], np.zeros(z.shape, bool), z, novelty=3.0, cell_size_px=S)
+
+
+def test_a_group_that_passed_no_gate_is_no_target_beside_a_known_object():
+    """The frame's gate opened on a known object; the leading channel's other, weak group passed
+    no gate of its own, and the vote without the known object finds nothing: the focus names the
+    known object instead of chasing the weak group (without ``revote_known`` there is no vote to
+    ask, and the weak group stays a candidate as the bottom-up groups always were)."""
+    def run(revote_known):
+        bu = GateShutWithoutTheKnown()
+        pipe = HybridPipeline(bu, HybridFocus(confirm_frames=2), PersonOnTheLeftCells(), NoMotion(), clock=fake_clock(),
+                              detect_every=1, revote_known=revote_known)
+        img = np.zeros((H, W, 3), np.uint8)
+        return [pipe.step(img, t * SEC // 10) for t in range(7)], bu, pipe
+
+    steps, bu, pipe = run(True)
+    assert [s.decision for s in steps[1:]] == ["known_object"] * 6
+    assert all(s.hybrid.suppressed.tolist() == [True] for s in steps[1:])
+    assert len(bu.masks) == 6 and pipe.n_revotes_ == 0
+    plain, _, _ = run(False)
+    assert [s.decision for s in plain[3:]] == ["novel_target"] * 4
+    for s in plain[3:]:
+        np.testing.assert_allclose(s.focus.xy_px, [64.0, 176.0])

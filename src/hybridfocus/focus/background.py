@@ -17,6 +17,8 @@ pixel; the residual -- a sub-pixel shift, and the rotation and zoom a shift does
 vehicle's heading and altitude sway) -- is an affine warp fitted by OpenCV's ECC
 (:func:`cv2.findTransformECC`, Evangelidis & Psarakis 2008) between the mosaic's view of the
 place and the frame, started from the previous frame's residual, so that a few iterations suffice.
+The fit leaves out what moved since the last frame and what is far from its place's background
+(something that appeared and stays still): fitted, they pull the warp off the background's.
 
 Lighting. A lamp carried by the vehicle lights the view unevenly (bright where it points, dark
 towards the corners), and that field moves with the camera: a place that comes in at a dark
@@ -98,6 +100,13 @@ class BackgroundMosaic:
         ECC iterations per frame for the residual affine warp; started from the last frame's, it
         has little left to find, so one step a frame tracks it (1 did as well as 3 and 10 on
         development scenes, at 0.6 ms an iteration); 0: the shift alone.
+    fit_outlier_k : float, optional
+        The ECC fit also leaves out the pixels more than this many deviations (the pixel's, at
+        least ``floor_grey`` and half the frame's median) from their place's mean under the
+        predicted warp: a thing that appeared and then stays still has stopped moving after one
+        frame, but it is not the background the mosaic holds, and fitted it pulls the warp (a
+        person standing in a translating view put a zoom of 0.5-0.8 % into the residual within a
+        frame and raised every cell's excess for 25 frames). None: what moved alone is left out.
     max_warp : float
         From one frame to the next the residual's linear part may change by this much (scale,
         rotation, shear: a sway or a curving path turns it by a few thousandths a frame) and the
@@ -155,7 +164,7 @@ class BackgroundMosaic:
                  outlier_k: float = 3.0, floor_grey: float = 2.0, ecc_iterations: int = 1,
                  canvas_px: int = 1024, flicker_max: float = 0.1, flip_tolerance_px: float = 0.5,
                  clip_deviation: bool = True, small_px: int = 16, young_views: float = 1.0,
-                 max_warp: float | None = 0.02, lighting: bool = True,
+                 max_warp: float | None = 0.02, fit_outlier_k: float | None = 8.0, lighting: bool = True,
                  lighting_ridge: float = 1e-2, lighting_step: float = 0.5, chroma: bool = True,
                  floor_chroma: float = 1.0) -> None:
         self.cell_size_px = check_int("cell_size_px", cell_size_px, minimum=1)
@@ -177,6 +186,7 @@ class BackgroundMosaic:
         self.small_px = check_int("small_px", small_px, minimum=0)
         self.young_views = check_nonneg("young_views", young_views)
         self.max_warp = None if max_warp is None else check_positive("max_warp", max_warp)
+        self.fit_outlier_k = None if fit_outlier_k is None else check_positive("fit_outlier_k", fit_outlier_k)
         self.flip_tolerance_px = float(flip_tolerance_px)
         if not 0.0 <= self.flip_tolerance_px <= 1.0:
             raise ValueError(f"flip_tolerance_px must be in [0, 1], got {flip_tolerance_px}")
@@ -315,8 +325,8 @@ class BackgroundMosaic:
         self._store_planes(self._cmean, win, cmean)
         self._store_planes(self._cdev, win, cdev)
 
-    def _register(self, grey: np.ndarray, mean: np.ndarray, seen: np.ndarray, frac: np.ndarray, last: np.ndarray,
-                  flip_grey: float):
+    def _register(self, grey: np.ndarray, mean: np.ndarray, dev: np.ndarray, seen: np.ndarray, frac: np.ndarray,
+                  last: np.ndarray, flip_grey: float, dev_med: float):
         """The frame resampled onto the window's pixels, its coverage and the warp used (affine residual by ECC)."""
         import cv2
 
@@ -329,9 +339,19 @@ class BackgroundMosaic:
             # the warp is the background's, not that of a thing moving over it
             pre = cv2.warpAffine(grey, init.astype(np.float32), (w, h), flags=cv2.INTER_LINEAR + cv2.WARP_INVERSE_MAP,
                                  borderMode=cv2.BORDER_REPLICATE)
-            moved = cv2.dilate((np.abs(pre - last) > flip_grey).astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
+            box = np.ones((5, 5), np.uint8)
+            moved = cv2.dilate((np.abs(pre - last) > flip_grey).astype(np.uint8), box) > 0
             fit = seen & ~moved
-            if fit.sum() < 0.7 * seen.sum():  # the warp itself changed: fit on all
+            if self.fit_outlier_k is not None:
+                # nor what is far from its place's background (what appeared and stays still)
+                scale = np.maximum(dev, np.float32(max(self.floor_grey, 0.5 * dev_med)))
+                strange = cv2.dilate((np.abs(pre - mean) > np.float32(self.fit_outlier_k) * scale).astype(np.uint8), box) > 0
+                fit &= ~strange
+                if fit.sum() < 0.7 * seen.sum():  # a fine texture resampled flags much of itself as moved
+                    fit = seen & ~strange
+                if fit.sum() < 0.6 * seen.sum():  # the warp itself changed: fit on all
+                    fit = seen
+            elif fit.sum() < 0.7 * seen.sum():  # the warp itself changed: fit on all
                 fit = seen
             crit = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, self.ecc_iterations, 1e-4)
             try:
@@ -424,7 +444,7 @@ class BackgroundMosaic:
         # a pixel *flips* when it changes by more than this since it was last seen (against the
         # frame's usual deviation, not the pixel's, which a pixel that swings or flickers inflates)
         flip_grey = self.outlier_k * max(self.floor_grey, dev_med)
-        aligned, covered, warp = self._register(grey, mean, seen0, frac, last, flip_grey)
+        aligned, covered, warp = self._register(grey, mean, dev, seen0, frac, last, flip_grey, dev_med)
         seen = seen0 & covered
         f32 = np.float32
         # the sensor's noise is in raw grey levels: a dark corner's, normalised, is larger
