@@ -122,8 +122,12 @@ class HybridPipeline:
         then no candidates: they passed no gate of their own (the frame's opened on the known
         object), and in `bench/hybrid.py`'s scenes where only a known object appears they kept a
         target on the view's entering border in 312 of 320 frames. What the vote without the
-        known object finds is what else stands out (default True; False: the leading channel's
-        groups are the candidates, as they are where the bottom-up pipeline cannot vote again).
+        known object finds is what else stands out. The vote is also asked when the gate is shut
+        while known objects are in view: a known object and a new one that stand out alike
+        leave neither standing alone, and without the known one the new one may (in the same
+        bench's mixed scenes a known cat and a new crate kept the gate shut in 35 of 40 frames)
+        (default True; False: the leading channel's groups are the candidates, as they are where
+        the bottom-up pipeline cannot vote again).
     clock : callable returning float seconds
         Times the added stages (default ``time.perf_counter``; ``detect`` is the time spent
         waiting for the detector).
@@ -250,23 +254,28 @@ class HybridPipeline:
                        **extra)
 
     def _revote_known(self, interp: Interpretation, dets: Detections | None, motion: ImageMotion) -> Interpretation:
-        """When the bottom-up focus lies on a known object (as the hybrid focus will judge it),
-        the candidates are the known groups (suppressed as always) and the groups of the
-        channels' vote without the known objects' cells: what else is new in the frame, if
-        anything passes that vote's gate."""
+        """The channels' vote without the known objects' cells, when the bottom-up focus lies on
+        a known object (as the hybrid focus will judge it) or when the gate is shut while known
+        objects are in view: the candidates are then the known groups (suppressed as always) and
+        that vote's groups, what else is new in the frame if anything passes its gate."""
         f = interp.focus
-        if not f.has_focus or f.region_cells is None or not len(f.region_cells) or not interp.accepted.size:
+        if not interp.accepted.size or interp.warming_up:
+            return interp
+        shut = not f.has_focus
+        if not shut and (f.region_cells is None or not len(f.region_cells)):
             return interp
         grid = interp.accepted.shape
         cov = self.hybrid.known_coverage_preview(dets, motion, grid, interp.cell_size_px or self.hybrid.cell_size_px)
-        if cov is None or self.hybrid.known_cover(f.region_cells, cov, interp.volume) < float(self.hybrid.overlap):
+        if cov is None or not cov.any():
+            return interp
+        if not shut and self.hybrid.known_cover(f.region_cells, cov, interp.volume) < float(self.hybrid.overlap):
             return interp
         other = self.bottom_up.revote(cov > 0) if callable(getattr(self.bottom_up, "revote", None)) else None
         if other is None:  # no vote to repeat (no summed channels): the groups as they are
             return interp
         known = [g for g in interp.groups if self.hybrid.known_cover(g.cells, cov, interp.volume) >= float(self.hybrid.overlap)]
         if not other.focus.has_focus or not other.groups:
-            return replace(interp, groups=known)
+            return interp if shut else replace(interp, groups=known)
         self.n_revotes_ += 1
         vol = np.where(np.isfinite(other.volume), other.volume, interp.volume) if other.volume.shape == grid else interp.volume
         return replace(interp, groups=known + list(other.groups), volume=vol)

@@ -382,3 +382,27 @@ def test_a_masked_vote_finds_what_else_is_new():
     interp3, name3 = sum_channels(everything[0], None, 6.0, focus_of, [(everything[1], "background", 3.0)], 1)
     assert name3 is None and not interp3.focus.has_focus
     assert mask_interpretation(None, known) is None
+
+
+def test_what_the_mask_leaves_out_no_longer_competes_for_the_isolation():
+    """Two things stand out equally (z 21 and 20, far apart): neither stands alone, so the
+    interpreter's novelty is capped at 1 + 4 - 2 = 3, under a gate of 4. With one of them masked
+    (a known object) and the interpreter's ``isolation_z``, the other's novelty is recomputed
+    among the cells left and is its own z; without ``isolation_z``, the cap stays."""
+    from hybridfocus.focus.novelty import NoveltyInterpreter
+
+    it = NoveltyInterpreter(gate_z=4.0, cell_z=2.0, isolation_z=2.0, warmup_frames=1, warmup_s=0.0)
+    rng = np.random.default_rng(0)
+    for t in range(3):
+        it.interpret_scores(rng.normal(0.0, 1.0, (6, 8)), 32, t)
+    score = rng.normal(0.0, 1.0, (6, 8)) * 0.2
+    score[1, 1], score[4, 6] = 21.0, 20.0
+    interp = it.interpret_scores(score * it.sigma_ + it.mean_, 32, 9)
+    assert interp.novelty == pytest.approx(1.0 + 4.0 - 2.0, abs=0.05) and not interp.focus.has_focus
+    known = np.zeros((6, 8), bool)
+    known[0:3, 0:3] = True
+    alone = mask_interpretation(interp, known, isolation_z=2.0)
+    assert alone.novelty == pytest.approx(20.0, abs=0.05)
+    assert mask_interpretation(interp, known).novelty == pytest.approx(interp.novelty)
+    nothing = mask_interpretation(interp, np.zeros((6, 8), bool), isolation_z=2.0)
+    assert nothing.novelty == pytest.approx(interp.novelty)  # an empty mask changes nothing

@@ -451,6 +451,45 @@ def test_the_vote_without_the_known_object_gives_the_next_candidate():
     assert all(s.decision == "known_object" for s in without[1:]) and not bu2.masks and pipe2.n_revotes_ == 0
 
 
+
+class ShutByTwo(VotingBottomUp):
+    """The gate is shut: the known object and a new thing stand out alike, so neither stands
+    alone (the vote has no focus and no groups); voted again without the known object, the new
+    thing stands alone and passes."""
+
+    def step(self, image_bgr, stamp_ns):
+        from hybridfocus.focus.interpreter import Interpretation
+        from hybridfocus.pipeline import StepResult
+
+        i = self.n_frames_
+        self.n_frames_ += 1
+        if i == 0:
+            return StepResult(i, stamp_ns, FocusPoint.none(stamp_ns), None, None, None, 0, 0)
+        prev = stamp_ns - SEC // 10
+        z = self._z()
+        interp = Interpretation(FocusPoint.none(prev), [], z > 2.0, z, novelty=2.5, cell_size_px=S)
+        return StepResult(i, stamp_ns, interp.focus, PerplexityMap(z.astype(np.float32), S, prev, "predictive_z"), i - 1, interp, 0, 0)
+
+
+def test_a_known_object_that_shut_the_gate_is_voted_away():
+    """Nothing stands alone while a known object is in view: the pipeline votes again without
+    the known object's cells, and the new thing that then stands alone is the target; without
+    ``revote_known`` nothing is asked and the focus stays none."""
+    def run(revote_known):
+        bu = ShutByTwo()
+        pipe = HybridPipeline(bu, HybridFocus(confirm_frames=2), PersonOnTheLeftCells(), NoMotion(), clock=fake_clock(),
+                              detect_every=1, revote_known=revote_known)
+        img = np.zeros((H, W, 3), np.uint8)
+        return [pipe.step(img, t * SEC // 10) for t in range(7)], bu, pipe
+
+    steps, bu, pipe = run(True)
+    assert [s.decision for s in steps[3:]] == ["novel_target"] * 4
+    for s in steps[3:]:
+        np.testing.assert_allclose(s.focus.xy_px, [64.0, 176.0])
+    assert pipe.n_revotes_ == 6 and all(m[2:4, 6:8].all() and not m[5, 1:3].any() for m in bu.masks)
+    plain, bu2, _ = run(False)
+    assert all(s.decision == "none" for s in plain[1:]) and not bu2.masks
+
 class GateShutWithoutTheKnown(VotingBottomUp):
     """The vote's focus is the known object, and its leading channel also holds a weak group
     (row 5, cols 1-2, above ``cell_z`` but far below the gate); voted again without the known

@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from .interpreter import Interpretation
+from .novelty import peak_isolation
 
 __all__ = ["combine_channels", "mask_interpretation", "sum_channels"]
 
@@ -58,10 +59,18 @@ def _local_peak(z: np.ndarray, rc: tuple[int, int], r: int) -> float:
     return float(win[ok].max()) if ok.any() else -np.inf
 
 
-def mask_interpretation(interp: Interpretation | None, mask: np.ndarray) -> Interpretation | None:
-    """``interp`` with the cells of ``mask`` left out: their z NaN and not accepted, the novelty
-    at most the largest z left, no focus or groups of its own (:func:`sum_channels` groups the
-    accepted cells of the channel that leads). None and a warming-up interpretation stay as they are."""
+def mask_interpretation(interp: Interpretation | None, mask: np.ndarray,
+                        isolation_z: float | None = None) -> Interpretation | None:
+    """``interp`` with the cells of ``mask`` left out: their z NaN and not accepted, no focus or
+    groups of its own (:func:`sum_channels` groups the accepted cells of the channel that leads).
+    None and a warming-up interpretation stay as they are.
+
+    The novelty is at most the largest z left. With ``isolation_z`` (the interpreter's, see
+    :class:`~hybridfocus.focus.novelty.NoveltyInterpreter`) it is that z capped by its isolation
+    among the cells left, ``min(peak, isolation + gate_z - isolation_z)`` with the
+    interpretation's gate (``band[1]``), as the interpreter computes it: what the mask leaves out
+    no longer competes, so two new things of which one is masked (a known object) leave the
+    other standing alone. Without it, the novelty is also at most the interpretation's own."""
     from dataclasses import replace
 
     from ..types import FocusPoint
@@ -73,8 +82,12 @@ def mask_interpretation(interp: Interpretation | None, mask: np.ndarray) -> Inte
         return interp
     z[mask] = np.nan
     left = float(np.nanmax(z)) if np.isfinite(z).any() else -np.inf
-    nov = min(float(interp.novelty), left) if np.isfinite(interp.novelty) else interp.novelty
-    return replace(interp, volume=z, accepted=interp.accepted & ~mask, novelty=nov, groups=[],
+    acc = interp.accepted & ~mask
+    if isolation_z is not None and np.isfinite(left) and np.isfinite(interp.novelty):
+        nov = min(left, peak_isolation(z, acc) + float(interp.band[1]) - float(isolation_z))
+    else:
+        nov = min(float(interp.novelty), left) if np.isfinite(interp.novelty) else interp.novelty
+    return replace(interp, volume=z, accepted=acc, novelty=nov, groups=[],
                    focus=FocusPoint.none(int(interp.focus.stamp_ns)))
 
 

@@ -482,7 +482,8 @@ class ChangeChannel:
     def revote(self, mask: np.ndarray) -> tuple[Interpretation, str | None] | None:
         """The last :meth:`combine`'s vote again with the cells of ``mask`` (bool (rows, cols))
         left out of every channel (:func:`mask_interpretation`): what else in the frame is new
-        when the focus fell on something already known (the hybrid focus's known objects).
+        when the focus fell on something already known (the hybrid focus's known objects); each
+        channel's novelty is its largest z left, capped by its isolation among the cells left.
         Nothing is learnt. None without a vote to repeat (``combine="max"``, or none yet)."""
         last = self._last_vote
         if last is None:
@@ -491,8 +492,9 @@ class ChangeChannel:
         m = np.asarray(mask, dtype=bool)
         if m.shape != place.accepted.shape:
             raise ValueError(f"mask must have the grid's shape {place.accepted.shape}, got {m.shape}")
-        return sum_channels(mask_interpretation(place, m), mask_interpretation(change, m), self.sum_gate_z,
-                            self.interpreter.focus_of, [(mask_interpretation(i, m), n, o) for i, n, o in extra],
+        iso = self.interpreter.isolation_z  # the channels' interpreters are copies of one
+        return sum_channels(mask_interpretation(place, m, iso), mask_interpretation(change, m, iso), self.sum_gate_z,
+                            self.interpreter.focus_of, [(mask_interpretation(i, m, iso), n, o) for i, n, o in extra],
                             self.agree_cells, self.place_offset_z)
 
     def combine(self, place: Interpretation, frame: int | None, cell_px: int, stamp_ns: int) -> tuple[Interpretation, str | None]:
