@@ -41,7 +41,15 @@ def _run(py, env, tmp_path, node, n_frames, *, goals=False, extra=()):
                                  str(n_frames), "1" if goals else "0"], env=env, capture_output=True, text=True, timeout=240)
         if not any("max-frames" in e or "max_frames" in e for e in extra):
             node_proc.send_signal(signal.SIGINT)
-        node_out, _ = node_proc.communicate(timeout=60)
+        try:
+            node_out, _ = node_proc.communicate(timeout=60)
+        except subprocess.TimeoutExpired:  # the stacks of the node that did not stop, for the report
+            node_proc.send_signal(signal.SIGUSR1)
+            try:
+                node_out, _ = node_proc.communicate(timeout=10)
+            except subprocess.TimeoutExpired as exc:
+                node_out = exc.output.decode(errors="replace") if isinstance(exc.output, bytes) else (exc.output or "")
+            pytest.fail(f"the node did not stop within 60 s of SIGINT; its output and stacks:\n{node_out[-8000:]}")
     finally:
         node_proc.kill()
         node_proc.wait()

@@ -43,6 +43,10 @@ def _main(args: argparse.Namespace) -> int:
     from ..ros.ros2 import CuriosityNode2, import_rclpy
 
     check_node_args(args)
+    if hasattr(signal, "SIGUSR1"):  # `kill -USR1 PID`: every thread's stack on stderr (a node that does not stop)
+        import faulthandler
+
+        faulthandler.register(signal.SIGUSR1, all_threads=True)
     rclpy = import_rclpy()
     from rclpy.executors import ExternalShutdownException
 
