@@ -11,6 +11,7 @@ import logging
 import os
 import signal
 import sys
+import threading
 import time
 from typing import Any
 
@@ -74,12 +75,16 @@ def _main(args: argparse.Namespace) -> int:
             os.write(2, b"INFO hybridfocus.ros2: interrupted during the warm-up: stopping\n")  # no logging lock here
             os._exit(130)
 
-        rclpy_sigint = signal.signal(signal.SIGINT, on_sigint)
+        # after it, Ctrl-C only asks the loop to stop: a KeyboardInterrupt raised wherever the main
+        # thread happens to be can be lost inside rclpy (a node kept spinning for 60 s after SIGINT
+        # in three full test suites, its main thread in spin_once), a flag cannot
+        stop = threading.Event()
+        signal.signal(signal.SIGINT, on_sigint)
         try:
             log.info("pipeline ready (kernels compiled or loaded in %.1f s)", warm_up(args))
             pipeline = FOCUS_BUILDERS[args.focus](args)
         finally:
-            signal.signal(signal.SIGINT, rclpy_sigint)
+            signal.signal(signal.SIGINT, lambda signum, frame: stop.set())
         if not rclpy.ok():  # shut down meanwhile (SIGTERM, an external shutdown)
             raise ExternalShutdownException()
         shell = CuriosityNode2(node, pipeline, args.image, compressed=args.compressed, reliable=args.reliable, scan_topic=args.scan,
@@ -89,7 +94,7 @@ def _main(args: argparse.Namespace) -> int:
                  shell.pub_focus.topic_name, shell.pub_perplexity.topic_name)
         shell.max_frames = args.max_frames
         shell.start_worker()  # the newest frame whenever the loop is free: bounded latency under load
-        while rclpy.ok():
+        while rclpy.ok() and not stop.is_set():
             rclpy.spin_once(node, timeout_sec=0.05)
             if args.max_frames is not None and shell.n_frames >= args.max_frames:
                 if not shell.flush(2.0):
