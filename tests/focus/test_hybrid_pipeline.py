@@ -402,6 +402,11 @@ class VotingBottomUp:
         z[5, 1:3] = 5.0
         return z
 
+    def _vote(self, z, stamp):
+        """The step's interpretation of the frame's cell z-scores ``z`` and the map it shows."""
+        only_known = np.where(z == 9.0, z, 0.0)  # the vote's focus and its only group: the known object
+        return self._interp(only_known, stamp), only_known
+
     def step(self, image_bgr, stamp_ns):
         from hybridfocus.pipeline import StepResult
 
@@ -410,10 +415,8 @@ class VotingBottomUp:
         if i == 0:
             return StepResult(i, stamp_ns, FocusPoint.none(stamp_ns), None, None, None, 0, 0)
         prev = stamp_ns - SEC // 10
-        z = self._z()
-        only_known = np.where(z == 9.0, z, 0.0)  # the vote's focus and its only group: the known object
-        interp = self._interp(only_known, prev)
-        return StepResult(i, stamp_ns, interp.focus, PerplexityMap(only_known.astype(np.float32), S, prev, "predictive_z"),
+        interp, shown = self._vote(self._z(), prev)
+        return StepResult(i, stamp_ns, interp.focus, PerplexityMap(shown.astype(np.float32), S, prev, "predictive_z"),
                           i - 1, interp, 0, 0)
 
     def revote(self, mask):
@@ -430,16 +433,20 @@ class PersonOnTheLeftCells:
         return Detections(np.array([[192, 64, 256, 128]], np.float32), np.array([0.9], np.float32), np.array([0], np.int32), NAMES)
 
 
+
+def _seven_steps(bu, revote_known):
+    """Seven steps of a hybrid pipeline over the scripted loop ``bu`` with a person on the left."""
+    pipe = HybridPipeline(bu, HybridFocus(confirm_frames=2), PersonOnTheLeftCells(), NoMotion(), clock=fake_clock(),
+                          detect_every=1, revote_known=revote_known)
+    img = np.zeros((H, W, 3), np.uint8)
+    return [pipe.step(img, t * SEC // 10) for t in range(7)], bu, pipe
+
 def test_the_vote_without_the_known_object_gives_the_next_candidate():
     """The bottom-up focus lies on a person the detector knows: with ``revote_known`` the channels
     vote again without the person's cells and the hybrid focus takes the new thing that vote finds;
     without it the person, suppressed, was the only candidate: the focus names the known object."""
     def run(revote_known):
-        bu = VotingBottomUp()
-        pipe = HybridPipeline(bu, HybridFocus(confirm_frames=2), PersonOnTheLeftCells(), NoMotion(), clock=fake_clock(),
-                              detect_every=1, revote_known=revote_known)
-        img = np.zeros((H, W, 3), np.uint8)
-        return [pipe.step(img, t * SEC // 10) for t in range(7)], bu, pipe
+        return _seven_steps(VotingBottomUp(), revote_known)
 
     with_vote, bu, pipe = run(True)
     assert [s.decision for s in with_vote[3:]] == ["novel_target"] * 4
@@ -457,18 +464,10 @@ class ShutByTwo(VotingBottomUp):
     alone (the vote has no focus and no groups); voted again without the known object, the new
     thing stands alone and passes."""
 
-    def step(self, image_bgr, stamp_ns):
+    def _vote(self, z, stamp):
         from hybridfocus.focus.interpreter import Interpretation
-        from hybridfocus.pipeline import StepResult
 
-        i = self.n_frames_
-        self.n_frames_ += 1
-        if i == 0:
-            return StepResult(i, stamp_ns, FocusPoint.none(stamp_ns), None, None, None, 0, 0)
-        prev = stamp_ns - SEC // 10
-        z = self._z()
-        interp = Interpretation(FocusPoint.none(prev), [], z > 2.0, z, novelty=2.5, cell_size_px=S)
-        return StepResult(i, stamp_ns, interp.focus, PerplexityMap(z.astype(np.float32), S, prev, "predictive_z"), i - 1, interp, 0, 0)
+        return Interpretation(FocusPoint.none(stamp), [], z > 2.0, z, novelty=2.5, cell_size_px=S), z
 
 
 def test_a_known_object_that_shut_the_gate_is_voted_away():
@@ -476,11 +475,7 @@ def test_a_known_object_that_shut_the_gate_is_voted_away():
     the known object's cells, and the new thing that then stands alone is the target; without
     ``revote_known`` nothing is asked and the focus stays none."""
     def run(revote_known):
-        bu = ShutByTwo()
-        pipe = HybridPipeline(bu, HybridFocus(confirm_frames=2), PersonOnTheLeftCells(), NoMotion(), clock=fake_clock(),
-                              detect_every=1, revote_known=revote_known)
-        img = np.zeros((H, W, 3), np.uint8)
-        return [pipe.step(img, t * SEC // 10) for t in range(7)], bu, pipe
+        return _seven_steps(ShutByTwo(), revote_known)
 
     steps, bu, pipe = run(True)
     assert [s.decision for s in steps[3:]] == ["novel_target"] * 4
@@ -495,19 +490,11 @@ class GateShutWithoutTheKnown(VotingBottomUp):
     (row 5, cols 1-2, above ``cell_z`` but far below the gate); voted again without the known
     object, the gate stays shut: nothing else is new."""
 
-    def step(self, image_bgr, stamp_ns):
-        from hybridfocus.pipeline import StepResult
-
-        i = self.n_frames_
-        self.n_frames_ += 1
-        if i == 0:
-            return StepResult(i, stamp_ns, FocusPoint.none(stamp_ns), None, None, None, 0, 0)
-        prev = stamp_ns - SEC // 10
-        z = self._z()
+    def _vote(self, z, stamp):
         z[5, 1:3] = 3.0
-        interp = self._interp(z, prev)
+        interp = self._interp(z, stamp)
         assert len(interp.groups) == 2 and interp.focus.region_cells.tolist() == [[2, 6], [2, 7], [3, 6], [3, 7]]
-        return StepResult(i, stamp_ns, interp.focus, PerplexityMap(z.astype(np.float32), S, prev, "predictive_z"), i - 1, interp, 0, 0)
+        return interp, z
 
     def revote(self, mask):
         from hybridfocus.focus.interpreter import Interpretation
@@ -525,11 +512,7 @@ def test_a_group_that_passed_no_gate_is_no_target_beside_a_known_object():
     known object instead of chasing the weak group (without ``revote_known`` there is no vote to
     ask, and the weak group stays a candidate as the bottom-up groups always were)."""
     def run(revote_known):
-        bu = GateShutWithoutTheKnown()
-        pipe = HybridPipeline(bu, HybridFocus(confirm_frames=2), PersonOnTheLeftCells(), NoMotion(), clock=fake_clock(),
-                              detect_every=1, revote_known=revote_known)
-        img = np.zeros((H, W, 3), np.uint8)
-        return [pipe.step(img, t * SEC // 10) for t in range(7)], bu, pipe
+        return _seven_steps(GateShutWithoutTheKnown(), revote_known)
 
     steps, bu, pipe = run(True)
     assert [s.decision for s in steps[1:]] == ["known_object"] * 6
