@@ -268,12 +268,16 @@ class HybridPipeline:
         cov = self.hybrid.known_coverage_preview(dets, motion, grid, interp.cell_size_px or self.hybrid.cell_size_px)
         if cov is None or not cov.any():
             return interp
-        if not shut and self.hybrid.known_cover(f.region_cells, cov, interp.volume) < float(self.hybrid.overlap):
+
+        def on_known(cells: np.ndarray) -> bool:  # as the hybrid focus will suppress it
+            return self.hybrid.known_cover(cells, cov, interp.volume) >= float(self.hybrid.overlap)
+
+        if not shut and not on_known(f.region_cells):
             return interp
         other = self.bottom_up.revote(cov > 0) if callable(getattr(self.bottom_up, "revote", None)) else None
         if other is None:  # no vote to repeat (no summed channels): the groups as they are
             return interp
-        known = [g for g in interp.groups if self.hybrid.known_cover(g.cells, cov, interp.volume) >= float(self.hybrid.overlap)]
+        known = [g for g in interp.groups if on_known(g.cells)]
         if not other.focus.has_focus or not other.groups:
             return interp if shut else replace(interp, groups=known)
         self.n_revotes_ += 1

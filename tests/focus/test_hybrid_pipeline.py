@@ -433,7 +433,6 @@ class PersonOnTheLeftCells:
         return Detections(np.array([[192, 64, 256, 128]], np.float32), np.array([0.9], np.float32), np.array([0], np.int32), NAMES)
 
 
-
 def _seven_steps(bu, revote_known):
     """Seven steps of a hybrid pipeline over the scripted loop ``bu`` with a person on the left."""
     pipe = HybridPipeline(bu, HybridFocus(confirm_frames=2), PersonOnTheLeftCells(), NoMotion(), clock=fake_clock(),
@@ -441,22 +440,19 @@ def _seven_steps(bu, revote_known):
     img = np.zeros((H, W, 3), np.uint8)
     return [pipe.step(img, t * SEC // 10) for t in range(7)], bu, pipe
 
+
 def test_the_vote_without_the_known_object_gives_the_next_candidate():
     """The bottom-up focus lies on a person the detector knows: with ``revote_known`` the channels
     vote again without the person's cells and the hybrid focus takes the new thing that vote finds;
     without it the person, suppressed, was the only candidate: the focus names the known object."""
-    def run(revote_known):
-        return _seven_steps(VotingBottomUp(), revote_known)
-
-    with_vote, bu, pipe = run(True)
+    with_vote, bu, pipe = _seven_steps(VotingBottomUp(), True)
     assert [s.decision for s in with_vote[3:]] == ["novel_target"] * 4
     for s in with_vote[3:]:
         np.testing.assert_allclose(s.focus.xy_px, [64.0, 176.0])  # cells (5, 1) and (5, 2)
         assert s.hybrid.suppressed[0] and s.hybrid.suppressed_by[0] == "person"
     assert pipe.n_revotes_ == 6 and all(m[2:4, 6:8].all() and not m[5, 1:3].any() for m in bu.masks)
-    without, bu2, pipe2 = run(False)
+    without, bu2, pipe2 = _seven_steps(VotingBottomUp(), False)
     assert all(s.decision == "known_object" for s in without[1:]) and not bu2.masks and pipe2.n_revotes_ == 0
-
 
 
 class ShutByTwo(VotingBottomUp):
@@ -474,24 +470,26 @@ def test_a_known_object_that_shut_the_gate_is_voted_away():
     """Nothing stands alone while a known object is in view: the pipeline votes again without
     the known object's cells, and the new thing that then stands alone is the target; without
     ``revote_known`` nothing is asked and the focus stays none."""
-    def run(revote_known):
-        return _seven_steps(ShutByTwo(), revote_known)
-
-    steps, bu, pipe = run(True)
+    steps, bu, pipe = _seven_steps(ShutByTwo(), True)
     assert [s.decision for s in steps[3:]] == ["novel_target"] * 4
     for s in steps[3:]:
         np.testing.assert_allclose(s.focus.xy_px, [64.0, 176.0])
     assert pipe.n_revotes_ == 6 and all(m[2:4, 6:8].all() and not m[5, 1:3].any() for m in bu.masks)
-    plain, bu2, _ = run(False)
+    plain, bu2, _ = _seven_steps(ShutByTwo(), False)
     assert all(s.decision == "none" for s in plain[1:]) and not bu2.masks
+
 
 class GateShutWithoutTheKnown(VotingBottomUp):
     """The vote's focus is the known object, and its leading channel also holds a weak group
     (row 5, cols 1-2, above ``cell_z`` but far below the gate); voted again without the known
     object, the gate stays shut: nothing else is new."""
 
-    def _vote(self, z, stamp):
+    def _z(self):
+        z = super()._z()
         z[5, 1:3] = 3.0
+        return z
+
+    def _vote(self, z, stamp):
         interp = self._interp(z, stamp)
         assert len(interp.groups) == 2 and interp.focus.region_cells.tolist() == [[2, 6], [2, 7], [3, 6], [3, 7]]
         return interp, z
@@ -501,7 +499,6 @@ class GateShutWithoutTheKnown(VotingBottomUp):
 
         self.masks.append(mask.copy())
         z = self._z()
-        z[5, 1:3] = 3.0
         z[mask] = np.nan
         return Interpretation(FocusPoint.none(self.n_frames_), [], np.zeros(z.shape, bool), z, novelty=3.0, cell_size_px=S)
 
@@ -511,14 +508,11 @@ def test_a_group_that_passed_no_gate_is_no_target_beside_a_known_object():
     no gate of its own, and the vote without the known object finds nothing: the focus names the
     known object instead of chasing the weak group (without ``revote_known`` there is no vote to
     ask, and the weak group stays a candidate as the bottom-up groups always were)."""
-    def run(revote_known):
-        return _seven_steps(GateShutWithoutTheKnown(), revote_known)
-
-    steps, bu, pipe = run(True)
+    steps, bu, pipe = _seven_steps(GateShutWithoutTheKnown(), True)
     assert [s.decision for s in steps[1:]] == ["known_object"] * 6
     assert all(s.hybrid.suppressed.tolist() == [True] for s in steps[1:])
     assert len(bu.masks) == 6 and pipe.n_revotes_ == 0
-    plain, _, _ = run(False)
+    plain, _, _ = _seven_steps(GateShutWithoutTheKnown(), False)
     assert [s.decision for s in plain[3:]] == ["novel_target"] * 4
     for s in plain[3:]:
         np.testing.assert_allclose(s.focus.xy_px, [64.0, 176.0])
