@@ -385,9 +385,32 @@ def test_the_affine_fit_that_runs_off_a_plain_view_is_set_aside():
             lost += int(i > 1 and np.isnan(s).all())
         return mo, lost
 
-    guarded, lost = run(0.02)
+    guarded, lost = run(0.05)
     assert lost == 0 and guarded.n_runaway_ > 0 and np.allclose(guarded._residual, np.eye(2, 3))
     free, lost_free = run(None)
     assert lost_free > 50 and np.abs(free._residual[:, :2] - np.eye(2)).max() > 1.0
     with pytest.raises(ValueError, match="max_warp"):
         BackgroundMosaic(max_warp=0.0)
+    with pytest.raises(ValueError, match="max_jump_px"):
+        BackgroundMosaic(max_jump_px=-1.0)
+
+
+def test_a_camera_closing_in_fast_stays_registered():
+    """A view that stays still, then zooms in by 2.5 % a frame (a camera closing in on a desk, as
+    on the visp clip): the guard's old limit (``max_warp=0.02``) refused the first fits, started
+    the residual again from the shift, and then refused every later fit (each had the whole
+    accumulated zoom to catch up), so the whole view looked changed; the default follows it."""
+    world = _world()
+
+    def run(**kw):
+        mo = BackgroundMosaic(**kw)
+        out = []
+        for i in range(30):
+            cx, cy = 300 + 2.0 * i, 300 + 1.0 * i
+            out.append(mo.update(_view(world, (cx, cy), 1.025 ** max(0, i - 10)), np.array([cx - 300, cy - 300]) * F))
+        return mo, float(np.nanmedian(np.stack(out[-8:])))
+
+    latched, latched_excess = run(max_warp=0.02, max_jump_px=1.0)
+    followed, excess = run()
+    assert latched.n_runaway_ > 15 and latched_excess > 5.0, (latched.n_runaway_, latched_excess)
+    assert followed.n_runaway_ == 0 and excess < 1.0, (followed.n_runaway_, excess)
