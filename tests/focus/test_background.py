@@ -385,7 +385,7 @@ def test_the_affine_fit_that_runs_off_a_plain_view_is_set_aside():
             lost += int(i > 1 and np.isnan(s).all())
         return mo, lost
 
-    guarded, lost = run(0.05)
+    guarded, lost = run(0.02)
     assert lost == 0 and guarded.n_runaway_ > 0 and np.allclose(guarded._residual, np.eye(2, 3))
     free, lost_free = run(None)
     assert lost_free > 50 and np.abs(free._residual[:, :2] - np.eye(2)).max() > 1.0
@@ -395,11 +395,11 @@ def test_the_affine_fit_that_runs_off_a_plain_view_is_set_aside():
         BackgroundMosaic(max_jump_px=-1.0)
 
 
-def test_a_camera_closing_in_fast_stays_registered():
+def test_a_camera_closing_in_fast_latches_the_default_guard_and_wider_limits_follow_it():
     """A view that stays still, then zooms in by 2.5 % a frame (a camera closing in on a desk, as
-    on the visp clip): the guard's old limit (``max_warp=0.02``) refused the first fits, started
-    the residual again from the shift, and then refused every later fit (each had the whole
-    accumulated zoom to catch up), so the whole view looked changed; the default follows it."""
+    on the visp clip): the default guard refuses the first fits, starts the residual again from
+    the shift, and then refuses every later fit (each has the whole accumulated zoom to catch
+    up), so the whole view looks changed; ``max_warp=0.05, max_jump_px=2`` follow it."""
     world = _world()
 
     def run(**kw):
@@ -410,7 +410,7 @@ def test_a_camera_closing_in_fast_stays_registered():
             out.append(mo.update(_view(world, (cx, cy), 1.025 ** max(0, i - 10)), np.array([cx - 300, cy - 300]) * F))
         return mo, float(np.nanmedian(np.stack(out[-8:])))
 
-    latched, latched_excess = run(max_warp=0.02, max_jump_px=1.0)
-    followed, excess = run()
+    latched, latched_excess = run()
+    followed, excess = run(max_warp=0.05, max_jump_px=2.0)
     assert latched.n_runaway_ > 15 and latched_excess > 5.0, (latched.n_runaway_, latched_excess)
     assert followed.n_runaway_ == 0 and excess < 1.0, (followed.n_runaway_, excess)

@@ -109,18 +109,20 @@ class BackgroundMosaic:
         frame and raised every cell's excess for 25 frames). None: what moved alone is left out.
     max_warp : float
         From one frame to the next the residual's linear part may change by this much (scale,
-        rotation, shear: a sway or a curving path turns it by a few thousandths a frame, a camera
-        closing in on a desk by up to 0.046) and the view's centre by ``max_jump_px``; beyond,
-        the fit ran off (a view with little texture: a dish, open water) and the frame is placed
-        by the shift alone, the residual started again (``n_runaway_`` counts those frames). On
-        the stytra clip (a larva in an empty dish) the fit ran off by 0.24-0.48 a frame and
-        misplaced the frames for tens of frames at a time. None: no guard. (At 0.02 the guard
-        latched on the visp clip: a camera moving round a desk changed the residual by 0.027-0.046
-        in a few frames; once started again from the shift, each fit had the whole accumulated
-        residual to catch up and was refused too, 65 frames in a row.)
+        rotation, shear: a sway or a curving path turns it by a few thousandths a frame) and the
+        view's centre by ``max_jump_px``; beyond, the fit ran off (a view with little texture: a
+        dish, open water) and the frame is placed by the shift alone, the residual started again
+        (``n_runaway_`` counts those frames). On the stytra clip (a larva in an empty dish) the
+        fit ran off by 0.24-0.48 a frame and misplaced the frames for tens of frames at a time.
+        None: no guard. The guard can latch: a camera closing in on a desk (the visp clip) changed
+        the residual by 0.027-0.046 in a few frames; once started again from the shift, each fit
+        had the whole accumulated residual to catch up and was refused too, 65 frames in a row.
+        0.05 and ``max_jump_px=2`` follow that camera, but on the simulated surveys they let
+        through fits that wander (the residual's linear part up to 0.17 instead of 0.05) and cost
+        the curious vehicle's time on the novel objects (docs/running.md, sixteenth round).
     max_jump_px : float
         The most the view's centre may move under the residual from one frame to the next,
-        reduced pixels (the fits the guard refused on visp after a restart moved it 1.0-1.2).
+        reduced pixels.
     canvas_px : int
         Side of the torus, reduced pixels.
     lighting : bool
@@ -170,9 +172,9 @@ class BackgroundMosaic:
                  outlier_k: float = 3.0, floor_grey: float = 2.0, ecc_iterations: int = 1,
                  canvas_px: int = 1024, flicker_max: float = 0.1, flip_tolerance_px: float = 0.5,
                  clip_deviation: bool = True, small_px: int = 16, young_views: float = 1.0,
-                 max_warp: float | None = 0.05, fit_outlier_k: float | None = 8.0, lighting: bool = True,
+                 max_warp: float | None = 0.02, fit_outlier_k: float | None = 8.0, lighting: bool = True,
                  lighting_ridge: float = 1e-2, lighting_step: float = 0.5, chroma: bool = True,
-                 floor_chroma: float = 1.0, max_jump_px: float = 2.0) -> None:
+                 floor_chroma: float = 1.0, max_jump_px: float = 1.0) -> None:
         self.cell_size_px = check_int("cell_size_px", cell_size_px, minimum=1)
         self.downscale = check_int("downscale", downscale, minimum=1)
         self.ecc_iterations = check_int("ecc_iterations", ecc_iterations, minimum=0)
