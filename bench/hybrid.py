@@ -27,7 +27,8 @@ and is scored against that frame's masks):
   ``hybrid``: those plus ego-motion, detection and the hybrid decision), excluding rendering;
 * ``speed_640x480`` - wall-clock frames/s on a 640x480 survey of the bottom-up loop alone and of
   the hybrid loop with the detector inline and beside the loop (``detect_beside``, a worker
-  thread on the second core), interleaved in two rounds (target: beside >= 40 frames/s).
+  thread on the second core), interleaved in ``--speed-rounds`` rounds (default 3; the median
+  is reported with every round; target: beside >= 40 frames/s).
 
 Also reported: the hybrid decisions' histogram, how often NanoDet found the known object, and the
 visual ego-motion error against the true shifts. Targets (hybrid): novel hit rate >= 0.9 and
@@ -87,11 +88,15 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--model", default=None, help="detector model file (default: the shipped NanoDet)")
     p.add_argument("--detect-beside", action="store_true", help="score the hybrid focus with the detector beside the loop")
     p.add_argument("--speed-frames", type=int, default=150, help="frames per method of the 640x480 speed run (0: skip it)")
+    p.add_argument("--speed-rounds", type=int, default=3, help="interleaved rounds of the speed run (default 3; the median is reported)")
     p.add_argument("--motion", choices=("visual", "truth"), default="visual", help="ego-motion source for the hybrid focus")
     p.add_argument("--dilate-px", type=float, default=16.0)
     p.add_argument("--seed", type=int, default=0, help="topic model seed")
     p.add_argument("--out", default=None, help="also write the JSON here")
-    return p.parse_args(argv)
+    args = p.parse_args(argv)
+    if args.speed_rounds < 1:
+        p.error(f"--speed-rounds must be at least 1, got {args.speed_rounds}")
+    return args
 
 
 def run_sequence(scene: MixedScene, detector, args: argparse.Namespace) -> dict:
@@ -142,7 +147,7 @@ def _stats(v: list[float]) -> dict:
     return {"median": float(np.median(a)), "mean": float(a.mean()), "p95": float(np.percentile(a, 95)), "n": int(a.size)}
 
 
-def speed_report(n_frames: int, detector, detect_every: int, rounds: int = 2) -> dict:
+def speed_report(n_frames: int, detector, detect_every: int, rounds: int = 3) -> dict:
     """Wall-clock frames/s at 640x480 (an underwater survey) of the bottom-up loop alone and of the
     hybrid loop with the detector inline and beside (a worker thread), interleaved in rounds."""
     from hybridfocus.pipeline import build_bottom_up_pipeline
@@ -251,7 +256,7 @@ def main(argv: list[str] | None = None) -> dict:
     for v in variants:
         targets[f"hybrid_known_focus_rate_{v}_le_0.05"] = hy[f"known_focus_rate_{v}"] <= 0.05
     if args.speed_frames > 0:
-        report["speed_640x480"] = speed_report(args.speed_frames, detector, args.detect_every)
+        report["speed_640x480"] = speed_report(args.speed_frames, detector, args.detect_every, rounds=args.speed_rounds)
         targets["hybrid_beside_ge_40_fps"] = report["speed_640x480"]["hybrid_beside"]["fps_median"] >= 40
     report["targets"] = targets
     report["wall_s"] = time.perf_counter() - t_start
