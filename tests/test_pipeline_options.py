@@ -87,6 +87,47 @@ def test_build_kwargs_build_the_pipeline_the_flags_describe():
     assert build_bottom_up_pipeline(preset="thesis").min_motion_confidence is None
 
 
+def _dish_with_a_crossing_blob(n=30):
+    """A still camera over a plain dish (sensor noise) that a bright disc crosses at 3 px a frame."""
+    import cv2
+    import numpy as np
+
+    rng = np.random.default_rng(0)
+    for i in range(n):
+        img = cv2.add(np.full((96, 160, 3), 110, np.uint8), rng.integers(0, 4, (96, 160, 3), dtype=np.uint8))
+        cv2.circle(img, (20 + 3 * i, 48), 10, (230, 230, 230), -1)
+        yield img, i * 100_000_000
+
+
+def test_a_fixed_camera_is_registered_in_place_while_the_estimate_follows_what_moves():
+    """The phase correlation of a plain view follows the one thing that moves in it (the origin
+    travels with the disc, as the stytra and idtracker clips' did); --fixed-camera keeps every
+    frame where it is, and is the default off."""
+    import numpy as np
+
+    from hybridfocus.egomotion import NoMotion, PhaseCorrelationMotion
+
+    assert "motion" not in options_from_args(CuriosityOptions, _parse()).build_kwargs()
+    kw = options_from_args(CuriosityOptions, _parse("--fixed-camera")).build_kwargs()
+    assert isinstance(kw["motion"], NoMotion)
+    origins = {}
+    for name, extra in (("estimated", {}), ("fixed", {"motion": kw["motion"]})):
+        pipe = build_bottom_up_pipeline(refine_samples=2000, n_topics=4, warmup_s=0.5, **extra)
+        assert isinstance(pipe.motion, NoMotion if extra else PhaseCorrelationMotion)
+        for img, t in _dish_with_a_crossing_blob():
+            r = pipe.step(img, t)
+        origins[name] = r.origin_px
+    assert abs(origins["estimated"][0]) > 40, origins  # the disc moved 87 px
+    np.testing.assert_array_equal(origins["fixed"], [0.0, 0.0])
+    # the hybrid pipeline: both its ego-motion and the bottom-up loop's registration
+    from hybridfocus.cli._run import _build_hybrid
+
+    hybrid = _build_hybrid(_parse("--fixed-camera"))
+    assert isinstance(hybrid.motion, NoMotion) and isinstance(hybrid.bottom_up.motion, NoMotion)
+    default = _build_hybrid(_parse())
+    assert isinstance(default.motion, PhaseCorrelationMotion) and isinstance(default.bottom_up.motion, PhaseCorrelationMotion)
+
+
 def test_the_detector_runs_beside_live_sources_and_inline_for_files_unless_told():
     h = options_from_args(HybridOptions, _parse())
     assert h.build_kwargs(live=False)["detect_beside"] is False and h.build_kwargs(live=True)["detect_beside"] is True

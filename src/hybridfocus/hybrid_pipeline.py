@@ -444,6 +444,7 @@ def build_hybrid_pipeline(
     detect_beside: bool = False,
     revote_known: bool = True,
     motion: EgoMotionSource | None = None,
+    bottom_up_motion: EgoMotionSource | None = None,
     hybrid_kwargs: dict[str, Any] | None = None,
     clock: Callable[[], float] = time.perf_counter,
     **bottom_up_kwargs: Any,
@@ -466,7 +467,11 @@ def build_hybrid_pipeline(
         Vote again without the known objects when the bottom-up focus is on one (see
         :class:`HybridPipeline`).
     motion : EgoMotionSource, optional
-        Default: phase correlation of the images.
+        The hybrid focus's ego-motion (moving detections and targets between frames). Default:
+        phase correlation of the images.
+    bottom_up_motion : EgoMotionSource, optional
+        The bottom-up loop's (its registration of the places; default: its own phase
+        correlation). A fixed camera gives :class:`~hybridfocus.egomotion.NoMotion` to both.
     hybrid_kwargs : dict, optional
         More :class:`~hybridfocus.focus.hybrid.HybridFocus` parameters (``overlap``, ...).
     clock : callable
@@ -489,6 +494,8 @@ def build_hybrid_pipeline(
     classes = _spelled_as_detector(classes, aliases)
     if hk.get("known_classes") is not None:
         hk["known_classes"] = _spelled_as_detector(hk["known_classes"], aliases)
+    if bottom_up_motion is not None:
+        bottom_up_kwargs["motion"] = bottom_up_motion
     bottom_up = build_bottom_up_pipeline(clock=clock, **bottom_up_kwargs)
     hk.setdefault("cell_size_px", int(bottom_up.model.cell_size_px))
     hybrid = HybridFocus(classes=classes, **hk)

@@ -41,6 +41,13 @@ def _finite(v: Any) -> bool:
     return v is not None and math.isfinite(float(v))
 
 
+def _fixed_camera() -> Any:
+    """The ego-motion of a camera that does not move (:class:`~hybridfocus.egomotion.NoMotion`)."""
+    from .egomotion import NoMotion
+
+    return NoMotion()
+
+
 def _parse_isolation(v: Any) -> float | str | None:
     if v is None or v is False or (isinstance(v, str) and v.strip().lower() == "off"):
         return None if v is None else "off"
@@ -121,6 +128,11 @@ class CuriosityOptions:
         "correlation's peak) is below this in two frames in a row, the camera turned rather than shifted, so those frames' "
         "places are unknown; the change and background channels skip them and the background starts again after the turn "
         "(0: off; docs/running.md)", preset="min_motion_confidence", metavar="C"))
+    fixed_camera: bool = field(default=False, metadata=_opt(
+        "--fixed-camera", "the camera does not move (a tripod, a lab or traffic camera): every frame is registered at the "
+        "same place instead of by the image shift the phase correlation estimates, which something large moving over a "
+        "plain view pulls along (on the stytra and idtracker clips the estimated origin drifted by about 90 px in 250 "
+        "frames); with --focus hybrid its ego-motion too (not with --motion FILE)", boolean_optional=True))
     k_lo: float | None = field(default=None, metadata=_opt(
         "--k-lo", "thesis interpreter: lower band edge, sigmas above the mean", preset="k_lo", metavar="K"))
     k_hi: float | None = field(default=None, metadata=_opt(
@@ -235,6 +247,7 @@ class CuriosityOptions:
             "score": self.score, "scoring": self.scoring, "cell_size_px": self.cell_px,
             "random_state": self.seed, "words": self.words, "alpha": self.alpha, "beta": self.beta,
             **({} if self.min_motion_confidence is None else {"min_motion_confidence": float(self.min_motion_confidence)}),
+            **({"motion": _fixed_camera()} if self.fixed_camera else {}),
         }
 
     def to_dict(self) -> dict[str, Any]:

@@ -119,3 +119,14 @@ def test_detector_beside_the_loop_gives_the_same_outputs_twice(scene_folder, tmp
     summary = json.loads((outs[0] / "summary.json").read_text())
     assert "detect_every=3" in summary["pipeline"] and summary["detector_runs"] >= N // 3
     assert summary["parameters"]["detect_beside"] is True
+
+
+def test_a_fixed_camera_has_no_ego_motion_and_refuses_a_motion_file(scene_folder, tmp_path, caplog):
+    folder, _ = scene_folder
+    out = tmp_path / "out"
+    assert run_cli("run", folder, "--out", out, *FAST, "--fixed-camera", "--no-video") == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["parameters"]["fixed_camera"] is True
+    assert "motion=NoMotion()" in summary["pipeline"]  # the hybrid focus's ego-motion
+    assert run_cli("run", folder, "--out", tmp_path / "o", *FAST, "--fixed-camera", "--motion", folder.parent / "shifts.csv") == 2
+    assert "--fixed-camera and --motion" in caplog.text

@@ -127,10 +127,14 @@ def _build_hybrid(args: argparse.Namespace) -> Any:
     from ..hybrid_pipeline import build_hybrid_pipeline
 
     motion = _motion_source(args)
+    curiosity = _curiosity_kwargs(args)
+    bottom_up_motion = curiosity.pop("motion", None)  # a fixed camera's (_check_args refused it beside --motion FILE)
+    if bottom_up_motion is not None:
+        motion = bottom_up_motion
     opts = options_from_args(HybridOptions, args)
     detector = load_detector(opts.model, conf_threshold=opts.conf)
-    return build_hybrid_pipeline(detector, motion=motion, **opts.build_kwargs(live=bool(getattr(args, "live_source", False))),
-                                 **_curiosity_kwargs(args))
+    return build_hybrid_pipeline(detector, motion=motion, bottom_up_motion=bottom_up_motion,
+                                 **opts.build_kwargs(live=bool(getattr(args, "live_source", False))), **curiosity)
 
 
 def detector_available() -> bool:
@@ -215,6 +219,8 @@ def _check_args(args: argparse.Namespace) -> None:
     if args.focus != "hybrid" and opts:
         raise CLIError(f"{', '.join(opts)} only appl{'ies' if len(opts) == 1 else 'y'} to --focus hybrid "
                        f"(this run uses --focus {args.focus})")
+    if curiosity.fixed_camera and getattr(args, "motion", None) is not None:
+        raise CLIError(f"--fixed-camera and --motion {args.motion}: a fixed camera has no ego-motion to read; give one of them")
     if args.max_frames is not None and args.max_frames < 1:
         raise CLIError(f"--max-frames must be >= 1, got {args.max_frames}")
     if getattr(args, "fps", None) is not None and not (args.fps > 0 and math.isfinite(args.fps)):
