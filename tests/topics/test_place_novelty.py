@@ -78,13 +78,17 @@ def reference_predictive(m, frame=-1):
     return pred.reshape(rows, cols), surp.reshape(rows, cols), zs.reshape(rows, cols)
 
 
-@pytest.mark.parametrize("weighting,lag,excluded", [("age", 1, False), ("uniform", 3, False), ("age", 2, True)])
-def test_kernel_matches_numpy_reference(weighting, lag, excluded):
+@pytest.mark.parametrize("weighting,lag,excluded,step_px,ring", [
+    ("age", 1, False, (5.0, 2.0), 0.5), ("uniform", 3, False, (5.0, 2.0), 0.5), ("age", 2, True, (5.0, 2.0), 0.5),
+    # places that left the view by more than a cell, in both directions; no ring
+    ("uniform", 1, True, (-37.0, 29.0), 0.5), ("age", 1, False, (41.0, -23.0), 0.0)])
+def test_kernel_matches_numpy_reference(weighting, lag, excluded, step_px, ring):
     rng = np.random.default_rng(3)
     m = SpatioTemporalTopicModel(120, n_topics=5, cell_size_px=CS, refine_window=8, memory_weighting=weighting,
-                                 memory_lag=lag, random_state=1)
+                                 memory_lag=lag, random_state=1, place_ring_weight=ring)
     for t in range(10):
-        m.partial_fit(words_of(rng, t, {(100, 90): 100}, shift_px=(5.0 * t, 2.0 * t)), origin_px=(5.0 * t, 2.0 * t))
+        sh = (step_px[0] * t, step_px[1] * t)
+        m.partial_fit(words_of(rng, t, {(100, 90): 100}, shift_px=sh), origin_px=sh)
         m.refine(n_sweeps=1)
         if excluded:  # a few cells of each frame left out of later memories
             m.exclude_cells(rng.random(m.grid_shape_) < 0.3)

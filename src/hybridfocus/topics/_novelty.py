@@ -127,7 +127,36 @@ def place_novelty(slot, past_slots, past_w, past_off, ring_weight, words_w, cell
     past = np.empty(K)
     theta = np.empty(K)
     own = np.empty(K)
+    # The place memory of every cell at once: each earlier slot's cells, moved by the slot's
+    # offset, are summed (weighted) into one grid that extends the frame's by a ring of cells
+    # (the places just outside the view), topic counts and word counts apart; a cell's past is
+    # then its own place of that grid plus ring_weight times the eight around it. The same sums
+    # as visiting the 3x3 places of every slot per cell, in another order: each earlier cell is
+    # read once instead of nine times.
+    ce = n_cols + 2
+    n_ext = (n_rows + 2) * ce
+    acc_t = np.zeros((n_ext, K))
+    acc_w = np.zeros((n_ext, V))
     D = past_slots.shape[0]
+    for j in range(D):
+        s2 = past_slots[j]
+        wd = past_w[j]
+        if wd == 0.0:
+            continue
+        ox = past_off[j, 0]
+        oy = past_off[j, 1]
+        for yy in range(max(0, oy - 1), min(n_rows, oy + n_rows + 1)):
+            base = (yy - oy + 1) * ce - ox + 1
+            for xx in range(max(0, ox - 1), min(n_cols, ox + n_cols + 1)):
+                c2 = yy * n_cols + xx
+                if excluded[s2, c2] != 0:
+                    continue
+                e = base + xx
+                row = s2 * n_cells + c2
+                for k in range(K):
+                    acc_t[e, k] += wd * hist[row, k]
+                for i2 in range(cell_start[s2, c2], cell_start[s2, c2 + 1]):
+                    acc_w[e, words_w[s2, i2]] += wd
     for c in range(n_cells):
         start = cell_start[slot, c]
         end = cell_start[slot, c + 1]
@@ -139,31 +168,18 @@ def place_novelty(slot, past_slots, past_w, past_off, ring_weight, words_w, cell
             continue
         y = c // n_cols
         x = c - y * n_cols
-        past[:] = 0.0
-        for j in range(D):
-            s2 = past_slots[j]
-            wd = past_w[j]
-            xc = x + past_off[j, 0]
-            yc = y + past_off[j, 1]
-            for dy in range(-1, 2):
-                yy = yc + dy
-                if yy < 0 or yy >= n_rows:
-                    continue
-                for dx in range(-1, 2):
-                    xx = xc + dx
-                    if xx < 0 or xx >= n_cols:
-                        continue
-                    g = wd if (dx == 0 and dy == 0) else wd * ring_weight
-                    if g == 0.0:
-                        continue
-                    c2 = yy * n_cols + xx
-                    if excluded[s2, c2] != 0:
-                        continue
-                    row = s2 * n_cells + c2
-                    for k in range(K):
-                        past[k] += g * hist[row, k]
-                    for i2 in range(cell_start[s2, c2], cell_start[s2, c2 + 1]):
-                        word_count[words_w[s2, i2]] += g
+        e0 = (y + 1) * ce + x + 1
+        a0, a1, a2 = e0 - ce - 1, e0 - ce, e0 - ce + 1
+        b0, b2 = e0 - 1, e0 + 1
+        c0, c1, c3 = e0 + ce - 1, e0 + ce, e0 + ce + 1
+        for k in range(K):
+            ring = (acc_t[a0, k] + acc_t[a1, k] + acc_t[a2, k] + acc_t[b0, k] + acc_t[b2, k] + acc_t[c0, k]
+                    + acc_t[c1, k] + acc_t[c3, k])
+            past[k] = acc_t[e0, k] + ring_weight * ring
+        for w in range(V):
+            ring = (acc_w[a0, w] + acc_w[a1, w] + acc_w[a2, w] + acc_w[b0, w] + acc_w[b2, w] + acc_w[c0, w]
+                    + acc_w[c1, w] + acc_w[c3, w])
+            word_count[w] = acc_w[e0, w] + ring_weight * ring
         mass = 0.0
         for k in range(K):
             mass += past[k]
