@@ -39,6 +39,22 @@ def test_astronaut_gives_a_person(nanodet, astronaut_bgr):
     assert x0 < 60 and y0 < 60 and 300 < x1 < 420 and y1 > 450
 
 
+def test_preprocess_is_the_normalised_image_in_the_model_layout(nanodet, astronaut_bgr):
+    import cv2
+
+    from hybridfocus.detect.nanodet import NANODET_MEAN_BGR, NANODET_STD_BGR
+
+    rng = np.random.default_rng(0)
+    for img in (astronaut_bgr, rng.integers(0, 256, (480, 640, 3), dtype=np.uint8)):
+        x = nanodet.preprocess(img)
+        h, w = nanodet.input_hw
+        ref = (cv2.resize(img, (w, h), interpolation=cv2.INTER_LINEAR).astype(np.float32) - NANODET_MEAN_BGR) \
+            * (1.0 / NANODET_STD_BGR)
+        assert x.shape == (1, 3, h, w) and x.dtype == np.float32 and x.flags.c_contiguous
+        # the same float32 values as the interleaved computation, channel by channel
+        np.testing.assert_array_equal(x[0], ref.transpose(2, 0, 1))
+
+
 def test_output_contract(nanodet, coffee_bgr):
     dets = nanodet.detect(coffee_bgr)
     assert dets.class_names == COCO_CLASSES

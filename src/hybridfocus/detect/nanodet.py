@@ -37,6 +37,7 @@ logger = logging.getLogger(__name__)
 
 NANODET_MEAN_BGR = np.array([103.53, 116.28, 123.675], dtype=np.float32)
 NANODET_STD_BGR = np.array([57.375, 57.12, 58.395], dtype=np.float32)
+_INV_STD_BGR = np.float32(1.0) / NANODET_STD_BGR
 _CANDIDATE_STRIDES = (8, 16, 32, 64, 128)
 _MODEL_FILE = "nanodet-m-416-coco.onnx"
 
@@ -176,9 +177,14 @@ class NanoDetDetector(PicklableSession, DetectorBase):
 
         h, w = self.input_hw
         x = cv2.resize(image_bgr, (w, h), interpolation=cv2.INTER_LINEAR).astype(np.float32)
-        x -= NANODET_MEAN_BGR
-        x *= 1.0 / NANODET_STD_BGR
-        return np.ascontiguousarray(x.transpose(2, 0, 1)[None])
+        out = np.empty((1, 3, h, w), np.float32)
+        # plane by plane, in float32 as (x - mean) * (1 / std) on the interleaved image would be
+        # (the same values), but written straight into the model's layout: broadcasting three
+        # channel constants over an interleaved image ran about 5x slower
+        for c in range(3):
+            np.subtract(x[:, :, c], NANODET_MEAN_BGR[c], out=out[0, c])
+            np.multiply(out[0, c], _INV_STD_BGR[c], out=out[0, c])
+        return out
 
     def _detect(self, image_bgr: np.ndarray) -> Detections:
         outs = self._session.run(None, {self._input_name: self.preprocess(image_bgr)})
