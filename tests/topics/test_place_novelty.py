@@ -101,6 +101,28 @@ def test_kernel_matches_numpy_reference(weighting, lag, excluded, step_px, ring)
     assert np.isfinite(pred).sum() > 0.8 * pred.size
 
 
+@pytest.mark.parametrize("entries", [1, 6000])
+def test_kernel_in_bands_of_rows_matches_numpy_reference(monkeypatch, entries):
+    """A small grid budget splits the frame into bands of rows (one row; three): the same scores."""
+    from hybridfocus.topics import _novelty
+
+    rng = np.random.default_rng(5)
+    m = SpatioTemporalTopicModel(120, n_topics=5, cell_size_px=CS, refine_window=8, memory_lag=1, random_state=2)
+    for t in range(9):
+        sh = (-21.0 * t, 13.0 * t)
+        m.partial_fit(words_of(rng, t, {(100, 90): 100}, shift_px=sh), origin_px=sh)
+        m.refine(n_sweeps=1)
+        m.exclude_cells(rng.random(m.grid_shape_) < 0.2)
+    pred, surp, zs = reference_predictive(m)
+    whole = m.perplexity_map(-1, "predictive_z").values
+    monkeypatch.setattr(_novelty, "GRID_ENTRIES", entries)
+    np.testing.assert_allclose(m.perplexity_map(-1, "predictive").values, pred, rtol=2e-5)
+    np.testing.assert_allclose(m.perplexity_map(-1, "predictive_z").values, zs, rtol=2e-4, atol=1e-4)
+    np.testing.assert_allclose(m.perplexity_map(-1, "surprise").values, surp, rtol=2e-4, atol=1e-6)
+    # bands only change which cells are summed together, not the order of the sums
+    np.testing.assert_array_equal(m.perplexity_map(-1, "predictive_z").values, whole)
+
+
 def run_stream(origins, n=24, lag=1, transient=None, registered=True, shift=(0.0, 0.0)):
     rng = np.random.default_rng(0)
     m = SpatioTemporalTopicModel(120, n_topics=4, cell_size_px=CS, refine_window=20, memory_lag=lag, random_state=0)

@@ -46,6 +46,9 @@ from numba import njit
 
 from ._fastlog import log_fast
 
+#: float64 entries (8 MB) of the place kernel's summed memory grid, above which it works in bands of rows
+GRID_ENTRIES = 1 << 20
+
 
 @njit(cache=True)
 def scene_words(past_slots, past_w, words_w, slot_n, counts, scene):
@@ -69,7 +72,7 @@ def scene_words(past_slots, past_w, words_w, slot_n, counts, scene):
 @njit(cache=True, error_model="numpy")
 def place_novelty(slot, past_slots, past_w, past_off, ring_weight, words_w, cell_start, excluded, hist, nwk, nk, alpha, beta,
                   beta_v, prior_words, word_prior, scene_words, scene_prior, n_rows, n_cols, word_count, out_pred,
-                  out_surprise, out_past, out_z):
+                  out_surprise, out_past, out_z, grid_entries=GRID_ENTRIES):
     """Predictive perplexity and Bayesian surprise of every cell of ``slot``.
 
     Parameters
@@ -104,6 +107,9 @@ def place_novelty(slot, past_slots, past_w, past_off, ring_weight, words_w, cell
     out_pred, out_surprise, out_past, out_z : float64 (R*C,)
         Filled per cell; NaN for cells without words. ``out_past`` is the past word mass,
         ``out_z`` the ``predictive_z`` score.
+    grid_entries : int
+        Largest number of float64 entries of the summed memory grid (rows of cells are done in
+        bands below it; :data:`GRID_ENTRIES` by default).
     """
     K = nk.shape[0]
     V = nwk.shape[0]
@@ -132,107 +138,112 @@ def place_novelty(slot, past_slots, past_w, past_off, ring_weight, words_w, cell
     # (the places just outside the view), topic counts and word counts apart; a cell's past is
     # then its own place of that grid plus ring_weight times the eight around it. The same sums
     # as visiting the 3x3 places of every slot per cell, in another order: each earlier cell is
-    # read once instead of nine times.
+    # read once instead of nine times. Bands of rows bound the grid's memory (about 8 MB) on
+    # large frames and vocabularies.
     ce = n_cols + 2
-    n_ext = (n_rows + 2) * ce
-    acc_t = np.zeros((n_ext, K))
-    acc_w = np.zeros((n_ext, V))
+    band = max(1, grid_entries // (ce * max(V, K)) - 2)
+    acc_t = np.empty(((min(band, n_rows) + 2) * ce, K))
+    acc_w = np.empty(((min(band, n_rows) + 2) * ce, V))
     D = past_slots.shape[0]
-    for j in range(D):
-        s2 = past_slots[j]
-        wd = past_w[j]
-        if wd == 0.0:
-            continue
-        ox = past_off[j, 0]
-        oy = past_off[j, 1]
-        for yy in range(max(0, oy - 1), min(n_rows, oy + n_rows + 1)):
-            base = (yy - oy + 1) * ce - ox + 1
-            for xx in range(max(0, ox - 1), min(n_cols, ox + n_cols + 1)):
-                c2 = yy * n_cols + xx
-                if excluded[s2, c2] != 0:
-                    continue
-                e = base + xx
-                row = s2 * n_cells + c2
-                for k in range(K):
-                    acc_t[e, k] += wd * hist[row, k]
-                for i2 in range(cell_start[s2, c2], cell_start[s2, c2 + 1]):
-                    acc_w[e, words_w[s2, i2]] += wd
-    for c in range(n_cells):
-        start = cell_start[slot, c]
-        end = cell_start[slot, c + 1]
-        if end <= start:
-            out_pred[c] = np.nan
-            out_surprise[c] = np.nan
-            out_past[c] = np.nan
-            out_z[c] = np.nan
-            continue
-        y = c // n_cols
-        x = c - y * n_cols
-        e0 = (y + 1) * ce + x + 1
-        a0, a1, a2 = e0 - ce - 1, e0 - ce, e0 - ce + 1
-        b0, b2 = e0 - 1, e0 + 1
-        c0, c1, c3 = e0 + ce - 1, e0 + ce, e0 + ce + 1
-        for k in range(K):
-            ring = (acc_t[a0, k] + acc_t[a1, k] + acc_t[a2, k] + acc_t[b0, k] + acc_t[b2, k] + acc_t[c0, k]
-                    + acc_t[c1, k] + acc_t[c3, k])
-            past[k] = acc_t[e0, k] + ring_weight * ring
-        for w in range(V):
-            ring = (acc_w[a0, w] + acc_w[a1, w] + acc_w[a2, w] + acc_w[b0, w] + acc_w[b2, w] + acc_w[c0, w]
-                    + acc_w[c1, w] + acc_w[c3, w])
-            word_count[w] = acc_w[e0, w] + ring_weight * ring
-        mass = 0.0
-        for k in range(K):
-            mass += past[k]
-        out_past[c] = mass
-        denom = mass + prior_words
-        for k in range(K):
-            theta[k] = (past[k] + prior_words * pg[k]) / denom
-        # p(w | place) over the whole vocabulary, once: its entropy and second moment (the null
-        # distribution of the mean code length, the cell's words drawn from it), then the words' code length
-        norm = 1.0 / (mass + scene_prior + word_prior)
-        topic_term[:] = 0.0
-        for k in range(K):
-            tk = theta[k]
+    for r0 in range(0, n_rows, band):
+        r1 = min(n_rows, r0 + band)
+        acc_t[:] = 0.0
+        acc_w[:] = 0.0
+        for j in range(D):
+            s2 = past_slots[j]
+            wd = past_w[j]
+            if wd == 0.0:
+                continue
+            ox = past_off[j, 0]
+            oy = past_off[j, 1]
+            for yy in range(max(0, oy + r0 - 1), min(n_rows, oy + r1 + 1)):
+                base = (yy - oy - r0 + 1) * ce - ox + 1
+                for xx in range(max(0, ox - 1), min(n_cols, ox + n_cols + 1)):
+                    c2 = yy * n_cols + xx
+                    if excluded[s2, c2] != 0:
+                        continue
+                    e = base + xx
+                    row = s2 * n_cells + c2
+                    for k in range(K):
+                        acc_t[e, k] += wd * hist[row, k]
+                    for i2 in range(cell_start[s2, c2], cell_start[s2, c2 + 1]):
+                        acc_w[e, words_w[s2, i2]] += wd
+        for c in range(r0 * n_cols, r1 * n_cols):
+            start = cell_start[slot, c]
+            end = cell_start[slot, c + 1]
+            if end <= start:
+                out_pred[c] = np.nan
+                out_surprise[c] = np.nan
+                out_past[c] = np.nan
+                out_z[c] = np.nan
+                continue
+            y = c // n_cols
+            x = c - y * n_cols
+            e0 = (y - r0 + 1) * ce + x + 1
+            a0, a1, a2 = e0 - ce - 1, e0 - ce, e0 - ce + 1
+            b0, b2 = e0 - 1, e0 + 1
+            c0, c1, c3 = e0 + ce - 1, e0 + ce, e0 + ce + 1
+            for k in range(K):
+                ring = (acc_t[a0, k] + acc_t[a1, k] + acc_t[a2, k] + acc_t[b0, k] + acc_t[b2, k] + acc_t[c0, k]
+                        + acc_t[c1, k] + acc_t[c3, k])
+                past[k] = acc_t[e0, k] + ring_weight * ring
             for w in range(V):
-                topic_term[w] += phi[k, w] * tk
-        for w in range(V):
-            q = (word_count[w] + scene_prior * scene_words[w] + word_prior * topic_term[w]) * norm
-            q_place[w] = q
-            log_q[w] = log_fast(q)
-            word_count[w] = 0.0
-        # q = 0 (no word prior) adds 0 * finite: as if skipped. Two sums each: a shorter chain of adds.
-        h0 = 0.0
-        h1 = 0.0
-        s0 = 0.0
-        s1 = 0.0
-        for w in range(0, V - 1, 2):
-            a0 = q_place[w] * log_q[w]
-            a1 = q_place[w + 1] * log_q[w + 1]
-            h0 -= a0
-            h1 -= a1
-            s0 += a0 * log_q[w]
-            s1 += a1 * log_q[w + 1]
-        if V % 2 == 1:
-            a0 = q_place[V - 1] * log_q[V - 1]
-            h0 -= a0
-            s0 += a0 * log_q[V - 1]
-        h = h0 + h1
-        m2 = s0 + s1
-        ll = 0.0
-        for i in range(start, end):
-            ll += math.log(q_place[words_w[slot, i]])
-        n = end - start
-        var = max(m2 - h * h, 1e-6)
-        out_z[c] = (-ll / n - h) * math.sqrt(n / var)
-        out_pred[c] = math.exp(-ll / n)
-        row = slot * n_cells + c
-        so = 0.0
-        for k in range(K):
-            own[k] = hist[row, k] + alpha
-            so += own[k]
-        kl = 0.0
-        for k in range(K):
-            q = own[k] / so
-            # theta_k > 0 always (prior_words > 0 or the past holds counts where own does)
-            kl += q * math.log(q / max(theta[k], 1e-300))
-        out_surprise[c] = kl
+                ring = (acc_w[a0, w] + acc_w[a1, w] + acc_w[a2, w] + acc_w[b0, w] + acc_w[b2, w] + acc_w[c0, w]
+                        + acc_w[c1, w] + acc_w[c3, w])
+                word_count[w] = acc_w[e0, w] + ring_weight * ring
+            mass = 0.0
+            for k in range(K):
+                mass += past[k]
+            out_past[c] = mass
+            denom = mass + prior_words
+            for k in range(K):
+                theta[k] = (past[k] + prior_words * pg[k]) / denom
+            # p(w | place) over the whole vocabulary, once: its entropy and second moment (the null
+            # distribution of the mean code length, the cell's words drawn from it), then the words' code length
+            norm = 1.0 / (mass + scene_prior + word_prior)
+            topic_term[:] = 0.0
+            for k in range(K):
+                tk = theta[k]
+                for w in range(V):
+                    topic_term[w] += phi[k, w] * tk
+            for w in range(V):
+                q = (word_count[w] + scene_prior * scene_words[w] + word_prior * topic_term[w]) * norm
+                q_place[w] = q
+                log_q[w] = log_fast(q)
+                word_count[w] = 0.0
+            # q = 0 (no word prior) adds 0 * finite: as if skipped. Two sums each: a shorter chain of adds.
+            h0 = 0.0
+            h1 = 0.0
+            s0 = 0.0
+            s1 = 0.0
+            for w in range(0, V - 1, 2):
+                a0 = q_place[w] * log_q[w]
+                a1 = q_place[w + 1] * log_q[w + 1]
+                h0 -= a0
+                h1 -= a1
+                s0 += a0 * log_q[w]
+                s1 += a1 * log_q[w + 1]
+            if V % 2 == 1:
+                a0 = q_place[V - 1] * log_q[V - 1]
+                h0 -= a0
+                s0 += a0 * log_q[V - 1]
+            h = h0 + h1
+            m2 = s0 + s1
+            ll = 0.0
+            for i in range(start, end):
+                ll += math.log(q_place[words_w[slot, i]])
+            n = end - start
+            var = max(m2 - h * h, 1e-6)
+            out_z[c] = (-ll / n - h) * math.sqrt(n / var)
+            out_pred[c] = math.exp(-ll / n)
+            row = slot * n_cells + c
+            so = 0.0
+            for k in range(K):
+                own[k] = hist[row, k] + alpha
+                so += own[k]
+            kl = 0.0
+            for k in range(K):
+                q = own[k] / so
+                # theta_k > 0 always (prior_words > 0 or the past holds counts where own does)
+                kl += q * math.log(q / max(theta[k], 1e-300))
+            out_surprise[c] = kl

@@ -20,6 +20,7 @@ from .._validation import check_in, check_int, check_nonneg, check_positive
 from ..types import PerplexityMap, WordObservations
 from . import _gibbs
 from . import _kernels as K_
+from . import _novelty
 from ._novelty import place_novelty, scene_words
 
 __all__ = ["SpatioTemporalTopicModel", "NotFittedError", "NEIGHBOURHOODS", "MAP_KINDS", "MEMORY_WEIGHTINGS"]
@@ -492,7 +493,7 @@ class SpatioTemporalTopicModel:
                       self._nwk, self.nk_, float(self.alpha), float(self.beta), self._beta_v,
                       float(self.place_prior_words), float(self.place_word_prior), scene,
                       float(self.place_scene_prior), rows, cols,
-                      np.zeros(int(self.vocabulary_size)), *outs)
+                      np.zeros(int(self.vocabulary_size)), *outs, _novelty.GRID_ENTRIES)
         return outs
 
     def exclude_cells(self, mask: Any, frame: int = -1) -> None:
