@@ -78,17 +78,20 @@ def reference_predictive(m, frame=-1):
     return pred.reshape(rows, cols), surp.reshape(rows, cols), zs.reshape(rows, cols)
 
 
-@pytest.mark.parametrize("weighting,lag,excluded,step_px,ring", [
-    ("age", 1, False, (5.0, 2.0), 0.5), ("uniform", 3, False, (5.0, 2.0), 0.5), ("age", 2, True, (5.0, 2.0), 0.5),
+@pytest.mark.parametrize("weighting,lag,excluded,step_px,ring,n_bg", [
+    ("age", 1, False, (5.0, 2.0), 0.5, 400), ("uniform", 3, False, (5.0, 2.0), 0.5, 400),
+    ("age", 2, True, (5.0, 2.0), 0.5, 400),
     # places that left the view by more than a cell, in both directions; no ring
-    ("uniform", 1, True, (-37.0, 29.0), 0.5), ("age", 1, False, (41.0, -23.0), 0.0)])
-def test_kernel_matches_numpy_reference(weighting, lag, excluded, step_px, ring):
+    ("uniform", 1, True, (-37.0, 29.0), 0.5, 400), ("age", 1, False, (41.0, -23.0), 0.0, 400),
+    # few words a cell: the kernel adds the places' words one by one instead of summing dense rows
+    ("age", 1, True, (-37.0, 29.0), 0.5, 30), ("uniform", 2, False, (5.0, 2.0), 0.0, 30)])
+def test_kernel_matches_numpy_reference(weighting, lag, excluded, step_px, ring, n_bg):
     rng = np.random.default_rng(3)
     m = SpatioTemporalTopicModel(120, n_topics=5, cell_size_px=CS, refine_window=8, memory_weighting=weighting,
                                  memory_lag=lag, random_state=1, place_ring_weight=ring)
     for t in range(10):
         sh = (step_px[0] * t, step_px[1] * t)
-        m.partial_fit(words_of(rng, t, {(100, 90): 100}, shift_px=sh), origin_px=sh)
+        m.partial_fit(words_of(rng, t, {(100, 90): 100}, shift_px=sh, n_bg=n_bg), origin_px=sh)
         m.refine(n_sweeps=1)
         if excluded:  # a few cells of each frame left out of later memories
             m.exclude_cells(rng.random(m.grid_shape_) < 0.3)
@@ -98,7 +101,7 @@ def test_kernel_matches_numpy_reference(weighting, lag, excluded, step_px, ring)
     np.testing.assert_allclose(m.perplexity_map(-1, "predictive").values, pred, rtol=2e-5)
     np.testing.assert_allclose(m.perplexity_map(-1, "predictive_z").values, zs, rtol=2e-4, atol=1e-4)
     np.testing.assert_allclose(m.perplexity_map(-1, "surprise").values, surp, rtol=2e-4, atol=1e-6)
-    assert np.isfinite(pred).sum() > 0.8 * pred.size
+    assert np.isfinite(pred).sum() > (0.8 if n_bg > 100 else 0.3) * pred.size
 
 
 @pytest.mark.parametrize("entries", [1, 6000])

@@ -142,9 +142,16 @@ def place_novelty(slot, past_slots, past_w, past_off, ring_weight, words_w, cell
     # large frames and vocabularies.
     ce = n_cols + 2
     band = max(1, grid_entries // (ce * max(V, K)) - 2)
-    acc_t = np.empty(((min(band, n_rows) + 2) * ce, K))
-    acc_w = np.empty(((min(band, n_rows) + 2) * ce, V))
     D = past_slots.shape[0]
+    # the word counts too, when the places hold enough words that summing a few dense rows per
+    # cell costs less than adding each word of the 3x3 places of every slot (as on large frames,
+    # whose cells hold few words each, it does not)
+    n_past_words = 0
+    for j in range(D):
+        n_past_words += cell_start[past_slots[j], n_cells] - cell_start[past_slots[j], 0]
+    dense_words = 8 * n_past_words >= n_cells * V
+    acc_t = np.empty(((min(band, n_rows) + 2) * ce, K))
+    acc_w = np.empty(((min(band, n_rows) + 2) * ce, V if dense_words else 1))
     for r0 in range(0, n_rows, band):
         r1 = min(n_rows, r0 + band)
         acc_t[:] = 0.0
@@ -166,8 +173,9 @@ def place_novelty(slot, past_slots, past_w, past_off, ring_weight, words_w, cell
                     row = s2 * n_cells + c2
                     for k in range(K):
                         acc_t[e, k] += wd * hist[row, k]
-                    for i2 in range(cell_start[s2, c2], cell_start[s2, c2 + 1]):
-                        acc_w[e, words_w[s2, i2]] += wd
+                    if dense_words:
+                        for i2 in range(cell_start[s2, c2], cell_start[s2, c2 + 1]):
+                            acc_w[e, words_w[s2, i2]] += wd
         for c in range(r0 * n_cols, r1 * n_cols):
             start = cell_start[slot, c]
             end = cell_start[slot, c + 1]
@@ -187,10 +195,29 @@ def place_novelty(slot, past_slots, past_w, past_off, ring_weight, words_w, cell
                 ring = (acc_t[a0, k] + acc_t[a1, k] + acc_t[a2, k] + acc_t[b0, k] + acc_t[b2, k] + acc_t[c0, k]
                         + acc_t[c1, k] + acc_t[c3, k])
                 past[k] = acc_t[e0, k] + ring_weight * ring
-            for w in range(V):
-                ring = (acc_w[a0, w] + acc_w[a1, w] + acc_w[a2, w] + acc_w[b0, w] + acc_w[b2, w] + acc_w[c0, w]
-                        + acc_w[c1, w] + acc_w[c3, w])
-                word_count[w] = acc_w[e0, w] + ring_weight * ring
+            if dense_words:
+                for w in range(V):
+                    ring = (acc_w[a0, w] + acc_w[a1, w] + acc_w[a2, w] + acc_w[b0, w] + acc_w[b2, w] + acc_w[c0, w]
+                            + acc_w[c1, w] + acc_w[c3, w])
+                    word_count[w] = acc_w[e0, w] + ring_weight * ring
+            else:
+                for j in range(D):
+                    s2 = past_slots[j]
+                    wd = past_w[j]
+                    for dy in range(-1, 2):
+                        yy = y + past_off[j, 1] + dy
+                        if yy < 0 or yy >= n_rows:
+                            continue
+                        for dx in range(-1, 2):
+                            xx = x + past_off[j, 0] + dx
+                            g = wd if (dx == 0 and dy == 0) else wd * ring_weight
+                            if xx < 0 or xx >= n_cols or g == 0.0:
+                                continue
+                            c2 = yy * n_cols + xx
+                            if excluded[s2, c2] != 0:
+                                continue
+                            for i2 in range(cell_start[s2, c2], cell_start[s2, c2 + 1]):
+                                word_count[words_w[s2, i2]] += g
             mass = 0.0
             for k in range(K):
                 mass += past[k]
