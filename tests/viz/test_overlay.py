@@ -37,6 +37,39 @@ def test_heatmap_handles_partial_border_cells_and_rejects_small_grids():
         draw_heatmap(img, PerplexityMap(np.ones((2, 2), np.float32), 32, 0))
 
 
+def _heatmap_reference(img, pmap, alpha=0.35):
+    """Each cell's colour repeated over its s x s pixels, blended where the cell has words."""
+    import cv2
+
+    from hybridfocus.viz.overlay import apply_colormap
+
+    h, w = img.shape[:2]
+    s = pmap.cell_size_px
+    colour = apply_colormap((pmap.normalized() * 255).astype(np.uint8), cv2.COLORMAP_INFERNO)
+    big = np.repeat(np.repeat(colour, s, axis=0), s, axis=1)[:h, :w]
+    mask = np.repeat(np.repeat(np.isfinite(pmap.values), s, axis=0), s, axis=1)[:h, :w]
+    out = img.copy()
+    out[mask] = cv2.addWeighted(img, 1.0 - alpha, np.ascontiguousarray(big), alpha, 0.0)[mask]
+    return out
+
+
+@pytest.mark.parametrize("cell,wh", [(32, (640, 480)), (24, (250, 130)), (7, (50, 29)), (1, (9, 5)), (48, (100, 96))])
+def test_heatmap_matches_a_repeat_and_blend_reference(cell, wh):
+    rng = np.random.default_rng(cell)
+    w, h = wh
+    img = rng.integers(0, 256, (h, w, 3), dtype=np.uint8)
+    v = rng.random((-(-h // cell), -(-w // cell))).astype(np.float32)
+    v[rng.random(v.shape) < 0.3] = np.nan
+    pmap = PerplexityMap(v, cell, 0)
+    np.testing.assert_array_equal(draw_heatmap(img, pmap), _heatmap_reference(img, pmap))
+    # in place, also on a view that is not one contiguous block
+    big = rng.integers(0, 256, (h, w + 7, 3), dtype=np.uint8)
+    view = big[:, 3:3 + w]
+    ref = _heatmap_reference(view.copy(), pmap)
+    assert draw_heatmap(view, pmap, inplace=True) is view
+    np.testing.assert_array_equal(view, ref)
+
+
 def test_cells_focus_text():
     img = scene()
     out = draw_cells(img, np.array([[1, 1]]), 32)

@@ -136,11 +136,19 @@ def draw_heatmap(
     valid = np.isfinite(pmap.values)
     cmap = cv2.COLORMAP_INFERNO if colormap is None else colormap
     colour = apply_colormap(norm, cmap)  # rows x cols x 3
-    big = np.repeat(np.repeat(colour, s, axis=0), s, axis=1)[:h, :w]
-    mask = np.repeat(np.repeat(valid, s, axis=0), s, axis=1)[:h, :w]
-    if mask.any():
+    if valid.any():
+        # cells to pixels by OpenCV's exact nearest neighbour (pixel x takes cell floor((x + 0.5) / s):
+        # each cell's s x s block, as repeating it would give, at a thirtieth of numpy's cost), and
+        # the blend kept where there are words by a masked copy (numpy's boolean indexing of a
+        # frame took most of a frame's drawing time)
+        size = (cols * s, rows * s)
+        big = np.ascontiguousarray(cv2.resize(colour, size, interpolation=cv2.INTER_NEAREST_EXACT)[:h, :w])
+        mask = np.ascontiguousarray(
+            cv2.resize(valid.astype(np.uint8), size, interpolation=cv2.INTER_NEAREST_EXACT)[:h, :w])
         blend = cv2.addWeighted(out, 1.0 - alpha, big, alpha, 0.0)
-        out[mask] = blend[mask]
+        res = cv2.copyTo(blend, mask, out)
+        if res is not out:  # a scene that is not one contiguous block is copied back
+            np.copyto(out, res)
     return out
 
 
