@@ -215,7 +215,7 @@ def test_sim_survey_refuses_less_than_a_frame_and_a_negative_seed(tmp_path, capl
     assert e.value.code == 2 and "argument --seed: must be an integer >= 0, got '-1'" in capsys.readouterr().err
 
 
-def test_short_closed_loop_run_writes_its_outputs(tmp_path):
+def test_short_closed_loop_run_writes_its_outputs(tmp_path, capsys):
     out = tmp_path / "survey"
     assert main(["sim", "survey", "--policy", "curious", "--out", str(out), "--duration-s", "40", "--seed", "1"]) == 0
     m = json.loads((out / "metrics.json").read_text())
@@ -236,6 +236,8 @@ def test_short_closed_loop_run_writes_its_outputs(tmp_path):
         summ = make_reader(fh).get_summary()
     by_topic = {summ.channels[k].topic: v for k, v in summ.statistics.channel_message_counts.items()}
     assert by_topic["/camera/image"] == 20 and by_topic["/tf"] == 20
+    # no progress bar where stderr is not a terminal (a log, a CI job)
+    assert "sim survey (" not in capsys.readouterr().err
     again = tmp_path / "again"
     assert main(["sim", "survey", "--policy", "curious", "--out", str(again), "--duration-s", "40", "--seed", "1", "--no-video"]) == 0
     m2 = json.loads((again / "metrics.json").read_text())

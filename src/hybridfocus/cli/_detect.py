@@ -189,7 +189,7 @@ def _run_images(files: list[Path], out_dir: Path, process, annotate: bool, tqdm)
     if annotate:
         ann_dir.mkdir(parents=True, exist_ok=True)
     single = len(files) == 1
-    for index, path in enumerate(tqdm(files, desc="detect", unit="image")):
+    for index, path in enumerate(tqdm(files, desc="detect", unit="image", disable=None)):
         image = cv2.imread(str(path), cv2.IMREAD_COLOR)
         if image is None:
             if single:
@@ -221,7 +221,7 @@ def _run_video(source, out_dir: Path, process, annotate: bool, tqdm) -> None:
             from ._runner import _OverlayVideo  # at the source's frame rate, else the stamps'
 
             writer = _OverlayVideo(H264Writer, out_dir / "annotated.mp4", source.nominal_fps)
-        for frame in tqdm(source, desc="detect", unit="frame", total=source.frame_count):
+        for frame in tqdm(source, desc="detect", unit="frame", total=source.frame_count, disable=None):
             dets = process(frame.index, frame.image)
             if writer is not None:
                 writer.write(draw_detections(frame.image, dets), frame.stamp_ns * 1e-9)

@@ -105,7 +105,7 @@ def run_room(args: argparse.Namespace) -> int:
     status = "running"
     try:
         n = int(round(args.duration_s / run.dt_s))
-        for s in tqdm(run.run(), total=n, desc=f"sim room ({args.policy})", unit="frame", leave=False):
+        for s in tqdm(run.run(), total=n, desc=f"sim room ({args.policy})", unit="frame", leave=False, disable=None):
             path.append((s.pose.x_m, s.pose.y_m))
             res = s.result
             shown = res.described_image if res.described_image is not None else s.frame.image

@@ -169,7 +169,7 @@ def run_turtlebot(args: argparse.Namespace) -> int:
     from ._viewers import open_viewers
 
     viewers = open_viewers(args.mcap, args.rerun)
-    for k, i in enumerate(tqdm(idx, desc="sim turtlebot", unit="frame", leave=False)):
+    for k, i in enumerate(tqdm(idx, desc="sim turtlebot", unit="frame", leave=False, disable=None)):
         f = sim.frame(poses[i], int(stamps[i]) + BAG_EPOCH_NS, i)
         if bag is not None:
             _record(bag, f)

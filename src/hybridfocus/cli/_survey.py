@@ -83,7 +83,7 @@ def run_survey(args: argparse.Namespace) -> int:
     status = "running"
     try:
         n = int(round(args.duration_s * args.fps))
-        for s in tqdm(run.run(), total=n, desc=f"sim survey ({args.policy})", unit="frame", leave=False):
+        for s in tqdm(run.run(), total=n, desc=f"sim survey ({args.policy})", unit="frame", leave=False, disable=None):
             path.append((s.pose.x_m, s.pose.y_m))
             shown = prev.image if prev is not None else s.image
             for viewer in viewers:

@@ -182,7 +182,7 @@ def collect_descriptors(
     if progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=total or None, unit="frame", desc="descriptors", dynamic_ncols=True)
+        bar = tqdm(total=total or None, unit="frame", desc="descriptors", dynamic_ncols=True, disable=None)
     chunks = []
     n_frames = 0
     try:
@@ -266,7 +266,7 @@ def _train(args: argparse.Namespace) -> int:
     if progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=args.iterations, unit="iter", desc="k-majority", dynamic_ncols=True)
+        bar = tqdm(total=args.iterations, unit="iter", desc="k-majority", dynamic_ncols=True, disable=None)
 
         def callback(p: Any) -> None:
             bar.set_postfix(changed=p["changed"], mean_dist=f"{p['mean_distance']:.2f}", refresh=False)
