@@ -14,7 +14,9 @@ Measured, interleaved in rounds so that a change of machine load hits both alike
 * ``run_no_video`` - the whole ``hybridfocus run --no-video`` on the survey encoded as H.264
   (decoding, the loop, focus.csv / perplexity.npz writing), frames per second; the same with
   ``--mcap`` (``mcap_cost_fraction``, target <= 0.10), with ``--rerun`` (``rerun_cost_fraction``,
-  target <= 0.10) and the time ``report.html`` takes at the end (``report_cost_fraction`` of the run).
+  target <= 0.10; each the median over the rounds of its run against the plain run of the same
+  round, ``run_s`` holds every run's seconds) and the time ``report.html`` takes at the end
+  (``report_cost_fraction`` of the run).
 
 Targets (issue 4): loop <= 3 x orb, and >= 30 frames/s. Prints one JSON document.
 """
@@ -116,6 +118,10 @@ def main(argv: list[str] | None = None) -> dict:
         from hybridfocus.cli._report import write_report
 
         run_s: dict[str, list[float]] = {"plain": [], "mcap": [], "rerun": [], "report": []}
+        # the writers' libraries are imported once per process (rerun's takes about half a second):
+        # out of the rounds, as the loop's compilation is, so that a round measures the writing
+        import mcap.writer  # noqa: F401
+        import rerun  # noqa: F401
         for r in range(max(2, args.rounds)):
             for kind in ("plain", "mcap", "rerun"):
                 pipe = build()
@@ -131,6 +137,9 @@ def main(argv: list[str] | None = None) -> dict:
                     write_report(out)
                     run_s["report"].append(time.perf_counter() - t0)
         plain, with_mcap, with_rerun, report_s = (float(np.median(run_s[k])) for k in ("plain", "mcap", "rerun", "report"))
+        # each writer's cost against the plain run of its own round (the machine's speed drifts
+        # between rounds by more than a writer costs), the median over the rounds
+        paired = {k: float(np.median([(a - b) / b for a, b in zip(run_s[k], run_s["plain"])])) for k in ("mcap", "rerun")}
 
     orb_med = float(np.median(orb_ms))
     loop_med = float(np.median(loop_ms))
@@ -153,13 +162,14 @@ def main(argv: list[str] | None = None) -> dict:
         "loop_fps": 1e3 / loop_med,
         "run_no_video_fps": summary["frames"] / plain,
         "run_mcap_fps": summary["frames"] / with_mcap,
-        "mcap_cost_fraction": (with_mcap - plain) / plain,
+        "mcap_cost_fraction": paired["mcap"],
         "run_rerun_fps": summary["frames"] / with_rerun,
-        "rerun_cost_fraction": (with_rerun - plain) / plain,
+        "rerun_cost_fraction": paired["rerun"],
+        "run_s": {k: [round(v, 4) for v in run_s[k]] for k in ("plain", "mcap", "rerun")},
         "report_s": report_s,
         "report_cost_fraction": report_s / plain,
         "targets": {"loop_le_3x_orb": loop_med <= 3 * orb_med, "loop_ge_30_fps": 1e3 / loop_med >= 30,
-                    "mcap_le_10pct": (with_mcap - plain) / plain <= 0.10, "rerun_le_10pct": (with_rerun - plain) / plain <= 0.10},
+                    "mcap_le_10pct": paired["mcap"] <= 0.10, "rerun_le_10pct": paired["rerun"] <= 0.10},
         "machine": machine_info(pinned_cpu=cpu, opencv=cv2.__version__),
     }
     return emit(report, args.out)
