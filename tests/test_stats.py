@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -63,3 +64,27 @@ def test_median_is_numpys_to_the_bit(n, seed, dtype):
     x = np.random.default_rng(seed).normal(size=n).astype(dtype)
     x[: n // 3] = x[0]  # ties
     assert median(x) == float(np.median(x))
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.integers(1, 400), st.integers(0, 2**31 - 1),
+       st.lists(st.floats(0, 100, allow_nan=False), min_size=1, max_size=4))
+def test_percentiles_are_numpys_to_the_bit(n, seed, q):
+    from hybridfocus._stats import percentiles
+
+    x = np.random.default_rng(seed).normal(size=n) * 10.0
+    x[: n // 4] = x[0]  # ties
+    got = percentiles(x, tuple(q))
+    want = np.percentile(x, q)
+    assert got == tuple(float(v) for v in want)
+    for qq in (0.0, 2.0, 50.0, 98.0, 100.0):
+        assert percentiles(x, (qq,))[0] == float(np.percentile(x, qq))
+
+
+def test_percentiles_refuse_empty_and_out_of_range():
+    from hybridfocus._stats import percentiles
+
+    with pytest.raises(ValueError, match="empty"):
+        percentiles(np.array([]), (50.0,))
+    with pytest.raises(ValueError, match=r"\[0, 100\]"):
+        percentiles(np.ones(3), (101.0,))

@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-__all__ = ["StreamStats", "StageStats", "median"]
+__all__ = ["StreamStats", "StageStats", "median", "percentiles"]
 
 
 def median(values: np.ndarray) -> float:
@@ -40,6 +40,41 @@ def median(values: np.ndarray) -> float:
         return float(np.partition(x, k)[k])
     p = np.partition(x, (k - 1, k))
     return float((p[k - 1] + p[k]) / x.dtype.type(2)) if np.issubdtype(x.dtype, np.floating) else float(np.median(x))
+
+
+def percentiles(values: np.ndarray, q: tuple[float, ...]) -> tuple[float, ...]:
+    """``np.percentile(values, q)`` (linear method) of a 1-D float64 array without NaN, by one
+    sort and numpy's own interpolation (the same numbers, without its per-call overhead: about
+    0.2 ms for a few hundred values, most of a score map's colouring).
+
+    Parameters
+    ----------
+    values : ndarray, shape (n,), float64
+        n >= 1, no NaN.
+    q : tuple of float
+        Percentiles, each in [0, 100].
+
+    Returns
+    -------
+    tuple of float
+    """
+    a = np.sort(np.asarray(values, dtype=np.float64).ravel())
+    n = a.size
+    if n == 0:
+        raise ValueError("percentiles of an empty array")
+    out = []
+    for qi in q:
+        if not 0.0 <= qi <= 100.0:
+            raise ValueError(f"percentiles must be in [0, 100], got {qi}")
+        # numpy's "linear" method: the virtual index (n - 1) q, its floor and the next, and the
+        # interpolation from whichever end is nearer
+        vi = (qi / 100.0) * (n - 1)
+        lo = min(max(math.floor(vi), 0), n - 1)
+        hi = min(lo + 1, n - 1)
+        t = vi - lo
+        d = a[hi] - a[lo]
+        out.append(float(a[hi] - d * (1.0 - t)) if t >= 0.5 else float(a[lo] + d * t))
+    return tuple(out)
 
 
 class StreamStats:

@@ -14,6 +14,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from .._stats import percentiles
 from .._validation import check_image_bgr
 from ..types import FocusPoint, PerplexityMap
 
@@ -93,7 +94,7 @@ def score_map_rgb(values: np.ndarray) -> np.ndarray:
     ok = np.isfinite(v)
     u8 = np.zeros(v.shape, np.uint8)
     if ok.any():
-        lo, hi = np.percentile(v[ok], (2, 98))
+        lo, hi = percentiles(v[ok], (2.0, 98.0))
         u8[ok] = np.clip((v[ok] - lo) / max(hi - lo, 1e-9) * 255, 0, 255).astype(np.uint8)
     rgb = apply_colormap(u8, cv2.COLORMAP_MAGMA)[:, :, ::-1].copy()
     rgb[~ok] = 0
