@@ -416,11 +416,14 @@ class TurtleBotSim:
         lid = self.mount.lidar
         lxy = pose.transform_xy(np.array([lid.x_m, lid.y_m]))
         for obj_i in present:
-            rows, cols = np.nonzero(ids == obj_i)
+            m = ids == obj_i
+            # the box from the rows and columns the object shows in (np.nonzero of the whole
+            # mask cost three times as much)
+            in_rows, in_cols = np.flatnonzero(m.any(axis=1)), np.flatnonzero(m.any(axis=0))
             o = self.world.objects[int(obj_i)]
-            boxes.append([cols.min(), rows.min(), cols.max() + 1, rows.max() + 1])
+            boxes.append([in_cols[0], in_rows[0], in_cols[-1] + 1, in_rows[-1] + 1])
             oidx.append(int(obj_i))
-            vis.append(rows.size / max(int(solo[obj_i]), 1))
+            vis.append(int(np.count_nonzero(m)) / max(int(solo[obj_i]), 1))
             dx, dy = o.x_m - cam.x_m, o.y_m - cam.y_m
             d = math.hypot(dx, dy)
             b = float(wrap_angle_rad(math.atan2(dy, dx) - cam.yaw_rad))
