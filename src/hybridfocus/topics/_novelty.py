@@ -187,18 +187,19 @@ def place_novelty(slot, past_slots, past_w, past_off, ring_weight, words_w, cell
                 continue
             y = c // n_cols
             x = c - y * n_cols
+            # the cell's place in the summed grid and the eight around it (above, beside, below)
             e0 = (y - r0 + 1) * ce + x + 1
-            a0, a1, a2 = e0 - ce - 1, e0 - ce, e0 - ce + 1
-            b0, b2 = e0 - 1, e0 + 1
-            c0, c1, c3 = e0 + ce - 1, e0 + ce, e0 + ce + 1
+            up_l, up, up_r = e0 - ce - 1, e0 - ce, e0 - ce + 1
+            left, right = e0 - 1, e0 + 1
+            dn_l, dn, dn_r = e0 + ce - 1, e0 + ce, e0 + ce + 1
             for k in range(K):
-                ring = (acc_t[a0, k] + acc_t[a1, k] + acc_t[a2, k] + acc_t[b0, k] + acc_t[b2, k] + acc_t[c0, k]
-                        + acc_t[c1, k] + acc_t[c3, k])
+                ring = (acc_t[up_l, k] + acc_t[up, k] + acc_t[up_r, k] + acc_t[left, k] + acc_t[right, k]
+                        + acc_t[dn_l, k] + acc_t[dn, k] + acc_t[dn_r, k])
                 past[k] = acc_t[e0, k] + ring_weight * ring
             if dense_words:
                 for w in range(V):
-                    ring = (acc_w[a0, w] + acc_w[a1, w] + acc_w[a2, w] + acc_w[b0, w] + acc_w[b2, w] + acc_w[c0, w]
-                            + acc_w[c1, w] + acc_w[c3, w])
+                    ring = (acc_w[up_l, w] + acc_w[up, w] + acc_w[up_r, w] + acc_w[left, w] + acc_w[right, w]
+                            + acc_w[dn_l, w] + acc_w[dn, w] + acc_w[dn_r, w])
                     word_count[w] = acc_w[e0, w] + ring_weight * ring
             else:
                 for j in range(D):
